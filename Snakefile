@@ -2,6 +2,8 @@
 
 from snakemake.utils import min_version, validate
 
+from lpvkit.config_checks import check_config
+
 min_version("9.0")
 
 
@@ -9,6 +11,10 @@ configfile: "config/config.yaml"
 
 
 validate(config, schema="workflow/schemas/config.schema.yaml")
+check_config(config)
+
+
+report: "workflow/report/workflow.rst"
 
 
 include: "workflow/rules/common.smk"
@@ -18,6 +24,7 @@ include: "workflow/rules/dataset.smk"
 include: "workflow/rules/reduce.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/track.smk"
 
 
 rule all:

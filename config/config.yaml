@@ -55,11 +55,17 @@ dataset:
   pi_train_samples: 500000
   pi_validation_samples: 500000
 sweep:
-  methods: [pca, pca-ls]
+  methods: [pca, pca-ls, dnn]
   normalizations: [std, minmax]
   n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
   regions: [hypercube, min-volume, mvee-axes]
   vertices: false
+dnn:
+  protocol: paper
+  settings: {}
+  max_rows: null
+  device: auto
+  train_together: true
 evaluation:
   flight_n: [3, 5, 10]
   flight_descent: 0
@@ -69,3 +75,8 @@ evaluation:
   regions_normalization: minmax
   regions_methods: [pca, dnn]
   figure_formats: [png, pdf]
+mlflow:
+  experiment: lpvkit-gprv
+  tracking_uri: null
+  artifacts: null
+  sweep_run: sweep

@@ -55,11 +55,17 @@ dataset:
   pi_train_samples: 5000
   pi_validation_samples: 2000
 sweep:
-  methods: [pca, pca-ls]
+  methods: [pca, pca-ls, dnn]
   normalizations: [std, minmax]
   n: [1, 2, 3]
   regions: [hypercube, min-volume, mvee-axes]
   vertices: true
+dnn:
+  protocol: fast
+  settings: {hidden: [64, 64]}
+  max_rows: null
+  device: auto
+  train_together: true
 evaluation:
   flight_n: [3, 5, 10]
   flight_descent: 0
@@ -69,3 +75,8 @@ evaluation:
   regions_normalization: minmax
   regions_methods: [pca, dnn]
   figure_formats: [png, pdf]
+mlflow:
+  experiment: lpvkit-gprv-smoke
+  tracking_uri: null
+  artifacts: null
+  sweep_run: sweep

@@ -48,9 +48,13 @@ def sample_paper_box(n: int, seed: int = 0, max_euler: float = np.radians(80.0),
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
-    """Run the repository's workflow on ``configfile`` (targets first: --configfile takes several values)."""
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
+                  env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """Run the repository's workflow on ``configfile`` (targets first: --configfile takes several values).
+
+    ``env``: variables set for the run on top of this process's environment (e.g. MLFLOW_TRACKING_URI).
+    """
+    env = {**os.environ, **(env or {}), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     return subprocess.run(
         [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", *extra, "--configfile", str(configfile)],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=900,

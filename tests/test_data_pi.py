@@ -85,3 +85,14 @@ def test_pi_file_round_trip_and_layout_check(system, shards, tmp_path):
         read_pi(path, system, ["A[0,0]"])
     with pytest.raises(ShardError, match="missing Π table"):
         read_pi(tmp_path / "none.parquet")
+
+
+def test_pi_cli_exact_refuses_too_few_samples_and_writes_nothing(shards, tmp_path, capsys):
+    """`lpvkit pi --exact` (the workflow's Π_train) fails naming the config key when N exceeds the samples."""
+    from lpvkit.cli import main
+
+    output = tmp_path / "pi_train.parquet"
+    argv = ["pi", "--split", "train", "--samples", str(10**9), "--seed", "1", "--shards", *map(str, shards), "--output", str(output)]
+    assert main([*argv, "--exact"]) == 2
+    assert "dataset.pi_train_samples = 1,000,000,000" in capsys.readouterr().err and not output.exists()
+    assert main(argv) == 0 and output.is_file()  # without --exact: every row (the validation table's rule)

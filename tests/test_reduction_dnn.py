@@ -351,7 +351,7 @@ def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gp
     cells = ["dnn/std/n1", "dnn/minmax/n2", "dnn-paper-es/minmax/n2"]
     assert run_cli([*common, "--out", str(tmp_path / "group"), "--cells", *cells]) == 0
     assert run_cli([*common, "--out", str(tmp_path / "alone"), "--cells", "dnn/minmax/n2", "--regions"]) == 0
-    files = ["cell.json", "model.mat", "model.npz", "regions.json", "regions.mat", "regions.npz", "training.json"]
+    files = ["cell.json", "model.mat", "model.npz", "regions.json", "regions.mat", "regions.npz", "request.json", "training.json"]
     for cell in cells:
         folder = tmp_path / "group" / cell
         assert sorted(p.name for p in folder.iterdir()) == files
@@ -360,7 +360,7 @@ def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gp
         assert record["final"]["validation_loss"] > 0 and record["timings"]["group_train_time_s"] > 0
         summary = json.loads((folder / "cell.json").read_text())
         assert summary["name"] == cell and summary["n_train"] == X.shape[0] and set(summary["regions"]) == {"hypercube", "min-volume", "mvee-axes"}
-    assert sorted(p.name for p in (tmp_path / "alone/dnn/minmax/n2").iterdir()) == ["cell.json", "model.mat", "model.npz", "training.json"]
+    assert sorted(p.name for p in (tmp_path / "alone/dnn/minmax/n2").iterdir()) == ["cell.json", "model.mat", "model.npz", "request.json", "training.json"]
     record = json.loads((tmp_path / "group/dnn-paper-es/minmax/n2/training.json").read_text())
     assert record["protocol"]["early_stopping"] and len(record["training"]["holdout_descents"]) == 1
     group, alone = load_model(tmp_path / "group/dnn/minmax/n2"), load_model(tmp_path / "alone/dnn/minmax/n2")
@@ -370,3 +370,32 @@ def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gp
     with pytest.raises(ValueError, match="lacks columns"):
         pq.write_table(pa.table({"r_x": X[:, 0]}), tmp_path / "bad.parquet")
         run_cli(["train-dnn", "--train", str(tmp_path / "bad.parquet"), "--cells", "dnn/std/n1", "--out", str(tmp_path)])
+
+
+def test_cli_takes_stacked_cells_once_and_only_when_their_settings_match(gprv_system, gprv_embedding, gprv_data, tmp_path, capsys) -> None:
+    """--from-stack moves a matching stacked cell into the sweep (newer than the manifest, used once); a cell
+    whose settings differ from the stacked run is trained anew and the stacked entry is left alone."""
+    (X, G, descent), (Xv, Gv, dv) = gprv_data
+    write_pi(tmp_path / "pi_train.parquet", gprv_system, gprv_embedding.names, X, G, descent)
+    common = ["train-dnn", "--train", str(tmp_path / "pi_train.parquet"), "--threads", "1", "--regions"]
+    common += ["--set", "epochs=2", "--set", "hidden=16,16", "--set", "batch_size=64"]
+    stack, sweep, manifest = tmp_path / "stack", tmp_path / "sweep", tmp_path / "stack" / "manifest.json"
+    cells = ["dnn/std/n1", "dnn/minmax/n2"]
+    assert run_cli([*common, "--out", str(stack), "--cells", *cells, "--manifest", str(manifest)]) == 0
+    assert json.loads(manifest.read_text())["cells"] == cells
+    stacked = load_model(stack / "dnn/minmax/n2")
+    capsys.readouterr()
+    assert run_cli([*common, "--out", str(sweep), "--from-stack", str(stack), "--cells", *cells]) == 0
+    assert capsys.readouterr().out.count("taken from the stacked training") == 2
+    assert not (stack / "dnn/minmax/n2").exists() and manifest.is_file()
+    for cell in cells:
+        assert sorted(p.name for p in (sweep / cell).iterdir()) == ["cell.json", "model.mat", "model.npz", "request.json", "training.json"]
+        assert min(p.stat().st_mtime_ns for p in (sweep / cell).iterdir()) >= manifest.stat().st_mtime_ns
+    np.testing.assert_array_equal(load_model(sweep / "dnn/minmax/n2").M, stacked.M)
+    assert run_cli([*common, "--out", str(sweep), "--from-stack", str(stack), "--cells", "dnn/minmax/n2"]) == 0
+    assert "1 cell(s) with protocol" in capsys.readouterr().out  # used once: a rerun trains the cell alone
+    assert run_cli([*common, "--out", str(stack), "--cells", "dnn/std/n1"]) == 0
+    assert run_cli([*common, "--set", "epochs=3", "--out", str(sweep), "--from-stack", str(stack), "--cells", "dnn/std/n1"]) == 0
+    assert "taken from" not in capsys.readouterr().out
+    assert (stack / "dnn/std/n1/cell.json").is_file()
+    assert json.loads((sweep / "dnn/std/n1/training.json").read_text())["protocol"]["epochs"] == 3

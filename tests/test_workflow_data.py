@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -28,7 +29,8 @@ def test_smoke_workflow_builds_pi_train(tmp_path, capsys):
     target = results / "data" / "pi_train.parquet"
     run = subprocess.run([snakemake, "--cores", "2", "--snakefile", str(ROOT / "Snakefile"), "--directory", str(tmp_path),
                           "--configfile", str(ROOT / "config" / "smoke.yaml"), str(override), "--quiet", "all", "--", str(target)],
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+                         cwd=ROOT, env=dict(os.environ, PATH=f"{Path(snakemake).parent}{os.pathsep}{os.environ['PATH']}"),
+                         capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     system = gprv.system()
     table = read_pi(target, system, system.embedding().names)

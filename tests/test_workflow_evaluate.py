@@ -25,7 +25,7 @@ def test_every_cell_is_evaluated_and_summarized(smoke_run):
         cell = json.loads((results / "sweep" / name / "cell.json").read_text())
         for box, region in cell["regions"].items():
             assert float(row[f"conservatism_{box}"]) == region["conservatism"]
-        assert int(row["numerical_rank"]) == cell["numerical_rank"]
+        assert row["numerical_rank"] == str(cell.get("numerical_rank", ""))  # a property of Π: PCA cells only
         assert (row["flight_status"] != "") == (int(name.rsplit("n", 1)[1]) in settings["evaluation"]["flight_n"])
     markdown = (results / "summary.md").read_text()
     assert markdown.count("\n| ") == len(cells) + 1

@@ -18,8 +18,10 @@ STAGE_MODULES = (
     "lpvkit.simulation.cli",
     "lpvkit.data.cli",
     "lpvkit.reduction.cli",
+    "lpvkit.reduction.dnn_cli",
     "lpvkit.evaluation.cli",
     "lpvkit.plots.cli",
+    "lpvkit.tracking.cli",
 )
 
 

@@ -12,6 +12,8 @@ rule pi_table:
         split="train|validation",
     params:
         samples=lambda wildcards: DATASET[f"pi_{wildcards.split}_samples"],
+        # Π_train must have exactly N rows (the paper's N); the validation table takes all rows if fewer.
+        exact=lambda wildcards: "--exact" if wildcards.split == "train" else "",
         route=config["embedding"]["route"],
         seed=config["seed"],
         code=LPVKIT_VERSION,
@@ -25,7 +27,7 @@ rule pi_table:
         runtime=10,
     shell:
         "{LPVKIT} pi --system {SYSTEM} --route {params.route} --split {wildcards.split} --samples {params.samples} "
-        "--seed {params.seed} --shards {input} --output {output} > {log} 2>&1"
+        "--seed {params.seed} {params.exact} --shards {input} --output {output} > {log} 2>&1"
 
 
 rule descent_report:

@@ -5,9 +5,6 @@ EVALUATE = LPVKIT
 SWEEP_CELLS = expand("{method}/{norm}/n{n}", method=SWEEP["methods"], norm=SWEEP["normalizations"], n=SWEEP["n"])
 FLIGHT_N = [n for n in EVALUATION["flight_n"] if n in SWEEP["n"]]
 FLIGHT_CELLS = expand("{method}/{norm}/n{n}", method=SWEEP["methods"], norm=SWEEP["normalizations"], n=FLIGHT_N)
-if not 0 <= EVALUATION["flight_descent"] < config["simulation"]["validation_descents"]:
-    raise ValueError(f"evaluation.flight_descent = {EVALUATION['flight_descent']} is not a validation descent "
-                     f"(0..{config['simulation']['validation_descents'] - 1})")
 FLIGHT_SOURCE = f"validation-{EVALUATION['flight_descent']:04d}"
 REFERENCE = results("flights", FLIGHT_SOURCE, "reference.npz")
 CELL_WILDCARDS = {"method": r"[a-z0-9-]+", "norm": "std|minmax", "n": r"[0-9]+"}
@@ -57,7 +54,7 @@ rule fly_reference:
     log:
         results("logs", "flights", "validation-{descent}", "reference.log"),
     benchmark:
-        results("benchmarks", "flights", "validation-{descent}-reference.tsv")
+        results("benchmarks", "flights", "reference", "validation-{descent}.tsv")
     threads: 1
     resources:
         mem_mb=2000,

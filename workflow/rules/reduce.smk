@@ -1,4 +1,9 @@
-"""Scheduling-dimension reduction: one job per sweep cell results/sweep/{method}/{norm}/n{n}/."""
+"""Scheduling-dimension reduction: one job per sweep cell results/sweep/{method}/{norm}/n{n}/.
+
+PCA cells fit in their own job. DNN cells train together in one stacked job (train_dnn_stack, fast), then
+one job per cell takes its result into the sweep; that job trains the cell alone when it is rerun by
+itself (`snakemake -R results/sweep/dnn/minmax/n3/cell.json`), with the same numbers.
+"""
 
 SWEEP = config["sweep"]
 PCA_METHODS = [m for m in SWEEP["methods"] if m in ("pca", "pca-ls")]
@@ -47,3 +52,88 @@ rule reduce_pca:
 ALL_TARGETS.extend(
     expand(results("sweep", "{method}", "{norm}", "n{n}", "cell.json"), method=PCA_METHODS, norm=SWEEP["normalizations"], n=SWEEP["n"])
 )
+
+
+DNN = config["dnn"]
+DNN_METHODS = [m for m in SWEEP["methods"] if m.startswith("dnn")]
+DNN_CELLS = expand("{method}/{norm}/n{n}", method=DNN_METHODS, norm=SWEEP["normalizations"], n=SWEEP["n"])
+DNN_STACK = results("dnn-stack")
+DNN_MANIFEST = results("dnn-stack", "manifest.json")
+# Every core of a local run (--cores); on a cluster the profile sets the threads per job (set-threads).
+DNN_THREADS = workflow.cores or 8
+
+
+def dnn_settings():
+    """The config's protocol overrides as train-dnn --set KEY=VALUE options (lists comma-separated)."""
+    def text(value):
+        if isinstance(value, bool):
+            return str(value).lower()
+        return ",".join(map(str, value)) if isinstance(value, list) else str(value)
+
+    return " ".join(f"--set {key}={text(value)}" for key, value in DNN["settings"].items())
+
+
+DNN_ARGS = (
+    f"--system {SYSTEM} --route {config['embedding']['route']} --protocol {DNN['protocol']} {dnn_settings()} "
+    f"--seed {config['seed']} --region-seed {config['seed']} --device {DNN['device']} "
+    + ("" if DNN["max_rows"] is None else f"--max-rows {DNN['max_rows']} ")
+    + "--regions " + " ".join(SWEEP["regions"]) + (" --vertices" if SWEEP["vertices"] else "")
+)
+
+
+rule train_dnn_stack:
+    input:
+        train=results("data", "pi_train.parquet"),
+        validation=results("data", "pi_validation.parquet"),
+    output:
+        DNN_MANIFEST,
+    params:
+        args=DNN_ARGS,
+        cells=" ".join(DNN_CELLS),
+        code=LPVKIT_VERSION,
+    log:
+        results("logs", "sweep", "dnn-stack.log"),
+    benchmark:
+        results("benchmarks", "dnn-stack", "dnn-stack.tsv")
+    threads: DNN_THREADS
+    resources:
+        mem_mb=8000,
+        runtime=360,
+    shell:
+        "{LPVKIT} train-dnn --train {input.train} --validation {input.validation} {params.args} --threads {threads} "
+        "--cells {params.cells} --out {DNN_STACK} --manifest {output} > {log} 2>&1"
+
+
+rule train_dnn:
+    input:
+        train=results("data", "pi_train.parquet"),
+        validation=results("data", "pi_validation.parquet"),
+        stack=DNN_MANIFEST if DNN["train_together"] else [],
+    output:
+        model=cell_file("model.npz"),
+        mat=cell_file("model.mat"),
+        regions=multiext(cell_file("regions"), ".json", ".npz", ".mat"),
+        training=cell_file("training.json"),
+        cell=cell_file("cell.json"),
+    wildcard_constraints:
+        method="dnn(-[a-z0-9-]+)?",
+        norm="std|minmax",
+        n=r"[0-9]+",
+    params:
+        args=DNN_ARGS,
+        stack=f"--from-stack {DNN_STACK}" if DNN["train_together"] else "",
+        code=LPVKIT_VERSION,
+    log:
+        results("logs", "sweep", "{method}", "{norm}", "n{n}.log"),
+    benchmark:
+        results("benchmarks", "sweep", "{method}-{norm}-n{n}.tsv")
+    threads: DNN_THREADS
+    resources:
+        mem_mb=4000,
+        runtime=120,
+    shell:
+        "{LPVKIT} train-dnn --train {input.train} --validation {input.validation} {params.args} --threads {threads} "
+        "--cells {wildcards.method}/{wildcards.norm}/n{wildcards.n} {params.stack} --out {RESULTS}/sweep > {log} 2>&1"
+
+
+ALL_TARGETS.extend(results("sweep", cell, "cell.json") for cell in DNN_CELLS)

@@ -29,7 +29,8 @@ rule figure_singular_values:
         [results("sweep", SPECTRUM_METHOD, norm, f"n{min(SWEEP['n'])}", "cell.json") for norm in SWEEP["normalizations"]]
         if SPECTRUM_METHOD else [],
     output:
-        figure("fig2_singular_values"),
+        [report(f, caption="../report/fig2_singular_values.rst", category="Figures", labels={"figure": "Fig. 2", "file": Path(f).name})
+         for f in figure("fig2_singular_values")],
     params:
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
@@ -48,7 +49,8 @@ rule figure_errors:
     input:
         sweep_files("metrics.json"),
     output:
-        figure("fig3_errors_{measure}"),
+        [report(f, caption="../report/fig3_errors.rst", category="Figures", labels={"figure": "Fig. 3", "file": Path(f).name})
+         for f in figure("fig3_errors_{measure}")],
     wildcard_constraints:
         measure="pi|xdot",
     params:
@@ -70,7 +72,8 @@ rule figure_flights:
         reference=REFERENCE,
         flights=lambda wc: [results("sweep", wc.method, wc.norm, f"n{n}", "flight.npz") for n in FLIGHT_N],
     output:
-        figure("fig4_flights_{method}_{norm}"),
+        [report(f, caption="../report/fig4_flights.rst", category="Figures", labels={"figure": "Fig. 4", "file": Path(f).name})
+         for f in figure("fig4_flights_{method}_{norm}")],
     wildcard_constraints:
         method=r"[a-z0-9-]+",
         norm="std|minmax",
@@ -95,7 +98,8 @@ rule figure_regions:
         regions=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}", "regions.json") for m in REGIONS_METHODS],
         pi=[results("data", "pi_train.parquet"), results("data", "pi_validation.parquet")],
     output:
-        figure("fig5_regions_{norm}_n{n}"),
+        [report(f, caption="../report/fig5_regions.rst", category="Figures", labels={"figure": "Fig. 5", "file": Path(f).name})
+         for f in figure("fig5_regions_{norm}_n{n}")],
     wildcard_constraints:
         norm="std|minmax",
         n="3",

@@ -27,7 +27,7 @@ $defs:
 description: lpvkit workflow configuration. Every key is required; unknown keys are an error.
 type: object
 additionalProperties: false
-required: [system, results, seed, embedding, simulation, dataset, sweep, evaluation]
+required: [system, results, seed, embedding, simulation, dataset, sweep, dnn, evaluation, mlflow]
 properties:
   system:
     type: string
@@ -153,7 +153,7 @@ properties:
       pi_train_samples:
         type: integer
         minimum: 1
-        description: "rows of pi_train.parquet (paper: N = 5e5)"
+        description: "rows of pi_train.parquet (paper: N = 5e5); at most the training samples (checked once the shards exist)"
       pi_validation_samples:
         type: integer
         minimum: 1
@@ -166,10 +166,10 @@ properties:
     properties:
       methods:
         type: array
-        items: {type: string, enum: [pca, pca-ls, dnn]}
+        items: {type: string, enum: [pca, pca-ls, dnn, dnn-fast, dnn-paper-pca, dnn-paper-es, dnn-fast-pca, dnn-fast-es]}
         minItems: 1
         uniqueItems: true
-        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), dnn (§3.2)"
+        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it)"
       normalizations:
         type: array
         items: {type: string, enum: [std, minmax]}
@@ -181,7 +181,7 @@ properties:
         items: {type: integer, minimum: 1}
         minItems: 1
         uniqueItems: true
-        description: reduced scheduling dimensions n_θ̂ (at most n_θ; checked by each cell)
+        description: "reduced scheduling dimensions n_θ̂, at most n_Π (the embedding's scheduling entries; lpvkit.config_checks)"
       regions:
         type: array
         items: {type: string, enum: [hypercube, min-volume, mvee-axes]}
@@ -191,6 +191,31 @@ properties:
       vertices:
         type: boolean
         description: also export the 2^n vertex systems of every box (n ≤ 10)
+  dnn:
+    type: object
+    description: training of the DNN cells (paper §3.2, §4.2.2)
+    additionalProperties: false
+    required: [protocol, settings, max_rows, device, train_together]
+    properties:
+      protocol:
+        type: string
+        enum: [paper, paper-pca, paper-es, fast, fast-pca, fast-es]
+        description: "protocol preset of the plain dnn cells (paper: the paper's; the others are measured against it)"
+      settings:
+        type: object
+        description: "overrides of protocol settings for every DNN cell, e.g. {epochs: 20} (names checked by lpvkit)"
+        additionalProperties: {type: [number, string, boolean, array]}
+      max_rows:
+        type: [integer, "null"]
+        minimum: 1
+        description: "train on a seeded subsample of this many Π_train rows (null: all)"
+      device:
+        type: string
+        pattern: "^(auto|cpu|cuda(:[0-9]+)?)$"
+        description: "torch device: auto (CUDA when present), cpu, cuda, cuda:N"
+      train_together:
+        type: boolean
+        description: "train every DNN cell in one stacked job (fast); each cell stays a target that retrains alone"
   evaluation:
     type: object
     description: error measures of every cell, open-loop flights against the nonlinear model, the paper's figures
@@ -210,22 +235,22 @@ properties:
       flight_duration:
         type: [number, "null"]
         exclusiveMinimum: 0
-        description: "replay only the first seconds of the descent [s] (null: the whole descent)"
+        description: "replay only the first seconds of the descent [s] (null: the whole descent); a multiple of simulation.dt"
       flight_overrun:
         type: number
         minimum: 0
-        description: "after the replayed inputs, hold the last one this long so a slower model can still land [s]"
+        description: "after the replayed inputs, hold the last one this long so a slower model can still land [s]; a multiple of simulation.dt"
       record_hz:
         type: number
         exclusiveMinimum: 0
-        description: "sample rate of the stored flight trajectories [Hz] (metrics use every RK4 step)"
+        description: "sample rate of the stored flight trajectories [Hz] (metrics use every RK4 step); 1/(record_hz·simulation.dt) must be a whole number"
       regions_normalization:
         type: string
         enum: [std, minmax]
         description: normalization of the n_θ̂ = 3 cells drawn in Fig. 5
       regions_methods:
         type: array
-        items: {type: string, enum: [pca, pca-ls, dnn]}
+        items: {type: string, enum: [pca, pca-ls, dnn, dnn-fast, dnn-paper-pca, dnn-paper-es, dnn-fast-pca, dnn-fast-es]}
         uniqueItems: true
         description: "methods drawn in Fig. 5 (those in sweep.methods), one panel each"
       figure_formats:
@@ -234,3 +259,27 @@ properties:
         minItems: 1
         uniqueItems: true
         description: file formats of every figure
+  mlflow:
+    type: object
+    description: "MLflow tracking of the sweep (docs/tracking.md): one experiment, a parent run, one run per cell"
+    additionalProperties: false
+    required: [experiment, tracking_uri, artifacts, sweep_run]
+    properties:
+      experiment:
+        type: string
+        minLength: 1
+        pattern: "^[^'\\\\]+$"
+        description: experiment name (created by rule mlflow_init; every cell run goes there)
+      tracking_uri:
+        type: [string, "null"]
+        minLength: 1
+        description: "tracking store, e.g. http://host:5000 (null: sqlite:///<results>/mlflow.db); env MLFLOW_TRACKING_URI wins"
+      artifacts:
+        type: [string, "null"]
+        minLength: 1
+        description: "artifact folder (relative to results) or URI (null: <results>/mlartifacts, or a tracking server's own root)"
+      sweep_run:
+        type: string
+        minLength: 1
+        pattern: "^[^'\\\\]+$"
+        description: name of the parent run the cell runs belong to (a new name starts a new set of cell runs)

@@ -18,8 +18,11 @@ def pi(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     system = get_system(args.system)
     table = build_pi(system, [Path(p) for p in args.shards], args.samples, args.seed, args.split, args.route)
-    write_pi(Path(args.output), table)
     meta = table.metadata
+    if args.exact and meta["samples"] < args.samples:
+        raise ValueError(f"dataset.pi_{args.split}_samples = {args.samples:,} but the {len(args.shards)} {args.split} shards hold "
+                         f"only {meta['source_rows']:,} samples: lower it to at most {meta['source_rows']:,} or simulate more descents")
+    write_pi(Path(args.output), table)
     print(f"Π {args.split}: {meta['samples']:,} of {meta['source_rows']:,} rows from {len(args.shards)} shards, "
           f"n_theta = {meta['n_theta']}, names hash {meta['names_hash']}, written to {args.output} "
           f"in {time.perf_counter() - start:.1f} s", flush=True)
@@ -35,5 +38,6 @@ def register(subparsers) -> None:
     parser.add_argument("--shards", required=True, nargs="+", help="the split's shard files")
     parser.add_argument("--samples", required=True, type=int, help="rows to draw (all rows if the shards hold fewer)")
     parser.add_argument("--seed", required=True, type=int, help="master seed (the Π draw uses its own stream)")
+    parser.add_argument("--exact", action="store_true", help="fail instead of taking all rows when the shards hold fewer than --samples")
     parser.add_argument("--output", required=True, help="output Parquet path")
     parser.set_defaults(handler=pi)

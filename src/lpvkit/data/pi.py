@@ -20,12 +20,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lpvkit import __version__
-from lpvkit.data.shards import RERUN_HINT, ShardError, decode_metadata, read_shard, read_shard_metadata, write_table
+from lpvkit.data.shards import RERUN_HINT, ShardError, decode_metadata, read_shard, read_shard_metadata, rerun_hint, write_table
 from lpvkit.simulation.seeds import pi_generator
 from lpvkit.systems.base import System
 
 FORMAT = "lpvkit-pi-1"
-PI_RERUN_HINT = "rebuild it: snakemake --cores 2 -R pi_table"
 
 
 def names_hash(names: Sequence[str]) -> str:
@@ -116,18 +115,18 @@ def read_pi(path: Path | str, system: System | None = None, names: Sequence[str]
     """Read a Π table; with ``system`` / ``names`` check the parameter hash and the Γ layout."""
     path = Path(path)
     if not path.is_file():
-        raise ShardError(f"missing Π table {path}: {PI_RERUN_HINT}")
+        raise ShardError(f"missing Π table {path}: {rerun_hint(path)}")
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as error:
-        raise ShardError(f"corrupt Π table {path} ({error}): delete it and {PI_RERUN_HINT}") from error
+        raise ShardError(f"corrupt Π table {path} ({error}): {rerun_hint(path)}") from error
     meta = decode_metadata(table.schema.metadata)
     if meta.get("format") != FORMAT:
-        raise ShardError(f"{path} is not an lpvkit Π table (format {meta.get('format')!r}): {PI_RERUN_HINT}")
+        raise ShardError(f"{path} is not an lpvkit Π table (format {meta.get('format')!r}): {rerun_hint(path)}")
     if system is not None and meta["parameter_hash"] != system.parameter_hash:
         raise ShardError(f"{path} was built for {meta['system']} parameter hash {meta['parameter_hash']}, the current model has "
-                         f"{system.parameter_hash}: {RERUN_HINT}, then {PI_RERUN_HINT}")
+                         f"{system.parameter_hash}: the model parameters changed since; {RERUN_HINT}")
     if names is not None and meta["names_hash"] != names_hash(names):
         raise ShardError(f"{path} has a different Γ layout (names hash {meta['names_hash']}, expected {names_hash(names)}): "
-                         f"{PI_RERUN_HINT}")
+                         f"{rerun_hint(path)}")
     return PiTable(columns={n: table.column(n).to_numpy() for n in table.column_names}, metadata=meta)

@@ -26,12 +26,17 @@ from lpvkit.systems.base import System
 PREFIX = "lpvkit."
 REQUIRED_KEYS = ("format", "system", "parameter_hash", "seed", "split", "descent_id", "dt", "integrator", "version")
 FORMAT = "lpvkit-trajectory-1"
-RERUN_HINT = "rerun the simulation: snakemake --cores 2 -R simulate_descent (or delete results/data/shards and rerun snakemake)"
+RERUN_HINT = "rerun the simulation: snakemake --cores 2 -R simulate_descent (every descent, then what is built from them)"
 WRITE_OPTIONS = {"compression": "zstd", "use_dictionary": False, "use_byte_stream_split": True}
 
 
 class ShardError(ValueError):
     """A shard is missing, unreadable, or does not match the current system: the message names the file."""
+
+
+def rerun_hint(path: Path | str) -> str:
+    """The command that rebuilds one workflow output (and everything computed from it): `snakemake -R <path>`."""
+    return f"rerun: snakemake --cores 2 -R {path} (with the run's --configfile, if any)"
 
 
 def shard_path(results: Path | str, split: str, descent_id: int) -> Path:
@@ -106,11 +111,11 @@ def read_shard_metadata(path: Path | str, system: System | None = None) -> tuple
     """Validated metadata and row count of a shard, without reading its data."""
     path = Path(path)
     if not path.is_file():
-        raise ShardError(f"missing trajectory shard {path}: {RERUN_HINT}")
+        raise ShardError(f"missing trajectory shard {path}: {rerun_hint(path)}")
     try:
         info = pq.read_metadata(path)
     except (OSError, pa.ArrowException) as error:
-        raise ShardError(f"corrupt trajectory shard {path} ({error}): delete it and {RERUN_HINT}") from error
+        raise ShardError(f"corrupt trajectory shard {path} ({error}): {rerun_hint(path)}") from error
     meta = decode_metadata(info.metadata)
     _validate(path, meta, system)
     return meta, info.num_rows
@@ -123,22 +128,22 @@ def read_shard(path: Path | str, system: System | None = None, columns: Sequence
     try:
         table = pq.read_table(path, columns=list(columns) if columns is not None else None)
     except (OSError, pa.ArrowException) as error:
-        raise ShardError(f"corrupt trajectory shard {path} ({error}): delete it and {RERUN_HINT}") from error
+        raise ShardError(f"corrupt trajectory shard {path} ({error}): {rerun_hint(path)}") from error
     if system is not None:
         expected = shard_columns(system, bool(meta.get("wind", False)))
         wanted = expected if columns is None else tuple(columns)
         absent = [c for c in wanted if c not in table.column_names]
         if absent or (columns is None and tuple(table.column_names) != expected):
-            raise ShardError(f"trajectory shard {path} has columns {table.column_names}, expected {list(expected)}: {RERUN_HINT}")
+            raise ShardError(f"trajectory shard {path} has columns {table.column_names}, expected {list(expected)}: {rerun_hint(path)}")
     return Shard(path=path, table=table, metadata=meta)
 
 
 def _validate(path: Path, meta: dict[str, Any], system: System | None) -> None:
     missing = [k for k in REQUIRED_KEYS if k not in meta]
     if missing:
-        raise ShardError(f"{path} is not an lpvkit trajectory shard (metadata lacks {missing}): delete it and {RERUN_HINT}")
+        raise ShardError(f"{path} is not an lpvkit trajectory shard (metadata lacks {missing}): {rerun_hint(path)}")
     if meta["format"] != FORMAT:
-        raise ShardError(f"{path} has format {meta['format']!r}, this lpvkit reads {FORMAT!r}: {RERUN_HINT}")
+        raise ShardError(f"{path} has format {meta['format']!r}, this lpvkit reads {FORMAT!r}: {rerun_hint(path)}")
     if system is None:
         return
     if meta["system"] != system.name:

@@ -37,12 +37,7 @@ def cell_key(directory: Path | str) -> CellKey:
 
 
 def load_cell_model(directory: Path | str) -> "AffineLPV":
-    """Load a cell's model.npz, registering the DNN map kind first when its module is installed."""
-    try:
-        import lpvkit.reduction.dnn  # noqa: F401  (registers the "dnn" scheduling map kind)
-    except ModuleNotFoundError as error:
-        if error.name is None or not "lpvkit.reduction.dnn".startswith(error.name):
-            raise
+    """Load a cell's model.npz (any scheduling-map kind: PCA, DNN, ...)."""
     from lpvkit.reduction.model_io import load_model
 
     return load_model(directory)

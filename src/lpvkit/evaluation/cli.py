@@ -1,4 +1,4 @@
-"""``lpvkit evaluate-cell``, ``fly-reference``, ``fly`` and ``summarize``: the evaluation stage's commands.
+"""``lpvkit evaluate-cell``, ``fly-reference``, ``fly``, ``summarize`` and ``stage-times``: the evaluation stage's commands.
 
 Also runnable as ``python -m lpvkit.evaluation.cli COMMAND ...`` (what the Snakemake rules call, so
 they work whether or not this stage is listed in lpvkit.cli.STAGE_MODULES).
@@ -124,8 +124,21 @@ def summarize(args: argparse.Namespace) -> int:
     return 0
 
 
+def stage_times(args: argparse.Namespace) -> int:
+    """Print (and optionally write) the time and peak memory per workflow stage from the benchmark files."""
+    from lpvkit.evaluation.stages import stage_table_markdown, stage_times as collect
+    from lpvkit.io import atomic_write
+
+    table = stage_table_markdown(collect(args.benchmarks))
+    print(table, end="")
+    if args.markdown:
+        with atomic_write(Path(args.markdown), "w") as handle:
+            handle.write(table)
+    return 0
+
+
 def register(subparsers) -> None:
-    """Add ``evaluate-cell``, ``fly-reference``, ``fly`` and ``summarize`` to the lpvkit command line."""
+    """Add ``evaluate-cell``, ``fly-reference``, ``fly``, ``summarize`` and ``stage-times`` to the lpvkit command line."""
     parser = subparsers.add_parser("evaluate-cell", help="error measures e_Pi, e_xdot (paper eqs. 13-14) of one sweep cell")
     parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
@@ -156,6 +169,11 @@ def register(subparsers) -> None:
     parser.add_argument("--csv", required=True, help="output CSV, e.g. results/summary.csv")
     parser.add_argument("--markdown", help="output markdown, e.g. results/summary.md")
     parser.set_defaults(handler=summarize)
+
+    parser = subparsers.add_parser("stage-times", help="time and peak memory per workflow stage (Snakemake benchmark files)")
+    parser.add_argument("--benchmarks", default="results/benchmarks", help="the workflow's benchmark folder")
+    parser.add_argument("--markdown", help="also write the table to this markdown file")
+    parser.set_defaults(handler=stage_times)
 
 
 def standalone(register_commands: Callable, argv: Sequence[str] | None, prog: str) -> int:

@@ -26,6 +26,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from lpvkit.embedding.codegen import source_digest
 from lpvkit.simulation.descent import PITCH_LIMIT, RATE_LIMIT, SPEED_LIMIT
 from lpvkit.simulation.integrate import combine, stage
 
@@ -49,20 +50,11 @@ def _identity(kernel) -> str:
     return f"{function.__module__}.{function.__qualname__}"
 
 
-def _source_digest() -> str:
-    """Digest of the source files whose compiled code the bound loops inline (numba does not track callees)."""
-    here = Path(__file__).parent
-    digest = hashlib.sha256()
-    for name in _OTHER_SOURCES:
-        digest.update((here / name).read_bytes())
-    return digest.hexdigest()[:12]
-
-
 def bind(template: types.FunctionType, **kernels) -> numba.core.registry.CPUDispatcher:
     """Compile ``template`` with the given compiled kernels as its globals (cached in memory and on disk)."""
     key = (template.__qualname__, tuple(sorted((k, _identity(v)) for k, v in kernels.items())))
     if key not in _BOUND:
-        tag = hashlib.sha256(repr((key, _source_digest())).encode()).hexdigest()[:16]
+        tag = hashlib.sha256(repr((key, source_digest(Path(__file__).parent, _OTHER_SOURCES))).encode()).hexdigest()[:16]
         name = f"{template.__name__}__{tag}"
         namespace = dict(template.__globals__)
         namespace.update(kernels)

@@ -1,7 +1,7 @@
-"""Scheduling-dimension reduction: normalizers, the PCA reducer, and the reduced affine LPV model.
+"""Scheduling-dimension reduction: normalizers, the PCA and DNN reducers, and the reduced affine LPV model.
 
 Names are imported lazily (PEP 562) so that ``lpvkit.reduction.cli`` and the command line stay fast:
-scikit-learn and scipy load only when a reducer or model is used.
+scikit-learn and scipy load only when a reducer or model is used; torch only when a DNN is trained.
 """
 
 from importlib import import_module
@@ -15,6 +15,12 @@ _EXPORTS = {
     "from_pca": "affine",
     "refit_least_squares": "affine",
     "scheduling_map_from_arrays": "affine",
+    "DNNReducer": "dnn",
+    "DNNSchedulingMap": "dnn",
+    "from_dnn": "dnn",
+    "DNNProtocol": "dnn_protocol",
+    "PROTOCOLS": "dnn_protocol",
+    "resolve_protocol": "dnn_protocol",
     "FORMAT_VERSION": "model_io",
     "ModelFormatError": "model_io",
     "load_model": "model_io",

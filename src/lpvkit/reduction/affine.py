@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
+from importlib import import_module
 from typing import Any, ClassVar
 
 import numpy as np
@@ -60,8 +61,14 @@ class SchedulingMap(ABC):
         """Rebuild the map from `to_arrays` output (and the embedding where `needs_embedding`)."""
 
 
+# Kinds defined outside this module, imported on first use so loading a saved model needs no extra import.
+MAP_MODULES: dict[str, str] = {"dnn": "lpvkit.reduction.dnn"}
+
+
 def scheduling_map_from_arrays(kind: str, arrays: Mapping[str, NDArray], embedding: Any = None) -> SchedulingMap:
-    """Rebuild a registered scheduling map of `kind` from its arrays."""
+    """Rebuild a registered scheduling map of `kind` from its arrays (importing its module if known)."""
+    if kind not in SCHEDULING_MAPS and kind in MAP_MODULES:
+        import_module(MAP_MODULES[kind])
     if kind not in SCHEDULING_MAPS:
         raise ValueError(
             f"unknown scheduling map kind {kind!r}: registered kinds are {sorted(SCHEDULING_MAPS)} "

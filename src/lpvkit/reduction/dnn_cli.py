@@ -9,31 +9,26 @@ machine and thread split, see dnn_train).
 Cell names are ``{method}/{norm}/n{n}``: method ``dnn`` trains with --protocol (default: the paper's),
 ``dnn-{preset}`` with that preset of lpvkit.reduction.dnn.PROTOCOLS (``dnn-fast``, ``dnn-paper-pca``,
 ``dnn-paper-es``, ``dnn-fast-pca``, ``dnn-fast-es``), so protocol variants live beside the paper cells.
-Each cell folder ``{out}/{method}/{norm}/n{n}/`` receives, in this order, ``training.json`` (per-epoch
+Each cell folder ``{out}/{method}/{norm}/n{n}/`` receives, in this order, ``request.json`` (what shaped
+the cell), ``training.json`` (per-epoch
 curves, timings, seeds, protocol, data sizes, final losses), ``model.mat`` / ``model.npz``
 (save_model), ``regions.json`` / ``.npz`` / ``.mat`` (lpvkit.regions, on θ̂ of the training and
 validation rows, as reduce-pca writes them) and last ``cell.json`` (the summary evaluate-cell reads;
 its presence marks a complete cell).
 
-Snakemake: either one job for the whole sweep, ``threads: 2`` (the fast way: every cell of a protocol
-in one stack), with all cells' model.npz as outputs, e.g.
-
-    rule train_dnn:
-        input: train=results("data", "pi_train.parquet"), validation=results("data", "pi_validation.parquet")
-        output: [results("sweep", c, f) for c in DNN_CELLS for f in ("model.npz", "cell.json", "training.json")]
-        threads: 2
-        shell: "lpvkit train-dnn --train {input.train} --validation {input.validation} "
-               "--out {RESULTS}/sweep --threads {threads} --cells " + " ".join(DNN_CELLS)
-
-or one job per cell (``--cells dnn/{norm}/n{n}``, same command) when cells should be rebuilt one by
-one or spread over a cluster; the numbers agree either way, only the wall time differs (a cell alone
-uses the hardware far less well than 20 stacked).
+Snakemake (workflow/rules/reduce.smk) uses both ways: one stacked job trains every DNN cell of the
+sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one job per cell moves its
+result into the sweep (``--cells dnn/minmax/n3 --from-stack results/dnn-stack``), which trains the cell
+alone when the stack holds no matching result for it, as when the cell is rerun on its own. Each
+stacked result carries ``request.json`` (protocol, seeds, data files, code version) and is taken only
+if it matches; the numbers agree either way, only the wall time differs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import re
 import time
@@ -45,18 +40,17 @@ import numpy as np
 
 from lpvkit.io import atomic_write
 
+from .cli import CELL_JSON, NORMALIZATIONS, REGION_METHODS
 from .dnn_protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
 
 if TYPE_CHECKING:
     from .dnn import DNNReducer
 
-NORMALIZATIONS = ("std", "minmax")  # = lpvkit.reduction.NORMALIZATION_KINDS (checked in the tests)
 
 CELL_PATTERN = re.compile(r"^(?P<method>dnn(?:-[a-z0-9-]+)?)/(?P<norm>[a-z]+)/n(?P<n>[0-9]+)$")
 DESCENT_COLUMNS = ("descent_id", "descent")
-CELL_JSON = "cell.json"
-REGION_METHODS = ("hypercube", "min-volume", "mvee-axes")
-DEFAULT_CELLS = tuple(f"dnn/{norm}/n{n}" for norm in ("std", "minmax") for n in range(1, 11))
+REQUEST_JSON = "request.json"
+DEFAULT_CELLS = tuple(f"dnn/{norm}/n{n}" for norm in NORMALIZATIONS for n in range(1, 11))
 
 
 def parse_cell(cell: str) -> tuple[str, str, int]:
@@ -223,13 +217,65 @@ def write_regions_and_summary(
         json.dump(_jsonable(summary), handle, indent=2)
 
 
+def file_identity(path: str | Path | None) -> list[Any] | None:
+    """(absolute path, size, mtime in ns) of an input file: changes whenever the file is rewritten."""
+    if path is None:
+        return None
+    stat = os.stat(path)
+    return [str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns]
+
+
+def cell_request(cell: str, protocol: DNNProtocol, args: argparse.Namespace, system: Any) -> dict[str, Any]:
+    """Everything that shapes a trained cell: a stacked result is reused for a cell only if this matches."""
+    from lpvkit import __version__
+
+    return _jsonable(
+        {
+            "cell": cell,
+            "protocol": protocol.to_dict(),
+            "seed": args.seed,
+            "system": system.name,
+            "parameter_hash": system.parameter_hash,
+            "route": args.route,
+            "max_rows": args.max_rows,
+            "regions": sorted(args.regions),
+            "vertices": bool(args.vertices),
+            "region_seed": args.region_seed,
+            "train": file_identity(args.train),
+            "validation": file_identity(args.validation),
+            "lpvkit": __version__,
+        }
+    )
+
+
+def take_from_stack(entry: Path, folder: Path, request: dict[str, Any]) -> bool:
+    """Move a complete cell trained in a stack (``entry``) into its sweep folder if it was trained for ``request``.
+
+    The entry is used once: its files are moved (os.replace, then touched so they are newer than the
+    stack's manifest), cell.json last; a later run of the same cell finds no entry and trains it alone.
+    """
+    request_file = entry / REQUEST_JSON
+    if not (entry / CELL_JSON).is_file() or not request_file.is_file():
+        return False
+    if json.loads(request_file.read_text()) != request:
+        return False
+    folder.mkdir(parents=True, exist_ok=True)
+    names = sorted(p.name for p in entry.iterdir() if p.is_file() and p.name != CELL_JSON) + [CELL_JSON]
+    for name in names:
+        target = folder / name
+        os.replace(entry / name, target)
+        os.utime(target)
+    for folder in (entry, entry.parent, entry.parent.parent):  # {method}/{norm}/n{n}: drop emptied folders
+        try:
+            folder.rmdir()
+        except OSError:
+            break
+    return True
+
+
 def train_dnn(args: argparse.Namespace) -> int:
     """Train the requested cells (stacked per protocol) and write their folders."""
     from lpvkit.systems import get_system
-
-    from .dnn import DNNReducer, from_dnn
-    from .dnn_train import fit_many
-    from .model_io import save_model
 
     cells = list(dict.fromkeys(args.cells or DEFAULT_CELLS))
     parsed = {c: parse_cell(c) for c in cells}
@@ -244,7 +290,31 @@ def train_dnn(args: argparse.Namespace) -> int:
     for cell, (_, _, n) in parsed.items():
         if n > len(names):
             raise ValueError(f"cell {cell}: n = {n} exceeds the {len(names)} scheduling entries")
-    need_descent = any(p.early_stopping for p in protocols.values())
+    out_root = Path(args.out)
+    requests = {cell: cell_request(cell, protocols[cell], args, system) for cell in cells}
+    if args.from_stack:
+        for cell in [c for c in cells if take_from_stack(Path(args.from_stack) / c, out_root / c, requests[c])]:
+            print(f"train-dnn: {cell} taken from the stacked training in {args.from_stack} -> {out_root / cell}", flush=True)
+            cells.remove(cell)
+    if cells:
+        train_cells(args, cells, parsed, protocols, requests, system, embedding)
+    if args.manifest:
+        with atomic_write(Path(args.manifest), "w") as handle:
+            json.dump({"cells": list(requests), "out": str(out_root), "requests": requests}, handle, indent=1)
+    return 0
+
+
+def train_cells(
+    args: argparse.Namespace, cells: list[str], parsed: dict[str, tuple[str, str, int]], protocols: dict[str, DNNProtocol],
+    requests: dict[str, dict[str, Any]], system: Any, embedding: Any,
+) -> None:
+    """Train `cells` (stacked per protocol) and write each cell's folder under args.out."""
+    from .dnn import DNNReducer, from_dnn
+    from .dnn_train import fit_many
+    from .model_io import save_model
+
+    names = tuple(embedding.names)
+    need_descent = any(protocols[c].early_stopping for c in cells)
     t_read = time.perf_counter()
     X, Gamma, descent = load_split(args.train, system, names, need_descent)
     rows = subsample(X.shape[0], args.max_rows, args.seed)
@@ -293,6 +363,9 @@ def train_dnn(args: argparse.Namespace) -> int:
             }
             folder = out_root / cell
             folder.mkdir(parents=True, exist_ok=True)
+            (folder / CELL_JSON).unlink(missing_ok=True)  # the folder is incomplete until cell.json is rewritten
+            with atomic_write(folder / REQUEST_JSON, "w") as handle:
+                json.dump(requests[cell], handle, indent=1)
             with atomic_write(folder / "training.json", "w") as handle:
                 json.dump(training_record(cell, reducer, data, final, arguments), handle, indent=1)
             method = cell.split("/")[0]
@@ -311,7 +384,6 @@ def train_dnn(args: argparse.Namespace) -> int:
             f"{info['threads']} thread(s), {info['workers']} worker(s), device {info['device']}",
             flush=True,
         )
-    return 0
 
 
 def register(subparsers) -> None:
@@ -336,5 +408,8 @@ def register(subparsers) -> None:
                         help="box constructions written as regions.* (none: give the option without values)")
     parser.add_argument("--vertices", action="store_true", help="also export the 2^n vertex systems of every box")
     parser.add_argument("--region-seed", type=int, default=0, help="seed of the hull subsample of the regions")
+    parser.add_argument("--from-stack", default=None, metavar="DIR",
+                        help="take each cell from DIR/{cell} if a stacked run trained it with the same settings (moved, used once)")
+    parser.add_argument("--manifest", default=None, help="write this JSON (cells, settings) once every cell is done")
     parser.add_argument("--verbose", action="store_true", help="print the median losses after every epoch")
     parser.set_defaults(handler=train_dnn)

@@ -165,7 +165,7 @@ def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV
     if version != FORMAT_VERSION:
         raise ModelFormatError(
             f"{path} has model format version {version}, this lpvkit reads version {FORMAT_VERSION}: "
-            f"rerun the cell that wrote {directory} to rewrite it"
+            f"rerun the cell that wrote {directory}: snakemake --cores 2 -R {path} (with the run's --configfile, if any)"
         )
     names = tuple(str(s) for s in arrays["names"])
     entries = tuple(zip(map(str, arrays["entry_matrix"]), map(int, arrays["entry_row"]), map(int, arrays["entry_col"])))
@@ -183,7 +183,7 @@ def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV
         if needs and tuple(embedding.names) != names:
             raise ModelFormatError(
                 f"the embedding of system {system_name!r} no longer has the Γ layout {path} was fitted on "
-                f"(entries or order changed): rerun the cell that wrote {directory}"
+                f"(entries or order changed): rerun the cell that wrote {directory}: snakemake --cores 2 -R {path}"
             )
         smap = scheduling_map_from_arrays(kind, map_arrays, embedding)
     return AffineLPV(

@@ -8,7 +8,6 @@ entirely in compiled code; the output is preallocated.
 
 from __future__ import annotations
 
-import hashlib
 import types
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -17,6 +16,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from lpvkit.embedding.codegen import source_digest
 from lpvkit.systems.base import System
 
 INTEGRATOR = "rk4-fixed-step (ODE4)"
@@ -28,14 +28,6 @@ _BOUND: dict[tuple, numba.core.registry.CPUDispatcher] = {}
 rhs = None  # the system kernel f_point(x, u, w, out); bind_rhs gives each compiled copy its own
 
 
-def _source_digest() -> str:
-    here = Path(__file__).parent
-    digest = hashlib.sha256()
-    for name in _LOOP_SOURCES:
-        digest.update((here / name).read_bytes())
-    return digest.hexdigest()[:12]
-
-
 def bind_rhs(template: types.FunctionType, f_point: numba.core.registry.CPUDispatcher, *, cache: bool = True) -> numba.core.registry.CPUDispatcher:
     """Compile ``template`` (a plain function calling the global ``rhs``) with rhs = ``f_point``.
 
@@ -45,7 +37,7 @@ def bind_rhs(template: types.FunctionType, f_point: numba.core.registry.CPUDispa
     """
     key = (template.__module__, template.__qualname__, f_point.__module__, cache)
     if key not in _BOUND:
-        name = f"{template.__name__}__{f_point.__module__.replace('.', '_')}_{_source_digest()}"
+        name = f"{template.__name__}__{f_point.__module__.replace('.', '_')}_{source_digest(Path(__file__).parent, _LOOP_SOURCES)}"
         namespace = dict(template.__globals__)
         namespace["rhs"] = f_point
         function = types.FunctionType(template.__code__, namespace, name, template.__defaults__, template.__closure__)

@@ -1,0 +1,180 @@
+"""Semantic checks of the workflow config: what the JSON schema cannot express, checked before any job runs.
+
+The schema (workflow/schemas/config.schema.yaml) types every key and bounds each value on its own. What
+depends on several keys or on the model is checked here, so a bad config fails at parse time with one
+message per problem that names the key and its allowed values, instead of failing hours into a run:
+
+- sweep.n at most n_Π, the number of scheduling entries of the configured embedding (asked of lpvkit);
+- sweep.vertices only up to n_θ̂ = 10 (2^n vertex systems per box);
+- evaluation.record_hz, flight_duration and flight_overrun a whole number of RK4 steps of simulation.dt;
+- simulation ranges [low, high] with low <= high (the simulation's own parser);
+- evaluation.flight_descent one of the validation descents;
+- the DNN protocol presets and dnn.settings names and values; dnn.max_rows at most dataset.pi_train_samples;
+- dataset.pi_train_samples at most the training samples available, once the training shards of this
+  config exist (before that the count is unknown).
+
+`check_config` expects a config that already passed the schema (the Snakefile validates first).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
+from lpvkit.reduction.dnn_protocol import resolve_protocol
+from lpvkit.simulation.config import SimulationConfig
+from lpvkit.systems import get_system
+from lpvkit.systems.base import System
+
+# Relative tolerance of "a whole number of steps": config values are decimal, dt multiples are not exact in binary.
+STEP_TOLERANCE = 1e-6
+MAX_VERTEX_N = 10
+
+Config = Mapping[str, Any]
+
+
+class ConfigError(ValueError):
+    """A workflow config that passes the schema but cannot run: the message lists every problem found."""
+
+
+def check_config(config: Config) -> None:
+    """Raise ConfigError naming each offending key and its allowed values; return None when the config can run."""
+    problems = [problem for check in CHECKS for problem in check(config)]
+    if problems:
+        raise ConfigError("invalid workflow config:\n" + "\n".join(f"  - {p}" for p in problems))
+
+
+def scheduling_entries(config: Config) -> int:
+    """n_Π: the number of scheduling entries of the config's system under its embedding route."""
+    return get_system(config["system"]).embedding(config["embedding"]["route"]).n_theta
+
+
+def steps_per(seconds: float, dt: float) -> int | None:
+    """``seconds / dt`` when it is a whole number >= 1 (within STEP_TOLERANCE), else None."""
+    ratio = seconds / dt
+    whole = round(ratio)
+    return whole if whole >= 1 and abs(ratio - whole) <= STEP_TOLERANCE * max(1.0, ratio) else None
+
+
+def available_samples(config: Config, split: str, system: System | None = None) -> int | None:
+    """Rows of the split's shards when every one exists and was simulated with this config, else None (unknown).
+
+    A shard of another seed, other simulation settings or another model is rerun by the workflow, so its row
+    count says nothing about this config; an unreadable shard is reported by the job that reads it.
+    """
+    system = system or get_system(config["system"])
+    simulation = json.loads(json.dumps(SimulationConfig.from_mapping(_descent_settings(config)).to_dict()))
+    total = 0
+    for descent in range(config["simulation"][f"{split}_descents"]):
+        path = shard_path(config["results"], split, descent)
+        if not path.is_file():
+            return None
+        try:
+            meta, rows = read_shard_metadata(path, system)
+        except ShardError:
+            return None
+        if meta["seed"] != config["seed"] or meta.get("simulation") != simulation:
+            return None
+        total += rows
+    return total
+
+
+def _descent_settings(config: Config) -> dict[str, Any]:
+    """The simulation section without the descent counts (what SimulationConfig describes)."""
+    return {k: v for k, v in config["simulation"].items() if not k.endswith("_descents")}
+
+
+def _simulation(config: Config) -> Iterator[str]:
+    """The simulation section parses (ranges are [low, high] with low <= high)."""
+    try:
+        SimulationConfig.from_mapping(_descent_settings(config))
+    except ValueError as error:
+        yield f"{error} (allowed: low <= high)" if "range" in str(error) else str(error)
+
+
+def _whole_steps(config: Config) -> Iterator[str]:
+    """Every sampled or replayed time span is a whole number of RK4 steps of simulation.dt."""
+    dt = config["simulation"]["dt"]
+    evaluation = config["evaluation"]
+    hz = evaluation["record_hz"]
+    if steps_per(1.0 / hz, dt) is None:
+        below = max(1, math.floor(1.0 / (hz * dt)))
+        nearest = sorted({below, below + 1})
+        options = " or ".join(f"{1.0 / (k * dt):.6g} Hz (k = {k})" for k in nearest)
+        yield (f"evaluation.record_hz = {hz}: 1/(record_hz·dt) must be a whole number of RK4 steps per record "
+               f"(simulation.dt = {dt} s); allowed: 1/(k·dt) for k = 1, 2, ... (at most {1.0 / dt:.6g} Hz), nearest {options}")
+    for key in ("flight_duration", "flight_overrun"):
+        seconds = evaluation[key]
+        if seconds is None or seconds == 0:
+            continue
+        if steps_per(seconds, dt) is None:
+            yield (f"evaluation.{key} = {seconds} s is not a whole number of RK4 steps of simulation.dt = {dt} s; "
+                   f"allowed: multiples of dt, nearest {_nearest_multiples(seconds, dt)}")
+
+
+def _nearest_multiples(seconds: float, dt: float) -> str:
+    """The two multiples of dt around ``seconds``, as text."""
+    below = max(1, math.floor(seconds / dt))
+    return " or ".join(f"{k * dt:.6g} s" for k in sorted({below, below + 1}))
+
+
+def _scheduling_dimension(config: Config) -> Iterator[str]:
+    """1 <= n_θ̂ <= n_Π for every sweep cell, and vertex export only up to n_θ̂ = 10."""
+    n_pi = scheduling_entries(config)
+    ns = config["sweep"]["n"]
+    bad = [n for n in ns if not 1 <= n <= n_pi]
+    if bad:
+        yield (f"sweep.n = {ns}: {bad} outside 1..{n_pi}; allowed: integers 1..{n_pi} (n_Π = {n_pi} scheduling entries of "
+               f"the {config['system']} embedding, route {config['embedding']['route']})")
+    large = [n for n in ns if n > MAX_VERTEX_N]
+    if config["sweep"]["vertices"] and large:
+        yield (f"sweep.vertices = true with sweep.n {large} > {MAX_VERTEX_N}: 2^n vertex systems per box; allowed: "
+               f"vertices false, or every sweep.n <= {MAX_VERTEX_N}")
+
+
+def _flight_descent(config: Config) -> Iterator[str]:
+    """The flown validation descent exists."""
+    descent = config["evaluation"]["flight_descent"]
+    count = config["simulation"]["validation_descents"]
+    if descent >= count:
+        yield (f"evaluation.flight_descent = {descent} is not a validation descent; allowed: 0..{count - 1} "
+               f"(simulation.validation_descents = {count})")
+
+
+def _dnn(config: Config) -> Iterator[str]:
+    """Every DNN protocol the sweep trains resolves with dnn.settings; dnn.max_rows fits in Π_train."""
+    dnn = config["dnn"]
+    presets = dict.fromkeys([dnn["protocol"], *(m[len("dnn-"):] for m in config["sweep"]["methods"] if m.startswith("dnn-"))])
+    for preset in presets:
+        try:
+            resolve_protocol(preset, **dnn["settings"])
+        except (ValueError, TypeError) as error:
+            yield f"dnn.settings = {dnn['settings']} with protocol {preset!r}: {error}"
+    rows, samples = dnn["max_rows"], config["dataset"]["pi_train_samples"]
+    if rows is not None and rows > samples:
+        yield (f"dnn.max_rows = {rows} is more than the {samples} rows of Π_train (dataset.pi_train_samples); "
+               f"allowed: null (all rows) or 1..{samples}")
+
+
+def _train_samples(config: Config) -> Iterator[str]:
+    """N = dataset.pi_train_samples is at most the training samples, checked once the training shards exist."""
+    samples = config["dataset"]["pi_train_samples"]
+    try:
+        available = available_samples(config, "train")
+    except ValueError:
+        return  # an unparsable simulation section is reported by _simulation
+    if available is not None and samples > available:
+        yield (f"dataset.pi_train_samples = {samples} is more than the {available} samples of the "
+               f"{config['simulation']['train_descents']} training descents under {Path(config['results']) / 'data' / 'shards'}; "
+               f"allowed: 1..{available}, or more simulation.train_descents")
+
+
+CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
+    _simulation, _whole_steps, _scheduling_dimension, _flight_descent, _dnn, _train_samples,
+)
+
+__all__ = ["CHECKS", "ConfigError", "available_samples", "check_config", "scheduling_entries", "steps_per"]

@@ -1,0 +1,186 @@
+"""``lpvkit track-init``, ``track-dataset``, ``track-cell``, ``track-sweep`` and ``compare``: MLflow tracking.
+
+The first four are what workflow/rules/track.smk runs (in that order); ``compare`` prints the sweep's
+comparison table from MLflow for people in a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+from .compare import FORMATS
+
+DEFAULT_STORE = "results/mlflow/experiment.json"
+
+
+@contextlib.contextmanager
+def terminate_as_exit() -> Iterator[list[int]]:
+    """Turn SIGTERM (what Snakemake sends on Ctrl-C or a cancelled job) into SystemExit, so cleanup runs.
+
+    Yields the list of signals received: Python ignores an exception raised while it runs a destructor
+    or weakref callback, so a signal that lands there does not stop the block, and the caller must
+    check the list after it.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        received.append(signum)
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _json_argument(text: str | None, option: str) -> dict | None:
+    """A JSON object given on the command line (None when not given)."""
+    if text is None:
+        return None
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{option} is not valid JSON: {error}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{option} must be a JSON object")
+    return value
+
+
+def track_init(args: argparse.Namespace) -> int:
+    """Create the store, the experiment and the sweep run; write experiment.json."""
+    from .store import artifact_location, init_store, resolve_tracking_uri
+
+    uri = resolve_tracking_uri(args.tracking_uri, args.results)
+    location = artifact_location(uri, args.artifacts, args.results)
+    info = init_store(uri, args.experiment, args.sweep_run, location)
+    info.write(args.output)
+    print(f"experiment {info.experiment_name!r} (id {info.experiment_id}) in {info.tracking_uri}, artifacts "
+          f"{info.artifact_location}; sweep run {info.sweep_run_id} -> {args.output}")
+    return 0
+
+
+def track_dataset(args: argparse.Namespace) -> int:
+    """Write dataset.json: the digests of the Π tables."""
+    from .dataset import write_dataset_record
+
+    record = write_dataset_record({"pi_train": args.pi_train, "pi_validation": args.pi_validation}, args.output)
+    print(f"data set {record['hash']}: " + ", ".join(f"{n} {t['sha256'][:12]}" for n, t in record["tables"].items())
+          + f" -> {args.output}")
+    return 0
+
+
+def track_cell(args: argparse.Namespace) -> int:
+    """Log one cell as its MLflow run (replacing its previous run); write mlflow_run.json."""
+    from lpvkit.evaluation.records import read_json
+
+    from .cell import log_cell
+    from .store import StoreInfo, absolute_uri
+
+    store = StoreInfo.read(args.store)
+    if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
+        raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
+    dataset = read_json(args.dataset) if args.dataset else None
+    with terminate_as_exit() as received:
+        run = log_cell(store, args.cell, _json_argument(args.settings, "--settings"), dataset, args.pi_validation)
+    if received:  # the signal was swallowed: the run finished and replaced the older ones, but stop as asked
+        print(f"{run.cell}: terminated after run {run.run_id} had finished; {args.output or 'mlflow_run.json'} not written",
+              file=sys.stderr)
+        return 128 + received[0]
+    output = Path(args.output) if args.output else Path(args.cell) / "mlflow_run.json"
+    run.write(output)
+    replaced = f", replaced {len(run.replaced_runs)} older run(s)" if run.replaced_runs else ""
+    print(f"{run.cell}: run {run.run_id} in experiment {run.experiment_id}, model {run.model_uri} ({run.model_flavor})"
+          f"{replaced}; {run.seconds:.2f} s -> {output}")
+    return 0
+
+
+def track_sweep(args: argparse.Namespace) -> int:
+    """Log the summary, figures and config into the sweep run; write sweep.json."""
+    from lpvkit.evaluation.records import write_json
+
+    from .store import StoreInfo
+    from .sweep import log_sweep
+
+    store = StoreInfo.read(args.store)
+    record = log_sweep(store, args.summary, args.figures, _json_argument(args.config, "--config"), args.runs)
+    write_json(args.output, record)
+    print(f"sweep run {record['run_id']}: {len(record['artifacts'])} artifacts, {len(record['cells'])} cell runs -> {args.output}")
+    return 0
+
+
+def compare(args: argparse.Namespace) -> int:
+    """Print the comparison table of the sweep's cells from MLflow."""
+    from .compare import comparison
+    from .store import StoreInfo, find_store, resolve_tracking_uri
+
+    if args.experiment:
+        store = find_store(resolve_tracking_uri(args.tracking_uri, args.results), args.experiment, args.sweep_run)
+    else:
+        store = StoreInfo.read(args.store)
+    print(comparison(store, args.format, args.columns), end="")
+    return 0
+
+
+def add_store_argument(parser: argparse.ArgumentParser) -> None:
+    """The --store option of the commands that log to, or read from, an initialised store."""
+    parser.add_argument("--store", default=DEFAULT_STORE, help="experiment.json from track-init")
+
+
+def register(subparsers) -> None:
+    """Add the tracking commands to the lpvkit command line."""
+    parser = subparsers.add_parser("track-init", help="create the MLflow store, the sweep's experiment and its parent run")
+    parser.add_argument("--results", required=True, help="results folder (default store: sqlite:///RESULTS/mlflow.db)")
+    parser.add_argument("--tracking-uri", default=None, help="tracking URI (env MLFLOW_TRACKING_URI wins)")
+    parser.add_argument("--experiment", required=True, help="experiment name")
+    parser.add_argument("--sweep-run", default="sweep", help="name of the parent run of the cell runs")
+    parser.add_argument("--artifacts", default=None,
+                        help="artifact folder (relative to RESULTS) or URI; default RESULTS/mlartifacts, or the server's")
+    parser.add_argument("--output", default=DEFAULT_STORE, help="experiment.json the logging jobs read")
+    parser.set_defaults(handler=track_init)
+
+    parser = subparsers.add_parser("track-dataset", help="digest of the Π tables (dataset.json) for the cell runs")
+    parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
+    parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
+    parser.add_argument("--output", required=True, help="dataset.json")
+    parser.set_defaults(handler=track_dataset)
+
+    parser = subparsers.add_parser("track-cell", help="log one sweep cell as its MLflow run (replaces its previous run)")
+    add_store_argument(parser)
+    parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
+    parser.add_argument("--settings", default=None, help="JSON of the config values that shaped the cell (config.* params)")
+    parser.add_argument("--dataset", default=None, help="dataset.json from track-dataset")
+    parser.add_argument("--pi-validation", default=None, help="validation Π table: the model's input example (else no MLflow model)")
+    parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
+    parser.add_argument("--output", default=None, help="run record (default: CELL/mlflow_run.json)")
+    parser.set_defaults(handler=track_cell)
+
+    parser = subparsers.add_parser("track-sweep", help="log the summary, figures and config into the sweep's parent run")
+    add_store_argument(parser)
+    parser.add_argument("--summary", nargs="+", required=True, help="summary.csv and summary.md")
+    parser.add_argument("--figures", nargs="*", default=[], help="figure files")
+    parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json (checked against the store)")
+    parser.add_argument("--config", default=None, help="the workflow config as JSON (logged as config.json)")
+    parser.add_argument("--output", required=True, help="sweep.json")
+    parser.set_defaults(handler=track_sweep)
+
+    parser = subparsers.add_parser("compare", help="the sweep's comparison table from MLflow (columns of summary.csv)")
+    add_store_argument(parser)
+    parser.add_argument("--experiment", default=None, help="look the experiment up by name instead (e.g. on a tracking server)")
+    parser.add_argument("--tracking-uri", default=None, help="with --experiment: the store (env MLFLOW_TRACKING_URI wins)")
+    parser.add_argument("--results", default="results", help="with --experiment: results folder of the default store")
+    parser.add_argument("--sweep-run", default="sweep", help="with --experiment: name of the sweep run")
+    parser.add_argument("--format", default="table", choices=FORMATS, help="table (aligned), csv (as summary.csv), markdown")
+    parser.add_argument("--columns", nargs="+", default=None, metavar="COLUMN",
+                        help="summary columns to show, e.g. max_e_xdot fit_s (default: every column)")
+    parser.set_defaults(handler=compare)

@@ -1,0 +1,90 @@
+"""The sweep's comparison table read back from MLflow (`lpvkit compare`): the columns of results/summary.csv.
+
+One row per cell: its newest FINISHED active run under the sweep run (the logging keeps one; a run left
+RUNNING by a killed job is not counted). Each summary column is the run's metric of that name (the
+integer columns back as integers) or else its tag of that name (method, normalization, flight_status),
+so `--format csv` gives the same text as summary.csv for the same cell files.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+from .store import KIND_TAG, PARENT_TAG, StoreInfo, fluent_uri
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+# Summary columns that hold integers (MLflow keeps every metric as a float).
+INTEGER_COLUMNS = ("n", "n_samples", "numerical_rank", "n_theta")
+FORMATS = ("table", "csv", "markdown")
+KEY_COLUMNS = ("method", "normalization", "n")
+
+
+def finished_cell_runs(store: StoreInfo) -> pd.DataFrame:
+    """The newest FINISHED active run of every cell under the sweep run, as mlflow.search_runs gives it."""
+    import mlflow
+
+    with fluent_uri(store.tracking_uri):
+        frame = mlflow.search_runs(
+            experiment_ids=[store.experiment_id],
+            filter_string=f"tags.`{KIND_TAG}` = 'cell' and tags.`{PARENT_TAG}` = '{store.sweep_run_id}' "
+            "and attributes.status = 'FINISHED'",
+            order_by=["attributes.start_time DESC"],
+        )
+    return frame.drop_duplicates("tags.cell", keep="first") if len(frame) else frame
+
+
+def _value(run: pd.Series, column: str) -> Any:
+    """A summary column's value from a run: its metric, else its tag, else None."""
+    metric = run.get(f"metrics.{column}")
+    if metric is not None and not math.isnan(metric):
+        return int(metric) if column in INTEGER_COLUMNS else float(metric)
+    tag = run.get(f"tags.{column}")
+    return tag if isinstance(tag, str) else None
+
+
+def summary_rows_from_runs(frame: pd.DataFrame, columns: Sequence[str]) -> list[dict[str, Any]]:
+    """Summary rows (the given columns, which include method, normalization and n) from cell runs, sorted as summary.csv."""
+    rows = [{column: _value(run, column) for column in columns} for _, run in frame.iterrows()]
+    return sorted(rows, key=lambda r: (r["method"], r["normalization"], r["n"]))
+
+
+def _short(value: Any) -> str:
+    """A value for the terminal: 4 significant digits, empty when missing."""
+    if value is None:
+        return ""
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def text_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
+    """Rows as an aligned plain-text table (columns that are empty in every row are left out)."""
+    shown = [c for c in columns if any(r.get(c) is not None for r in rows)] or list(columns[:3])
+    cells = [shown] + [[_short(r.get(c)) for c in shown] for r in rows]
+    widths = [max(len(line[k]) for line in cells) for k in range(len(shown))]
+    return "\n".join("  ".join(text.rjust(width) for text, width in zip(line, widths)).rstrip() for line in cells) + "\n"
+
+
+def comparison(store: StoreInfo, output_format: str = "table", columns: Sequence[str] | None = None) -> str:
+    """The comparison table of the sweep's cells as text: table (aligned), csv (as summary.csv) or markdown.
+
+    `columns`: summary columns to show after the cell's method, normalization and n (default: all).
+    """
+    from lpvkit.evaluation.summary import COLUMNS, to_csv, to_markdown
+
+    if output_format not in FORMATS:
+        raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {output_format!r}")
+    unknown = [c for c in columns or () if c not in COLUMNS]
+    if unknown:
+        raise ValueError(f"unknown columns {', '.join(unknown)}; the summary columns are {', '.join(COLUMNS)}")
+    chosen = list(dict.fromkeys([*KEY_COLUMNS, *columns])) if columns else list(COLUMNS)
+    rows = summary_rows_from_runs(finished_cell_runs(store), chosen)
+    if not rows:
+        raise ValueError(f"no finished cell runs under the sweep run {store.sweep_run_id} of {store.experiment_name!r}")
+    if output_format == "csv":
+        return to_csv(rows, chosen)
+    if output_format == "markdown":
+        return to_markdown(rows, chosen)
+    return text_table(rows, chosen)

@@ -1,0 +1,185 @@
+"""The tracking store: which URI, and the one init step that creates the store, experiment and parent run.
+
+Two races of MLflow 3 (docs: /work/shared/design/workflow.md) decide the shape of this module: several
+processes creating a fresh sqlite store at once crash in the schema migration, and two processes
+creating the same experiment at once can send a run to the Default experiment. So `init_store` runs
+once (Snakemake rule ``mlflow_init``) before every logging job; it writes `experiment.json`
+(`StoreInfo`), and the logging jobs only read it and log to the experiment id it names.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+from urllib.parse import urlparse
+
+from lpvkit.evaluation.records import read_json, write_json
+
+if TYPE_CHECKING:
+    from mlflow import MlflowClient
+    from mlflow.entities import Run
+
+ENV_URI = "MLFLOW_TRACKING_URI"
+DEFAULT_DB = "mlflow.db"
+DEFAULT_ARTIFACTS = "mlartifacts"
+REMOTE_SCHEMES = ("http", "https", "databricks")
+KIND_TAG = "lpvkit.kind"
+SWEEP_TAG = "lpvkit.sweep"
+PARENT_TAG = "mlflow.parentRunId"
+
+
+@dataclass(frozen=True)
+class StoreInfo:
+    """What a logging job needs to find its experiment and parent run (the content of experiment.json)."""
+
+    tracking_uri: str
+    experiment_id: str
+    experiment_name: str
+    artifact_location: str
+    sweep_run_id: str
+    sweep_name: str
+
+    def write(self, path: Path | str) -> Path:
+        """Write the info as JSON, atomically."""
+        return write_json(path, asdict(self))
+
+    @classmethod
+    def read(cls, path: Path | str) -> StoreInfo:
+        """Read experiment.json; the env MLFLOW_TRACKING_URI, when set, must name the same store."""
+        info = cls(**read_json(path))
+        env = os.environ.get(ENV_URI)
+        if env and absolute_uri(env) != info.tracking_uri:
+            raise ValueError(
+                f"{path} was written for the store {info.tracking_uri}, but {ENV_URI} is {env}: rerun track-init "
+                f"(snakemake -R {path}) to create the experiment in that store"
+            )
+        return info
+
+
+def resolve_tracking_uri(configured: str | None, results: Path | str) -> str:
+    """The tracking URI: env MLFLOW_TRACKING_URI, else the configured one, else sqlite:///<results>/mlflow.db."""
+    return os.environ.get(ENV_URI) or configured or f"sqlite:///{Path(results) / DEFAULT_DB}"
+
+
+def is_remote(uri: str) -> bool:
+    """Whether the URI names a tracking server (which then also chooses where artifacts go)."""
+    return urlparse(uri).scheme in REMOTE_SCHEMES
+
+
+def absolute_uri(uri: str) -> str:
+    """The URI with a relative sqlite path made absolute, so it names the same store from any folder."""
+    prefix = "sqlite:///"
+    if uri.startswith(prefix) and not uri.startswith(prefix + "/") and uri[len(prefix):] != ":memory:":
+        return prefix + str(Path(uri[len(prefix):]).resolve())
+    return uri
+
+
+def artifact_location(uri: str, configured: str | None, results: Path | str) -> str | None:
+    """Where the experiment keeps artifacts: the configured folder or URI, else <results>/mlartifacts.
+
+    A relative folder is relative to the results folder. For a tracking server without a configured
+    location this is None: the server's own artifact root.
+    """
+    if configured and "://" in configured:
+        return configured
+    if configured:
+        folder = Path(configured)
+        return (folder if folder.is_absolute() else Path(results) / folder).resolve().as_uri()
+    return None if is_remote(uri) else (Path(results) / DEFAULT_ARTIFACTS).resolve().as_uri()
+
+
+def client(uri: str) -> MlflowClient:
+    """An MlflowClient on the store (imported here: mlflow takes seconds to import)."""
+    from mlflow import MlflowClient
+
+    return MlflowClient(tracking_uri=uri)
+
+
+@contextlib.contextmanager
+def fluent_uri(uri: str) -> Iterator[None]:
+    """Point MLflow's fluent API (mlflow.start_run, log_model, search_runs) at `uri` for the block.
+
+    mlflow.set_tracking_uri also sets MLFLOW_TRACKING_URI in the process environment; both are put back
+    afterwards, so logging one store never redirects a later lookup (or a child process) in this process.
+    """
+    import mlflow
+
+    saved_env = os.environ.get(ENV_URI)
+    previous = mlflow.get_tracking_uri() if mlflow.is_tracking_uri_set() else None
+    mlflow.set_tracking_uri(uri)
+    try:
+        yield
+    finally:
+        mlflow.set_tracking_uri(previous)
+        if saved_env is None:
+            os.environ.pop(ENV_URI, None)
+        else:
+            os.environ[ENV_URI] = saved_env
+
+
+def _experiment_id(mlflow_client: MlflowClient, name: str, location: str | None) -> str:
+    """The id of the experiment `name`, created (or restored from deleted) when needed."""
+    from mlflow.entities import LifecycleStage
+
+    experiment = mlflow_client.get_experiment_by_name(name)
+    if experiment is None:
+        return mlflow_client.create_experiment(name, artifact_location=location, tags={KIND_TAG: "sweep-experiment"})
+    if experiment.lifecycle_stage == LifecycleStage.DELETED:
+        mlflow_client.restore_experiment(experiment.experiment_id)
+    return experiment.experiment_id
+
+
+def sweep_runs(mlflow_client: MlflowClient, experiment_id: str, sweep_name: str) -> list[Run]:
+    """The active parent runs named `sweep_name` in the experiment, oldest first."""
+    found = mlflow_client.search_runs(
+        [experiment_id],
+        f"tags.`{KIND_TAG}` = 'sweep' and tags.`{SWEEP_TAG}` = '{quoted(sweep_name)}'",
+        order_by=["attributes.start_time ASC"],
+    )
+    return list(found)
+
+
+def quoted(value: str) -> str:
+    """A value checked to be safe inside a single-quoted MLflow filter string."""
+    if "'" in value or "\\" in value:
+        raise ValueError(f"{value!r}: quotes and backslashes are not allowed in experiment, sweep or cell names")
+    return value
+
+
+def find_store(uri: str, experiment: str, sweep_name: str) -> StoreInfo:
+    """Look up (never create) the experiment and its sweep run, e.g. on a shared tracking server."""
+    uri = absolute_uri(uri)
+    mlflow_client = client(uri)
+    found = mlflow_client.get_experiment_by_name(quoted(experiment))
+    if found is None:
+        raise ValueError(f"no experiment {experiment!r} in the store {uri}")
+    runs = sweep_runs(mlflow_client, found.experiment_id, sweep_name)
+    if not runs:
+        raise ValueError(f"no sweep run {sweep_name!r} in the experiment {experiment!r} of {uri}")
+    return StoreInfo(uri, found.experiment_id, experiment, found.artifact_location, runs[0].info.run_id, sweep_name)
+
+
+def init_store(uri: str, experiment: str, sweep_name: str, location: str | None, tags: dict[str, Any] | None = None) -> StoreInfo:
+    """Create (or find) the store, the experiment and its parent sweep run; idempotent.
+
+    The parent run is created FINISHED: cell runs point at it with mlflow.parentRunId and the sweep's
+    artifacts are added later (`lpvkit.tracking.sweep`); MLflow accepts both on a finished run.
+    """
+    uri = absolute_uri(uri)
+    if not experiment.strip() or not sweep_name.strip():
+        raise ValueError("the experiment and the sweep run need non-empty names")
+    mlflow_client = client(uri)
+    experiment_id = _experiment_id(mlflow_client, quoted(experiment), location)
+    existing = sweep_runs(mlflow_client, experiment_id, sweep_name)
+    if existing:
+        run_id = existing[0].info.run_id
+    else:
+        run_tags = {KIND_TAG: "sweep", SWEEP_TAG: sweep_name, **{k: str(v) for k, v in (tags or {}).items()}}
+        run_id = mlflow_client.create_run(experiment_id, tags=run_tags, run_name=sweep_name).info.run_id
+        mlflow_client.set_terminated(run_id, "FINISHED")
+    actual = mlflow_client.get_experiment(experiment_id).artifact_location
+    return StoreInfo(uri, experiment_id, experiment, actual, run_id, sweep_name)

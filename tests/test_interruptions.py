@@ -1,0 +1,67 @@
+"""A workflow killed mid-run leaves no output that a later run takes as valid; `snakemake` then completes it.
+
+The small smoke run is started in its own process group and killed twice: gracefully (SIGTERM, then
+SIGKILL after 10 s) once the first descent has finished while the others are still being simulated, and hard
+(SIGTERM and SIGKILL at once, so Snakemake cannot clean up) once a PCA cell is being fitted. After each
+kill every output present must read back as valid; a plain rerun (the default profile sets
+rerun-incomplete) must finish, and its results must equal a clean run's. About 1.5 min on two cores.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import run_snakemake
+from lpvkit.data.pi import read_pi
+from lpvkit.data.shards import read_shard
+from lpvkit.reduction.model_io import load_model
+from lpvkit.systems import gprv
+from workflow_runs import CELLS, assert_same_results, interrupt, small_config, start_snakemake, targets, wait_for
+
+pytestmark = pytest.mark.slow
+
+
+def assert_outputs_valid(results: Path) -> None:
+    """Every shard, Π table and model present reads back completely (none is half-written)."""
+    system = gprv.system()
+    for shard in (results / "data" / "shards").rglob("traj-*.parquet"):
+        read_shard(shard, system)
+    for table in (results / "data").glob("pi_*.parquet"):
+        read_pi(table, system, system.embedding().names)
+    for model in (results / "sweep").rglob("model.npz"):
+        load_model(model.parent)
+
+
+def test_killed_workflow_completes_to_a_clean_runs_results(tmp_path):
+    """Kill while writing shards, kill while fitting a cell, rerun: the same results as an uninterrupted run."""
+    clean_dir, killed_dir = tmp_path / "clean", tmp_path / "killed"
+    clean_dir.mkdir()
+    killed_dir.mkdir()
+    clean = run_snakemake(small_config(clean_dir), *targets(clean_dir / "results"))
+    assert clean.returncode == 0, clean.stderr[-4000:]
+
+    results = killed_dir / "results"
+    configfile = small_config(killed_dir)
+    shards = results / "data" / "shards"
+    log = killed_dir / "first.log"
+    first = start_snakemake(configfile, *targets(results), log=log)
+    # Wait for a finished job, not a file: Snakemake deletes the output of a job it kills, even a complete one.
+    wait_for(lambda: "Finished jobid" in log.read_text(), first, 300, "first finished descent")
+    interrupt(first, grace=10)
+    written = sorted(shards.rglob("traj-*.parquet"))
+    assert 1 <= len(written) < 3, f"the kill did not land while shards were being written: {written}"
+    assert not (results / "data" / "pi_train.parquet").exists()
+    assert_outputs_valid(results)
+
+    fitting = results / "logs" / "sweep" / f"{CELLS[0]}.log"  # created when the cell's job starts
+    second = start_snakemake(configfile, *targets(results), log=killed_dir / "second.log")
+    wait_for(fitting.exists, second, 300, f"fit of {CELLS[0]}")
+    interrupt(second, grace=0)
+    assert not all((results / "sweep" / cell / "model.npz").exists() for cell in CELLS), "the kill came too late"
+    assert_outputs_valid(results)
+
+    rerun = run_snakemake(configfile, *targets(results))
+    assert rerun.returncode == 0, rerun.stderr[-4000:]
+    assert_same_results(clean_dir / "results", results)

@@ -1,0 +1,339 @@
+"""MLflow tracking (lpvkit.tracking) on a real sqlite store: init, cell runs and their replacement, models, compare.
+
+The cells are the shared smoke workflow's (read-only); every test logs into a store of its own module
+and, where it needs isolation, under a sweep run (parent run) of its own.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+import lpvkit
+from lpvkit.evaluation.cells import load_cell_model
+from lpvkit.evaluation.records import read_json
+from lpvkit.evaluation.summary import cell_row, summary_rows, to_csv
+from lpvkit.reduction.dnn import DNNSchedulingMap
+from lpvkit.tracking.cell import active_cell_runs, log_cell
+from lpvkit.tracking.compare import INTEGER_COLUMNS, comparison
+from lpvkit.tracking.dataset import dataset_record
+from lpvkit.tracking.models import input_columns
+from lpvkit.tracking.record import metric_name, read_cell
+from lpvkit.tracking.settings import cell_settings
+from lpvkit.tracking.store import (
+    ENV_URI,
+    StoreInfo,
+    absolute_uri,
+    artifact_location,
+    client,
+    fluent_uri,
+    init_store,
+    resolve_tracking_uri,
+    sweep_runs,
+)
+
+PCA_CELL, LS_CELL, DNN_CELL = "pca/minmax/n3", "pca-ls/std/n1", "dnn/minmax/n3"
+CELLS = (PCA_CELL, LS_CELL, DNN_CELL)
+
+
+@pytest.fixture(scope="module")
+def smoke(smoke_run):
+    """(results folder, workflow config) of the shared smoke run."""
+    results, configfile = smoke_run
+    return results, yaml.safe_load(Path(configfile).read_text())
+
+
+@pytest.fixture(scope="module")
+def dataset(smoke):
+    results, _ = smoke
+    return dataset_record({"pi_train": results / "data" / "pi_train.parquet", "pi_validation": results / "data" / "pi_validation.parquet"})
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory) -> StoreInfo:
+    """A fresh sqlite store with the experiment "tests" and the sweep run "main"."""
+    root = tmp_path_factory.mktemp("mlflow")
+    uri = f"sqlite:///{root / 'mlflow.db'}"
+    return init_store(uri, "tests", "main", artifact_location(uri, None, root))
+
+
+def other_sweep(store: StoreInfo, name: str) -> StoreInfo:
+    """The same experiment with a sweep run of its own (cell runs are replaced per sweep run)."""
+    return init_store(store.tracking_uri, store.experiment_name, name, None)
+
+
+def settings_of(config: dict, cell: str) -> dict:
+    method, _, n = cell.split("/")
+    return cell_settings(config, method, int(n[1:]) in config["evaluation"]["flight_n"])
+
+
+def log(store: StoreInfo, smoke, dataset, cell: str, pi_validation: Path | None = None):
+    """Log a smoke cell with its settings, data-set digest and model (input example from the validation Π)."""
+    results, config = smoke
+    pi_validation = pi_validation or results / "data" / "pi_validation.parquet"
+    return log_cell(store, results / "sweep" / cell, settings_of(config, cell), dataset, pi_validation)
+
+
+@pytest.fixture(scope="module")
+def logged(store, smoke, dataset):
+    """The three cells logged once under the "main" sweep run: cell → CellRun."""
+    return {cell: log(store, smoke, dataset, cell) for cell in CELLS}
+
+
+@pytest.fixture(scope="module")
+def validation_rows(smoke):
+    """The first 500 [x u] rows of the smoke validation Π table, as a DataFrame."""
+    results, _ = smoke
+    table = pq.read_table(results / "data" / "pi_validation.parquet", columns=input_columns("gprv"))
+    return table.slice(0, 500).to_pandas()
+
+
+def test_tracking_uri_env_wins_then_config_then_results_default(monkeypatch, tmp_path):
+    monkeypatch.delenv(ENV_URI, raising=False)
+    assert resolve_tracking_uri(None, "results") == "sqlite:///results/mlflow.db"
+    assert resolve_tracking_uri("http://host:5000", "results") == "http://host:5000"
+    monkeypatch.setenv(ENV_URI, "sqlite:////shared/mlflow.db")
+    assert resolve_tracking_uri("http://host:5000", "results") == "sqlite:////shared/mlflow.db"
+    monkeypatch.chdir(tmp_path)
+    assert absolute_uri("sqlite:///results/mlflow.db") == f"sqlite:///{tmp_path / 'results' / 'mlflow.db'}"
+    assert artifact_location("sqlite:///r/mlflow.db", None, "r") == (tmp_path / "r" / "mlartifacts").as_uri()
+    assert artifact_location("http://host:5000", None, "r") is None  # the server's artifact root
+    assert artifact_location("http://host:5000", "s3://bucket/lpvkit", "r") == "s3://bucket/lpvkit"
+
+
+def test_init_store_is_idempotent(store, tmp_path, monkeypatch):
+    again = init_store(store.tracking_uri, "tests", "main", None)
+    assert again == store
+    mlflow_client = client(store.tracking_uri)
+    assert [r.info.run_id for r in sweep_runs(mlflow_client, store.experiment_id, "main")] == [store.sweep_run_id]
+    parent = mlflow_client.get_run(store.sweep_run_id)
+    assert parent.info.status == "FINISHED" and parent.data.tags["lpvkit.kind"] == "sweep"
+    assert store.artifact_location == (Path(store.tracking_uri[len("sqlite:///"):]).parent / "mlartifacts").as_uri()
+    store.write(tmp_path / "experiment.json")
+    monkeypatch.delenv(ENV_URI, raising=False)
+    assert StoreInfo.read(tmp_path / "experiment.json") == store
+    monkeypatch.setenv(ENV_URI, "http://elsewhere:5000")
+    with pytest.raises(ValueError, match="rerun track-init"):
+        StoreInfo.read(tmp_path / "experiment.json")
+
+
+def test_cell_settings_hold_what_shapes_the_cell(smoke):
+    _, config = smoke
+    pca = cell_settings(config, "pca", flown=False)
+    assert set(pca) == {"system", "seed", "embedding", "simulation", "dataset", "sweep"}
+    assert pca["sweep"] == {"regions": config["sweep"]["regions"], "vertices": config["sweep"]["vertices"]}
+    dnn = cell_settings(config, "dnn-fast", flown=True)
+    assert dnn["dnn"] == config["dnn"] and "figure_formats" not in dnn["evaluation"]
+    assert dnn["evaluation"]["flight_descent"] == config["evaluation"]["flight_descent"]
+
+
+def test_record_keeps_the_summary_columns_and_every_error_measure(smoke, dataset):
+    results, config = smoke
+    directory = results / "sweep" / PCA_CELL
+    record = read_cell(directory, settings_of(config, PCA_CELL), dataset)
+    row = cell_row(directory)
+    for column, value in row.items():
+        if isinstance(value, str):
+            assert record.tags[column] == value
+        elif value is not None:
+            assert record.metrics[column] == value
+    assert {c for c, v in row.items() if isinstance(v, int)} == set(INTEGER_COLUMNS)  # compare turns these back to int
+    metrics = read_json(directory / "metrics.json")
+    assert metric_name("A[6,10]") == "A_6_10"
+    assert [record.metrics[f"e_pi/{metric_name(e)}"] for e in metrics["entries"]] == metrics["e_pi"]
+    assert [record.metrics[f"e_xdot/{s}"] for s in metrics["states"]] == metrics["e_xdot"]
+    assert record.curves["singular_value"] == read_json(directory / "cell.json")["singular_values"]
+    assert record.params["config.seed"] == str(config["seed"]) and record.params["code_version"] == lpvkit.__version__
+    assert record.tags["dataset_hash"] == dataset["hash"] and len(record.datasets) == 2
+    assert {p.name for p in record.artifacts} >= {"model.npz", "model.mat", "cell.json", "metrics.json", "flight.json", "regions.json"}
+
+
+def test_dnn_record_has_per_epoch_curves_and_protocol_params(smoke):
+    results, _ = smoke
+    record = read_cell(results / "sweep" / DNN_CELL)
+    training = read_json(results / "sweep" / DNN_CELL / "training.json")
+    for name, values in training["history"].items():
+        assert record.curves[name] == values
+    assert record.params["dnn.protocol.epochs"] == str(training["protocol"]["epochs"])
+    assert record.params["dnn.seed"] == str(training["seed"])
+    assert "training.json" in {p.name for p in record.artifacts}
+
+
+def test_logged_run_holds_tags_params_metrics_curves_artifacts(store, logged, smoke):
+    results, _ = smoke
+    mlflow_client = client(store.tracking_uri)
+    for cell, cell_run in logged.items():
+        run = mlflow_client.get_run(cell_run.run_id)
+        method, norm, n = cell.split("/")
+        assert run.info.status == "FINISHED" and run.info.experiment_id == store.experiment_id
+        assert {k: run.data.tags[k] for k in ("cell", "method", "norm", "n", "lpvkit.kind", "mlflow.parentRunId")} == \
+               {"cell": cell, "method": method, "norm": norm, "n": n[1:], "lpvkit.kind": "cell", "mlflow.parentRunId": store.sweep_run_id}
+        metrics = read_json(results / "sweep" / cell / "metrics.json")
+        assert run.data.metrics["max_e_xdot"] == metrics["max_e_xdot"]
+        assert run.data.params["n_train"] == str(read_json(results / "sweep" / cell / "cell.json")["n_train"])
+        artifacts = {a.path for a in mlflow_client.list_artifacts(cell_run.run_id)}
+        assert {"model.npz", "model.mat", "metrics.json", "cell.json", "regions.json", "regions.npz", "regions.mat"} <= artifacts
+        assert ("training.json" in artifacts) == method.startswith("dnn")
+        assert len(run.inputs.dataset_inputs) == 2
+    history = mlflow_client.get_metric_history(logged[DNN_CELL].run_id, "train_loss")
+    training = read_json(results / "sweep" / DNN_CELL / "training.json")
+    assert [m.value for m in sorted(history, key=lambda m: m.step)] == training["history"]["train_loss"]
+    assert [m.step for m in sorted(history, key=lambda m: m.step)] == list(range(1, len(history) + 1))
+
+
+def test_logging_a_cell_again_replaces_its_run(store, smoke, dataset, monkeypatch):
+    monkeypatch.delenv(ENV_URI, raising=False)
+    sweep = other_sweep(store, "twice")
+    first = log(sweep, smoke, dataset, LS_CELL)
+    second = log(sweep, smoke, dataset, LS_CELL)
+    assert ENV_URI not in os.environ  # mlflow.set_tracking_uri sets it; logging puts the environment back
+    assert second.replaced_runs == [first.run_id]
+    mlflow_client = client(store.tracking_uri)
+    assert [r.info.run_id for r in active_cell_runs(mlflow_client, sweep, LS_CELL)] == [second.run_id]
+    assert mlflow_client.get_run(first.run_id).info.lifecycle_stage == "deleted"
+    models = mlflow_client.search_logged_models([store.experiment_id], filter_string=f"source_run_id = '{first.run_id}'")
+    assert list(models) == []
+
+
+def test_a_failed_logging_leaves_no_run_and_keeps_the_previous_one(store, smoke, dataset, tmp_path):
+    from mlflow.entities import ViewType
+
+    sweep = other_sweep(store, "failing")
+    good = log(sweep, smoke, dataset, PCA_CELL)
+    with pytest.raises(FileNotFoundError):
+        log(sweep, smoke, dataset, PCA_CELL, pi_validation=tmp_path / "missing.parquet")
+    mlflow_client = client(store.tracking_uri)
+    assert [r.info.run_id for r in active_cell_runs(mlflow_client, sweep, PCA_CELL)] == [good.run_id]
+    deleted = mlflow_client.search_runs([store.experiment_id], f"tags.cell = '{PCA_CELL}' and tags.`mlflow.parentRunId` = "
+                                        f"'{sweep.sweep_run_id}'", run_view_type=ViewType.DELETED_ONLY)
+    assert [r.info.status for r in deleted] == ["FAILED"]
+
+
+def track_cell_command(experiment_json: Path, results: Path, cell: str, output: Path) -> list[str]:
+    """`lpvkit track-cell` of a smoke cell with its model (what the workflow runs, without settings)."""
+    return [sys.executable, "-m", "lpvkit.cli", "track-cell", "--store", str(experiment_json), "--cell", str(results / "sweep" / cell),
+            "--pi-validation", str(results / "data" / "pi_validation.parquet"), "--output", str(output)]
+
+
+def test_a_terminated_logging_job_leaves_only_the_previous_run(store, smoke, dataset, tmp_path):
+    from mlflow.entities import ViewType
+
+    results, _ = smoke
+    sweep = other_sweep(store, "terminated")
+    good = log(sweep, smoke, dataset, PCA_CELL)
+    sweep.write(tmp_path / "experiment.json")
+    env = {k: v for k, v in os.environ.items() if k != ENV_URI}
+    job = subprocess.Popen(track_cell_command(tmp_path / "experiment.json", results, PCA_CELL, tmp_path / "run.json"), env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    mlflow_client = client(store.tracking_uri)
+    deadline = time.monotonic() + 120
+    while not [r for r in active_cell_runs(mlflow_client, sweep, PCA_CELL) if r.info.status == "RUNNING"]:
+        assert job.poll() is None, "the logging job ended before its run was seen RUNNING"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    job.send_signal(signal.SIGTERM)
+    output, _ = job.communicate(timeout=60)
+    assert job.returncode == 128 + signal.SIGTERM, output
+    assert not (tmp_path / "run.json").exists()
+    active = active_cell_runs(mlflow_client, sweep, PCA_CELL)
+    deleted = mlflow_client.search_runs([store.experiment_id], f"tags.cell = '{PCA_CELL}' and tags.`mlflow.parentRunId` = "
+                                        f"'{sweep.sweep_run_id}'", run_view_type=ViewType.DELETED_ONLY)
+    assert len(active) == 1 and len(deleted) == 1
+    if active[0].info.run_id == good.run_id:  # interrupted while logging: the new run is dropped
+        assert deleted[0].info.status == "FAILED"
+    else:  # the signal landed where Python ignores exceptions (a destructor): the new run finished first
+        assert active[0].info.status == "FINISHED" and deleted[0].info.run_id == good.run_id
+
+
+def test_two_processes_logging_two_cells_at_once_lose_nothing(store, smoke, tmp_path):
+    results, _ = smoke
+    sweep = other_sweep(store, "concurrent")
+    sweep.write(tmp_path / "experiment.json")
+    env = {k: v for k, v in os.environ.items() if k != ENV_URI}
+    jobs = {cell: subprocess.Popen(track_cell_command(tmp_path / "experiment.json", results, cell, tmp_path / f"{k}.json"),
+                                   env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            for k, cell in enumerate((PCA_CELL, LS_CELL))}
+    for cell, job in jobs.items():
+        output, _ = job.communicate(timeout=300)
+        assert job.returncode == 0, output
+    mlflow_client = client(store.tracking_uri)
+    for k, cell in enumerate(jobs):
+        recorded = read_json(tmp_path / f"{k}.json")
+        assert [r.info.run_id for r in active_cell_runs(mlflow_client, sweep, cell)] == [recorded["run_id"]]
+        assert mlflow_client.get_run(recorded["run_id"]).data.metrics["max_e_pi"] == cell_row(results / "sweep" / cell)["max_e_pi"]
+    assert mlflow_client.search_runs(["0"]) == []  # nothing went to the Default experiment
+
+
+def test_compare_rebuilds_the_summary_table(store, logged, smoke):
+    results, _ = smoke
+    rows = summary_rows(results / "sweep" / cell for cell in logged)
+    assert comparison(store, "csv") == to_csv(rows)
+    table = comparison(store, "table", ["max_e_xdot", "flight_status"]).splitlines()
+    assert table[0].split() == ["method", "normalization", "n", "max_e_xdot", "flight_status"]
+    for line, row in zip(table[1:], rows, strict=True):
+        method, norm, n, max_e_xdot, *status = line.split()
+        assert (method, norm, int(n), status) == (row["method"], row["normalization"], row["n"], [row["flight_status"]] if row["flight_status"] else [])
+        assert float(max_e_xdot) == pytest.approx(row["max_e_xdot"], rel=1e-3)
+    with pytest.raises(ValueError, match="unknown columns"):
+        comparison(store, "table", ["no_such_column"])
+
+
+def test_pyfunc_model_of_a_pca_cell_predicts_theta_hat(store, logged, smoke, validation_rows):
+    import mlflow.pyfunc
+
+    results, _ = smoke
+    model = lpvkit.load_model(results / "sweep" / PCA_CELL)
+    expected = model.schedule(validation_rows.iloc[:, :12].to_numpy(), validation_rows.iloc[:, 12:].to_numpy())
+    assert logged[PCA_CELL].model_flavor == "pyfunc"
+    with fluent_uri(store.tracking_uri):  # models:/ URIs resolve through the fluent tracking URI
+        predicted = mlflow.pyfunc.load_model(logged[PCA_CELL].model_uri).predict(validation_rows)
+    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-12)
+
+
+def test_pytorch_model_of_a_dnn_cell_equals_the_numpy_map(store, logged, smoke, validation_rows):
+    import mlflow.pyfunc
+    import mlflow.pytorch
+    import torch
+
+    results, _ = smoke
+    model = load_cell_model(results / "sweep" / DNN_CELL)
+    rows = np.array(validation_rows, dtype=np.float64)  # writable: torch warns on read-only arrays
+    expected = model.schedule(rows[:, :12], rows[:, 12:])
+    assert logged[DNN_CELL].model_flavor == "pytorch"
+    with fluent_uri(store.tracking_uri), torch.no_grad():
+        theta = mlflow.pytorch.load_model(logged[DNN_CELL].model_uri)(torch.from_numpy(rows)).numpy()
+        predicted = mlflow.pyfunc.load_model(logged[DNN_CELL].model_uri).predict(rows)
+    np.testing.assert_allclose(theta, expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("angles", [(3, 4, 5), ()])
+def test_torch_encoder_equals_dnn_scheduling_map(angles):
+    import torch
+
+    from lpvkit.tracking.encoder import SchedulingEncoder, check_encoder
+
+    rng = np.random.default_rng(7)
+    n_inputs, widths, n = 14, (16, 8), 3
+    features = n_inputs + len(angles)
+    sizes = (features, *widths)
+    smap = DNNSchedulingMap(angles, rng.normal(size=features), rng.uniform(0.5, 2.0, features),
+                            [rng.normal(size=pair) for pair in pairwise(sizes)], [rng.normal(size=b) for b in widths],
+                            rng.normal(size=(widths[-1], n)), rng.normal(size=n), rng.normal(size=(features, n)), n_inputs)
+    rows = rng.normal(size=(200, n_inputs))
+    module = SchedulingEncoder(smap)
+    assert check_encoder(module, smap, rows) < 1e-12
+    with torch.no_grad():
+        module.out.bias += 1e-3
+    with pytest.raises(ValueError, match="differs from the NumPy DNN map"):
+        check_encoder(module, smap, rows)

@@ -1,0 +1,124 @@
+"""MLflow tracking of the sweep (docs/tracking.md): one experiment, a parent "sweep" run, one run per cell.
+
+mlflow_init creates the store, the experiment and the parent run once, before any logging job (two
+MLflow races make concurrent creation unsafe); mlflow_dataset digests the Π tables; track_cell logs one
+cell (replacing the cell's previous run) and writes its mlflow_run.json; track_sweep logs the summary
+table, the figures and the config into the parent run. The tracking URI is resolved here, env
+MLFLOW_TRACKING_URI first, and is a param of every rule: pointing at another store reruns the logging.
+"""
+
+import json
+
+from lpvkit.tracking.settings import cell_settings, is_dnn
+from lpvkit.tracking.store import resolve_tracking_uri
+
+MLFLOW = config["mlflow"]
+TRACKING_URI = resolve_tracking_uri(MLFLOW["tracking_uri"], RESULTS)
+MLFLOW_STORE = results("mlflow", "experiment.json")
+MLFLOW_DATASET = results("mlflow", "dataset.json")
+MLFLOW_SWEEP = results("mlflow", "sweep.json")
+CELL_FILES = ["cell.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat", "metrics.json"]
+
+
+def track_inputs(wildcards):
+    """The files of one cell that its run logs: flight files where the cell is flown, training.json for DNN cells."""
+    cell = f"{wildcards.method}/{wildcards.norm}/n{wildcards.n}"
+    names = CELL_FILES + (["flight.json", "flight.npz"] if cell in FLIGHT_CELLS else [])
+    names += ["training.json"] if is_dnn(wildcards.method) else []
+    return {name.replace(".", "_"): results("sweep", cell, name) for name in names}
+
+
+rule mlflow_init:
+    output:
+        MLFLOW_STORE,
+    params:
+        uri=TRACKING_URI,
+        experiment=MLFLOW["experiment"],
+        sweep=MLFLOW["sweep_run"],
+        artifacts="" if MLFLOW["artifacts"] is None else f"--artifacts {MLFLOW['artifacts']}",
+        code=LPVKIT_VERSION,
+    log:
+        results("logs", "mlflow", "init.log"),
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "{LPVKIT} track-init --tracking-uri {params.uri:q} --results {RESULTS} --experiment {params.experiment:q} "
+        "--sweep-run {params.sweep:q} {params.artifacts} --output {output} > {log} 2>&1"
+
+
+rule mlflow_dataset:
+    input:
+        train=results("data", "pi_train.parquet"),
+        validation=results("data", "pi_validation.parquet"),
+    output:
+        MLFLOW_DATASET,
+    params:
+        code=LPVKIT_VERSION,
+    log:
+        results("logs", "mlflow", "dataset.log"),
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    shell:
+        "{LPVKIT} track-dataset --pi-train {input.train} --pi-validation {input.validation} --output {output} > {log} 2>&1"
+
+
+rule track_cell:
+    input:
+        unpack(track_inputs),
+        store=MLFLOW_STORE,
+        dataset=MLFLOW_DATASET,
+        validation=results("data", "pi_validation.parquet"),
+    output:
+        cell_file("mlflow_run.json"),
+    wildcard_constraints:
+        **CELL_WILDCARDS,
+    params:
+        outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
+        settings=lambda wc: json.dumps(
+            cell_settings(config, wc.method, f"{wc.method}/{wc.norm}/n{wc.n}" in FLIGHT_CELLS), sort_keys=True
+        ),
+        uri=TRACKING_URI,
+        code=LPVKIT_VERSION,
+    log:
+        results("logs", "mlflow", "{method}", "{norm}", "n{n}.log"),
+    benchmark:
+        results("benchmarks", "mlflow", "{method}-{norm}-n{n}.tsv")
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    shell:
+        "{LPVKIT} track-cell --store {input.store} --tracking-uri {params.uri:q} --cell {params.outdir} "
+        "--settings {params.settings:q} --dataset {input.dataset} --pi-validation {input.validation} --output {output} "
+        "> {log} 2>&1"
+
+
+rule track_sweep:
+    input:
+        store=MLFLOW_STORE,
+        csv=results("summary.csv"),
+        md=results("summary.md"),
+        figures=FIGURES,
+        runs=sweep_files("mlflow_run.json"),
+    output:
+        MLFLOW_SWEEP,
+    params:
+        config=json.dumps(config, sort_keys=True),
+        uri=TRACKING_URI,
+        code=LPVKIT_VERSION,
+    log:
+        results("logs", "mlflow", "sweep.log"),
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "{LPVKIT} track-sweep --store {input.store} --summary {input.csv} {input.md} --figures {input.figures} "
+        "--runs {input.runs} --config {params.config:q} --output {output} > {log} 2>&1"
+
+
+ALL_TARGETS.extend(sweep_files("mlflow_run.json") + [MLFLOW_SWEEP])
