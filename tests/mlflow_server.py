@@ -23,6 +23,8 @@ from lpvkit.tracking.store import ENV_URI
 
 BIN = Path(sys.executable).parent
 READY_TIMEOUT = 180.0
+# No job runner (8 huey worker processes for GenAI jobs the tracking never uses): a faster start and stop.
+SERVER_ENV = {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
 
 
 def free_port() -> int:
@@ -94,7 +96,8 @@ def serving(arguments: list[str], log: Path, timeout: float = READY_TIMEOUT) -> 
     port = free_port()
     command = [str(BIN / "mlflow"), *arguments, "--host", "127.0.0.1", "--port", str(port), "--workers", "1"]
     with open(log, "w") as handle:
-        server = subprocess.Popen(command, env=env_without_uri(), stdout=handle, stderr=subprocess.STDOUT, start_new_session=True)
+        server = subprocess.Popen(command, env={**env_without_uri(), **SERVER_ENV}, stdout=handle, stderr=subprocess.STDOUT,
+                                  start_new_session=True)
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + timeout

@@ -384,7 +384,8 @@ def test_cli_takes_stacked_cells_once_and_only_when_their_settings_match(gprv_sy
     assert run_cli([*common, "--out", str(stack), "--cells", *cells, "--manifest", str(manifest)]) == 0
     assert json.loads(manifest.read_text())["cells"] == cells
     stacked = load_model(stack / "dnn/minmax/n2")
-    capsys.readouterr()
+    progress = capsys.readouterr().out
+    assert "epoch 2/2:" in progress and "cell-samples/s, ETA 0 s; median" in progress  # the last epoch always reports
     assert run_cli([*common, "--out", str(sweep), "--from-stack", str(stack), "--cells", *cells]) == 0
     assert capsys.readouterr().out.count("taken from the stacked training") == 2
     assert not (stack / "dnn/minmax/n2").exists() and manifest.is_file()

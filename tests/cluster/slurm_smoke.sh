@@ -3,9 +3,12 @@
 #
 # Installs Debian's slurmctld, slurmd and munge (apt) and requirements-cluster.txt (pip, into the venv),
 # starts munged, slurmctld and slurmd with a private configuration under a temporary folder (nothing in
-# /etc is changed), runs `snakemake --workflow-profile profiles/slurm` on config/smoke.yaml into that
-# folder, checks that every target exists and that every job went through sbatch, and stops what it
-# started (trap, by process id). Needs root (apt, daemons). Run from anywhere:
+# /etc is changed), starts an MLflow tracking server on 127.0.0.1 (sqlite backend, --artifacts-destination
+# in that folder) and exports MLFLOW_TRACKING_URI to the jobs, runs `snakemake --workflow-profile
+# profiles/slurm` on config/smoke.yaml into that folder, checks that every target exists, that every job
+# went through sbatch and, through the server's REST API (check_server_runs.py), that every cell has
+# exactly one finished run, and stops what it started (trap, by process id). Needs root (apt, daemons).
+# Run from anywhere:
 #
 #   tests/cluster/slurm_smoke.sh
 #
@@ -16,7 +19,9 @@
 # Environment:
 #   PYTHON               the venv's python (default: .venv/bin/python of the repository)
 #   SWEEP_METHODS        override sweep.methods, e.g. "pca pca-ls" (default: config/smoke.yaml's)
-#   MLFLOW_TRACKING_URI  remote MLflow server for every job (passed through sbatch --export=ALL)
+#   MLFLOW_TRACKING_URI  an MLflow server to track to instead of starting one (the jobs get the URI
+#                        through sbatch --export=ALL either way)
+#   SLURM_SMOKE_MLFLOW_PORT  port of the MLflow server the script starts (default: a free one)
 #   SLURM_SMOKE_KEEP=1   keep the temporary folder (results, logs) after a successful run
 #   SLURM_SMOKE_PORT     slurmctld port (default 6817; slurmd uses the next one)
 set -euo pipefail
@@ -28,6 +33,7 @@ NODE=lpvkit-smoke
 START=$(date +%s)
 WORK="$(mktemp -d /tmp/lpvkit-slurm.XXXXXX)"
 PIDS=()
+SERVER=
 SYSTEM_CONF=/etc/slurm/slurm.conf
 
 log() { printf '[slurm-smoke %3ds] %s\n' "$(( $(date +%s) - START ))" "$*"; }
@@ -36,6 +42,11 @@ cleanup() {
     local status=$?
     if [[ -n "${SLURM_CONF:-}" ]] && command -v scancel >/dev/null; then
         scancel --full --quiet --user=root 2>/dev/null || true
+    fi
+    if [[ -n "$SERVER" ]]; then  # the mlflow server's process group (uvicorn runs in a child process)
+        kill -TERM -- "-$SERVER" 2>/dev/null || true
+        for _ in $(seq 300); do kill -0 -- "-$SERVER" 2>/dev/null || break; sleep 0.1; done  # graceful: up to 30 s
+        kill -KILL -- "-$SERVER" 2>/dev/null || true
     fi
     for (( i=${#PIDS[@]}-1; i>=0; i-- )); do
         kill "${PIDS[i]}" 2>/dev/null || true
@@ -49,7 +60,7 @@ cleanup() {
     if [[ $status -eq 0 && "${SLURM_SMOKE_KEEP:-0}" != 1 ]]; then
         rm -rf "$WORK"
     else
-        log "kept $WORK (snakemake.log, slurm/*.log, results/)"
+        log "kept $WORK (snakemake.log, slurm/*.log, mlflow/server.log, results/)"
     fi
     log "$( [[ $status -eq 0 ]] && echo PASSED || echo "FAILED (exit $status)" ) in $(( $(date +%s) - START )) s"
 }
@@ -129,10 +140,27 @@ done
 [[ "$(sinfo -h -n "$NODE" -o %T)" == idle ]] || { echo "node $NODE did not come up" >&2; sinfo >&2; tail -20 "$WORK/slurmctld.log" "$WORK/slurmd.log" >&2; exit 1; }
 log "cluster up: $(sinfo -h -o '%P %D %c %m %T')"
 
-if [[ -n "${MLFLOW_TRACKING_URI:-}" ]]; then
-    export MLFLOW_TRACKING_URI
-    log "jobs track to MLFLOW_TRACKING_URI=$MLFLOW_TRACKING_URI"
+if [[ -z "${MLFLOW_TRACKING_URI:-}" ]]; then
+    MLFLOW_PORT="${SLURM_SMOKE_MLFLOW_PORT:-$("$PYTHON" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')}"
+    MLFLOW_TRACKING_URI="http://127.0.0.1:$MLFLOW_PORT"
+    log "starting mlflow server on $MLFLOW_TRACKING_URI (store and artifacts under $WORK/mlflow)"
+    mkdir -p "$WORK/mlflow"
+    # setsid: the server leads its own process group, which the trap stops as a whole. No job runner: its
+    # huey workers (GenAI jobs, unused by the tracking) slow the start and the stop.
+    MLFLOW_DISABLE_TELEMETRY=true MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false setsid "$(dirname "$PYTHON")/mlflow" server \
+        --backend-store-uri "sqlite:///$WORK/mlflow/server.db" --artifacts-destination "$WORK/mlflow/artifacts" \
+        --host 127.0.0.1 --port "$MLFLOW_PORT" --workers 1 > "$WORK/mlflow/server.log" 2>&1 &
+    SERVER=$!
+    READY_BY=$(( SECONDS + 180 ))
+    until "$PYTHON" -c 'import sys, urllib.request; urllib.request.urlopen(sys.argv[1] + "/health", timeout=2)' \
+            "$MLFLOW_TRACKING_URI" 2>/dev/null; do
+        kill -0 "$SERVER" 2>/dev/null || { echo "mlflow server exited:" >&2; tail -30 "$WORK/mlflow/server.log" >&2; exit 1; }
+        (( SECONDS < READY_BY )) || { echo "mlflow server not ready in 180 s:" >&2; tail -30 "$WORK/mlflow/server.log" >&2; exit 1; }
+        sleep 0.5
+    done
 fi
+export MLFLOW_TRACKING_URI
+log "jobs track to MLFLOW_TRACKING_URI=$MLFLOW_TRACKING_URI"
 
 OVERRIDE="$WORK/override.yaml"
 echo "results: $WORK/results" > "$OVERRIDE"
@@ -168,3 +196,6 @@ if (( SUBMITTED == 0 || SUBMITTED != JOBS - LOCAL || ACCEPTED != SUBMITTED || CO
     exit 1
 fi
 log "every job ran through sbatch; cells: $(find "$WORK/results/sweep" -name model.npz | wc -l), figures: $(find "$WORK/results/figures" -type f | wc -l)"
+
+log "checking the cell runs through the REST API of $MLFLOW_TRACKING_URI"
+"$PYTHON" "$ROOT/tests/cluster/check_server_runs.py" "$MLFLOW_TRACKING_URI" "$WORK/results" config/smoke.yaml "$OVERRIDE"

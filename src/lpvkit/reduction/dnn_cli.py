@@ -50,6 +50,7 @@ if TYPE_CHECKING:
 CELL_PATTERN = re.compile(r"^(?P<method>dnn(?:-[a-z0-9-]+)?)/(?P<norm>[a-z]+)/n(?P<n>[0-9]+)$")
 DESCENT_COLUMNS = ("descent_id", "descent")
 REQUEST_JSON = "request.json"
+PROGRESS_SECONDS = 30.0  # between progress lines of a long training
 DEFAULT_CELLS = tuple(f"dnn/{norm}/n{n}" for norm in NORMALIZATIONS for n in range(1, 11))
 
 
@@ -340,10 +341,20 @@ def train_cells(
         ]
         print(f"train-dnn: {len(group)} cell(s) with protocol {protocol.name!r} on {X.shape[0]} rows: {' '.join(group)}", flush=True)
 
-        def report(epoch: int, curves: dict[str, np.ndarray], total: int = protocol.epochs) -> None:
-            if args.verbose:
-                losses = "  ".join(f"{k} {np.median(v):.4g}" for k, v in curves.items() if k.endswith("_loss"))
-                print(f"  epoch {epoch + 1}/{total}: median {losses}", flush=True)
+        started, last_line = time.perf_counter(), [-float("inf")]
+
+        def report(epoch: int, curves: dict[str, np.ndarray], total: int = protocol.epochs, cells: int = len(group)) -> None:
+            """A progress line (rate, ETA, median losses) at most every PROGRESS_SECONDS, every epoch with --verbose."""
+            now = time.perf_counter()
+            if not (args.verbose or epoch + 1 == total or now - last_line[0] >= PROGRESS_SECONDS):
+                return
+            last_line[0] = now
+            elapsed = now - started
+            rate = (epoch + 1) * X.shape[0] * cells / elapsed
+            eta = elapsed / (epoch + 1) * (total - epoch - 1)
+            losses = "  ".join(f"{k} {np.median(v):.4g}" for k, v in curves.items() if k.endswith("_loss"))
+            print(f"  epoch {epoch + 1}/{total}: {elapsed:.0f} s, {rate:,.0f} cell-samples/s, ETA {eta:.0f} s; median {losses}",
+                  flush=True)
 
         fit_many(reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers)
         for cell, reducer in zip(group, reducers):
@@ -411,5 +422,5 @@ def register(subparsers) -> None:
     parser.add_argument("--from-stack", default=None, metavar="DIR",
                         help="take each cell from DIR/{cell} if a stacked run trained it with the same settings (moved, used once)")
     parser.add_argument("--manifest", default=None, help="write this JSON (cells, settings) once every cell is done")
-    parser.add_argument("--verbose", action="store_true", help="print the median losses after every epoch")
+    parser.add_argument("--verbose", action="store_true", help="print the progress line after every epoch (default: every 30 s)")
     parser.set_defaults(handler=train_dnn)

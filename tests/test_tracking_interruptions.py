@@ -1,0 +1,100 @@
+"""A workflow killed outright while cells are being logged to MLflow: the rerun leaves one finished run per cell.
+
+The smoke sweep pca × {std, minmax} × {n1, n2} (no flights) runs in its own process group with the default
+sqlite store. Once Snakemake reports one cell's track_cell job finished and another cell, without an
+mlflow_run.json, has a RUNNING run (its job is logging), the whole group gets SIGKILL, so no job can mark
+its run FAILED. `snakemake --cores 2` then relogs every cell whose logging Snakemake had not seen finish
+(the killed ones, and one that wrote mlflow_run.json just before the kill), each relogging deletes the
+runs the cell had before, and the cells whose logging finished keep their run: the store holds exactly one
+active FINISHED run per cell, the one its mlflow_run.json names, no RUNNING run, and `lpvkit compare
+--format csv` equals summary.csv. 1.2 to 2 min on two cores, depending on what else runs there."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from itertools import product
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import pytest
+import yaml
+from conftest import ROOT, run_snakemake, smoke_config
+from mlflow_server import BIN, env_without_uri
+from workflow_runs import kill, start_snakemake, wait_for
+
+from lpvkit.evaluation.records import read_json
+from lpvkit.tracking.cell import active_cell_runs
+from lpvkit.tracking.compare import finished_cell_runs
+from lpvkit.tracking.store import StoreInfo, client
+
+if TYPE_CHECKING:
+    from mlflow.entities import Run
+
+pytestmark = pytest.mark.slow
+SWEEP = {"methods": ["pca"], "normalizations": ["std", "minmax"], "n": [1, 2], "regions": ["hypercube"], "vertices": False}
+CELLS = [f"{m}/{k}/n{n}" for m, k, n in product(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])]
+
+
+def recorded(results: Path) -> dict[str, str]:
+    """cell → run id of the cells whose mlflow_run.json exists."""
+    files = {cell: results / "sweep" / cell / "mlflow_run.json" for cell in CELLS}
+    return {cell: read_json(path)["run_id"] for cell, path in files.items() if path.exists()}
+
+
+def finished_logging(log: Path) -> set[str]:
+    """The cells whose track_cell job the Snakemake log reports finished."""
+    text = log.read_text()
+    finished = set(re.findall(r"Finished jobid: (\d+) \(Rule: track_cell\)", text))
+    jobs = re.findall(r"rule track_cell:\n(?:    .*\n)*?    jobid: (\d+)\n(?:    .*\n)*?    wildcards: method=(\S+), norm=(\S+), n=(\d+)\n",
+                      text)
+    return {f"{method}/{norm}/n{n}" for jobid, method, norm, n in jobs if jobid in finished}
+
+
+def runs_by_cell(store: StoreInfo) -> dict[str, list[Run]]:
+    """cell → its active runs (any status) under the sweep run."""
+    mlflow_client = client(store.tracking_uri)
+    return {cell: active_cell_runs(mlflow_client, store, cell) for cell in CELLS}
+
+
+def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
+    smoke = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    configfile = smoke_config(tmp_path, sweep=SWEEP, evaluation={**smoke["evaluation"], "flight_n": [], "figure_formats": ["png"]})
+    results, log = tmp_path / "results", tmp_path / "first.log"
+    store_file = results / "mlflow" / "experiment.json"
+
+    def logging_in_flight() -> bool:
+        """A cell's logging finished and another cell without mlflow_run.json has a RUNNING run."""
+        done, files = finished_logging(log), recorded(results)
+        return bool(done) and any(run.info.status == "RUNNING" for cell, runs in runs_by_cell(store).items()
+                                  if cell not in files for run in runs)
+
+    first = start_snakemake(configfile, log=log)
+    try:
+        wait_for(store_file.exists, first, 300, "experiment.json")
+        store = StoreInfo.read(store_file)
+        wait_for(logging_in_flight, first, 300, "a finished cell logging while another cell's run is RUNNING")
+    finally:
+        kill(first)
+    kept, before, files = finished_logging(log), runs_by_cell(store), recorded(results)
+    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "sweep.json").exists()
+    assert all([r.info.run_id for r in before[cell]] == [files[cell]] for cell in kept)
+    killed = {r.info.run_id for cell, runs in before.items() if cell not in files for r in runs if r.info.status == "RUNNING"}
+    assert killed, "the kill did not land while a cell without mlflow_run.json was logging"
+    assert not killed & set(finished_cell_runs(store)["run_id"])  # `lpvkit compare` does not count a killed run
+    stale = {cell: [r.info.run_id for r in runs] for cell, runs in before.items() if cell not in kept and runs}
+
+    rerun = run_snakemake(configfile)
+    assert rerun.returncode == 0, rerun.stderr[-4000:]
+    after, files = runs_by_cell(store), recorded(results)
+    assert {cell: [r.info.run_id for r in runs] for cell, runs in after.items()} == {cell: [files[cell]] for cell in CELLS}
+    assert {r.info.status for runs in after.values() for r in runs} == {"FINISHED"}
+    assert all(files[cell] == before[cell][0].info.run_id for cell in kept)  # finished logging is not repeated
+    mlflow_client = client(store.tracking_uri)
+    for cell, run_ids in stale.items():
+        assert {mlflow_client.get_run(run_id).info.lifecycle_stage for run_id in run_ids} == {"deleted"}
+        assert f"replaced {len(run_ids)} older run(s)" in (results / "logs" / "mlflow" / f"{cell}.log").read_text()
+
+    command = [str(BIN / "lpvkit"), "compare", "--store", str(store_file), "--format", "csv"]
+    csv = subprocess.run(command, env=env_without_uri(), capture_output=True, text=True, check=True).stdout
+    assert csv == (results / "summary.csv").read_text()
