@@ -18,6 +18,8 @@ from lpvkit.plots.style import N_COLORS, new_figure, styled
 
 REFERENCE_HZ = 10.0
 
+LEGEND_TWO_COLUMNS_CHARS = 24  # longest legend label that still fits two columns at column width
+
 
 @dataclass(frozen=True)
 class Track:
@@ -80,5 +82,6 @@ def flights_figure(reference: Track, flights: Sequence[Track], radius: float, ti
     error.set(xlabel="t [s]", ylabel="position error [m]")
     if not flights:
         error.text(0.5, 0.5, "no reduced-model flights", transform=error.transAxes, ha="center", va="center")
-    fig.legend(handles=handles, loc="outside upper center", ncols=2, title=title or None, title_fontsize=7)
+    wide = max(len(h.get_label()) for h in handles) > LEGEND_TWO_COLUMNS_CHARS  # two such columns overflow the width
+    fig.legend(handles=handles, loc="outside upper center", ncols=1 if wide else 2, title=title or None, title_fontsize=7)
     return fig
