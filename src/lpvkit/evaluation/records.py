@@ -3,29 +3,13 @@
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lpvkit.io import atomic_write
-
-
-def jsonable(value: Any) -> Any:
-    """Plain-Python copy of nested dicts/lists/arrays for json.dump; nan and ±inf become None (valid JSON)."""
-    if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return jsonable(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+from lpvkit.io import atomic_write, jsonable
 
 
 def write_json(path: Path | str, record: Mapping[str, Any]) -> Path:

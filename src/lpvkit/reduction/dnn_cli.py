@@ -38,9 +38,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lpvkit.io import atomic_write
+from lpvkit.io import atomic_write, jsonable
 
-from .cli import CELL_JSON, NORMALIZATIONS, REGION_METHODS
+from .cli import CELL_JSON, NORMALIZATIONS, REGION_METHODS, write_cell_summary
 from .dnn_protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
 
 if TYPE_CHECKING:
@@ -128,19 +128,6 @@ def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
     return np.sort(np.random.default_rng(np.random.SeedSequence([int(seed), 3])).choice(n_rows, cap, replace=False))
 
 
-def _jsonable(value: Any) -> Any:
-    """Convert numpy values inside nested dicts/lists to plain Python for json.dump."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 def training_record(
     cell: str, reducer: DNNReducer, data: dict[str, Any], final: dict[str, float], arguments: dict[str, Any]
 ) -> dict[str, Any]:
@@ -151,7 +138,7 @@ def training_record(
 
     info = dict(reducer.training_info_)
     timings = {k: info.pop(k) for k in list(info) if k.endswith(("_s", "_per_s")) or k in ("cell_flop", "steps", "samples")}
-    return _jsonable(
+    return jsonable(
         {
             "cell": cell,
             "method": cell.split("/")[0],
@@ -214,8 +201,7 @@ def write_regions_and_summary(
         "conservatism_note": note,
         "region_data": "θ̂ of the training and validation Π tables",
     }
-    with atomic_write(folder / CELL_JSON, "w") as handle:
-        json.dump(_jsonable(summary), handle, indent=2)
+    write_cell_summary(folder, jsonable(summary))
 
 
 def file_identity(path: str | Path | None) -> list[Any] | None:
@@ -230,7 +216,7 @@ def cell_request(cell: str, protocol: DNNProtocol, args: argparse.Namespace, sys
     """Everything that shapes a trained cell: a stacked result is reused for a cell only if this matches."""
     from lpvkit import __version__
 
-    return _jsonable(
+    return jsonable(
         {
             "cell": cell,
             "protocol": protocol.to_dict(),
@@ -266,9 +252,9 @@ def take_from_stack(entry: Path, folder: Path, request: dict[str, Any]) -> bool:
         target = folder / name
         os.replace(entry / name, target)
         os.utime(target)
-    for folder in (entry, entry.parent, entry.parent.parent):  # {method}/{norm}/n{n}: drop emptied folders
+    for emptied in (entry, entry.parent, entry.parent.parent):  # {method}/{norm}/n{n}: drop emptied folders
         try:
-            folder.rmdir()
+            emptied.rmdir()
         except OSError:
             break
     return True
@@ -343,7 +329,10 @@ def train_cells(
 
         started, last_line = time.perf_counter(), [-float("inf")]
 
-        def report(epoch: int, curves: dict[str, np.ndarray], total: int = protocol.epochs, cells: int = len(group)) -> None:
+        def report(
+            epoch: int, curves: dict[str, np.ndarray], total: int = protocol.epochs, cells: int = len(group),
+            started: float = started, last_line: list[float] = last_line,
+        ) -> None:
             """A progress line (rate, ETA, median losses) at most every PROGRESS_SECONDS, every epoch with --verbose."""
             now = time.perf_counter()
             if not (args.verbose or epoch + 1 == total or now - last_line[0] >= PROGRESS_SECONDS):
