@@ -1,10 +1,10 @@
 """A workflow killed mid-run leaves no output that a later run takes as valid; `snakemake` then completes it.
 
-The small smoke run is started in its own process group and killed twice: gracefully (SIGTERM, then
-SIGKILL after 10 s) once the first descent has finished while the others are still being simulated, and hard
-(SIGTERM and SIGKILL at once, so Snakemake cannot clean up) once a PCA cell is being fitted. After each
-kill every output present must read back as valid; a plain rerun (the default profile sets
-rerun-incomplete) must finish, and its results must equal a clean run's. About 1.5 min on two cores.
+The small smoke run is started in its own process group and killed twice: gracefully (SIGTERM, again
+after 1 s, then SIGKILL after 10 s) once the first descent has finished while the others are still being
+simulated, and hard (SIGTERM and SIGKILL at once, so Snakemake cannot clean up) once a PCA cell is being
+fitted. After each kill every output present must read back as valid; a plain rerun (the default profile
+sets rerun-incomplete) must finish, and its results must equal a clean run's. About 1.5 min on two cores.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from lpvkit.data.pi import read_pi
 from lpvkit.data.shards import read_shard
 from lpvkit.reduction.model_io import load_model
 from lpvkit.systems import gprv
-from workflow_runs import CELLS, assert_same_results, interrupt, small_config, start_snakemake, targets, wait_for
+from workflow_runs import CELLS, assert_same_results, interrupt, load_config, small_config, start_snakemake, targets, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -52,7 +52,9 @@ def test_killed_workflow_completes_to_a_clean_runs_results(tmp_path):
     interrupt(first, grace=10)
     written = sorted(shards.rglob("traj-*.parquet"))
     assert 1 <= len(written) < 3, f"the kill did not land while shards were being written: {written}"
-    assert not (results / "data" / "pi_train.parquet").exists()
+    if (results / "data" / "pi_train.parquet").exists():  # only from every training shard, never from some
+        train_descents = load_config(configfile)["simulation"]["train_descents"]
+        assert all((shards / "train" / f"traj-{k:04d}.parquet").exists() for k in range(train_descents))
     assert_outputs_valid(results)
 
     fitting = results / "logs" / "sweep" / f"{CELLS[0]}.log"  # created when the cell's job starts

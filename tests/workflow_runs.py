@@ -23,6 +23,7 @@ CELLS = ("pca/std/n2", "pca/minmax/n2")
 SMALL_SWEEP = {"methods": ["pca"], "normalizations": ["std", "minmax"], "n": [2], "regions": ["hypercube"], "vertices": False}
 # Snakemake writes these for every job it runs (and for a failed one); they are not results.
 RUN_RECORDS = ("logs", "benchmarks")
+RESIGNAL_S = 1.0  # between the two SIGTERMs of a graceful interrupt
 
 
 def small_config(directory: Path, **overrides) -> Path:
@@ -107,12 +108,24 @@ def wait_for(condition: Callable[[], bool], process: subprocess.Popen, timeout: 
 
 
 def interrupt(process: subprocess.Popen, grace: float) -> None:
-    """SIGTERM to the process group, then SIGKILL to it after ``grace`` seconds (at once with grace 0)."""
+    """SIGTERM to the process group, then SIGKILL to it after ``grace`` seconds (at once with grace 0).
+
+    With a grace period, SIGTERM goes out twice, ``RESIGNAL_S`` apart: Snakemake may still start a job it
+    had selected before the first signal, and that job, spawned after it, would otherwise run to completion.
+    """
     os.killpg(process.pid, signal.SIGTERM)
-    try:
-        process.wait(timeout=grace)
-    except subprocess.TimeoutExpired:
-        pass
+    if grace > 0:
+        try:
+            process.wait(timeout=min(RESIGNAL_S, grace))
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            try:
+                process.wait(timeout=max(grace - RESIGNAL_S, 0.0))
+            except subprocess.TimeoutExpired:
+                pass
     kill(process)
 
 
