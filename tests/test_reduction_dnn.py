@@ -341,7 +341,8 @@ def run_cli(argv: list[str]) -> int:
 
 def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gprv_data, tmp_path) -> None:
     """train-dnn writes training.json, model.npz/.mat, regions.* and cell.json per cell; a cell rebuilt alone
-    equals the stacked one (M̂ and θ̂ to 1e-6 relative); early-stopping cells use the descent_id column."""
+    equals the stacked one (M̂ and θ̂ to 1e-6 relative; its regions, built inline, equal the stack's, built in
+    a process pool, to 1e-5); early-stopping cells use the descent_id column."""
     (X, G, descent), (Xv, Gv, dv) = gprv_data
     names = gprv_embedding.names
     write_pi(tmp_path / "pi_train.parquet", gprv_system, names, X, G, descent)
@@ -349,8 +350,8 @@ def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gp
     common = ["train-dnn", "--train", str(tmp_path / "pi_train.parquet"), "--validation", str(tmp_path / "pi_validation.parquet")]
     common += ["--threads", "1", "--set", "epochs=2", "--set", "hidden=16,16", "--set", "batch_size=64", "--set", "patience=1"]
     cells = ["dnn/std/n1", "dnn/minmax/n2", "dnn-paper-es/minmax/n2"]
-    assert run_cli([*common, "--out", str(tmp_path / "group"), "--cells", *cells]) == 0
-    assert run_cli([*common, "--out", str(tmp_path / "alone"), "--cells", "dnn/minmax/n2", "--regions"]) == 0
+    assert run_cli([*common, "--threads", "2", "--out", str(tmp_path / "group"), "--cells", *cells]) == 0  # regions: 2 workers
+    assert run_cli([*common, "--out", str(tmp_path / "alone"), "--cells", "dnn/minmax/n2"]) == 0
     files = ["cell.json", "model.mat", "model.npz", "regions.json", "regions.mat", "regions.npz", "request.json", "training.json"]
     for cell in cells:
         folder = tmp_path / "group" / cell
@@ -360,7 +361,11 @@ def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gp
         assert record["final"]["validation_loss"] > 0 and record["timings"]["group_train_time_s"] > 0
         summary = json.loads((folder / "cell.json").read_text())
         assert summary["name"] == cell and summary["n_train"] == X.shape[0] and set(summary["regions"]) == {"hypercube", "min-volume", "mvee-axes"}
-    assert sorted(p.name for p in (tmp_path / "alone/dnn/minmax/n2").iterdir()) == ["cell.json", "model.mat", "model.npz", "request.json", "training.json"]
+    assert sorted(p.name for p in (tmp_path / "alone/dnn/minmax/n2").iterdir()) == files
+    with np.load(tmp_path / "group/dnn/minmax/n2/regions.npz") as pooled, np.load(tmp_path / "alone/dnn/minmax/n2/regions.npz") as inline:
+        assert pooled.files == inline.files
+        for key in pooled.files:
+            np.testing.assert_allclose(inline[key], pooled[key], rtol=1e-5, atol=1e-5 * np.abs(pooled[key]).max(initial=1.0), err_msg=key)
     record = json.loads((tmp_path / "group/dnn-paper-es/minmax/n2/training.json").read_text())
     assert record["protocol"]["early_stopping"] and len(record["training"]["holdout_descents"]) == 1
     group, alone = load_model(tmp_path / "group/dnn/minmax/n2"), load_model(tmp_path / "alone/dnn/minmax/n2")

@@ -14,7 +14,9 @@ the cell), ``training.json`` (per-epoch
 curves, timings, seeds, protocol, data sizes, final losses), ``model.mat`` / ``model.npz``
 (save_model), ``regions.json`` / ``.npz`` / ``.mat`` (lpvkit.regions, on θ̂ of the training and
 validation rows, as reduce-pca writes them) and last ``cell.json`` (the summary evaluate-cell reads;
-its presence marks a complete cell).
+its presence marks a complete cell). After a stacked training the cells' regions are built side by side
+in one spawned process per thread (cell_regions), as the regions of 20 cells take longer than training
+them with the fast protocol.
 
 Snakemake (workflow/rules/reduce.smk) uses both ways: one stacked job trains every DNN cell of the
 sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one job per cell moves its
@@ -28,11 +30,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import platform
 import re
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -161,47 +166,63 @@ def training_record(
     )
 
 
-def write_regions_and_summary(
-    folder: Path, args: argparse.Namespace, system: Any, embedding: Any, reducer: DNNReducer, model: Any,
-    X: np.ndarray, X_val: np.ndarray | None, final: dict[str, float], cell: str,
-) -> None:
-    """Write the scheduling regions of θ̂ (train and validation rows) and then cell.json, as reduce-pca does."""
-    method, norm, n = parse_cell(cell)
-    region_seconds, regions, note = 0.0, {}, "no regions requested"
-    if args.regions:
-        from lpvkit.regions.report import scheduling_regions, write_regions
+def cell_regions(
+    folder: Path, theta: np.ndarray, M0: np.ndarray, M: np.ndarray, methods: Sequence[str], seed: int, n_x: int, vertices: bool,
+) -> tuple[dict[str, dict[str, float | None]], str, float]:
+    """Build and write one cell's regions of θ̂; return (volume and conservatism per box, note, seconds).
 
-        start = time.perf_counter()
-        theta = reducer.transform(X if X_val is None else np.vstack([X, X_val]))
-        report = scheduling_regions(theta, model.M0, model.M, args.regions, seed=args.region_seed)
-        write_regions(folder, report, system.n_x, vertices=args.vertices)
-        region_seconds = time.perf_counter() - start
-        regions = {m: {"volume": float(r.box.volume), "conservatism": r.conservatism} for m, r in report.regions.items()}
-        note = report.conservatism_note
+    A module-level function of plain arrays, so a process pool can build the cells' regions side by side.
+    """
+    from lpvkit.regions.report import scheduling_regions, write_regions
+
+    start = time.perf_counter()
+    report = scheduling_regions(theta, M0, M, methods, seed=seed)
+    write_regions(folder, report, n_x, vertices=vertices)
+    regions = {m: {"volume": float(r.box.volume), "conservatism": r.conservatism} for m, r in report.regions.items()}
+    return regions, report.conservatism_note, time.perf_counter() - start
+
+
+def cell_summary(
+    cell: str, system: Any, embedding: Any, reducer: DNNReducer, n_train: int, n_validation: int, final: dict[str, float],
+    regions: dict[str, Any], note: str, region_seconds: float,
+) -> dict[str, Any]:
+    """The content of a DNN cell's cell.json, with the same fields reduce-pca writes."""
+    method, norm, n = parse_cell(cell)
     info = reducer.training_info_
-    summary = {
-        "method": method,
-        "normalization": norm,
-        "n": n,
-        "name": cell,
-        "system": system.name,
-        "parameter_hash": system.parameter_hash,
-        "route": embedding.route,
-        "n_theta": len(embedding.names),
-        "n_train": int(X.shape[0]),
-        "n_validation": int(X_val.shape[0]) if X_val is not None else 0,
-        "protocol": reducer.protocol_.name,
-        "seed": int(reducer.random_state),
-        "fit_seconds": float(info["group_train_time_s"]) / max(int(info["group_size"]), 1),
-        "group_fit_seconds": float(info["group_train_time_s"]),
-        "group_size": int(info["group_size"]),
-        "final_loss": final,
-        "region_seconds": region_seconds,
-        "regions": regions,
-        "conservatism_note": note,
-        "region_data": "θ̂ of the training and validation Π tables",
-    }
-    write_cell_summary(folder, jsonable(summary))
+    return jsonable(
+        {
+            "method": method,
+            "normalization": norm,
+            "n": n,
+            "name": cell,
+            "system": system.name,
+            "parameter_hash": system.parameter_hash,
+            "route": embedding.route,
+            "n_theta": len(embedding.names),
+            "n_train": n_train,
+            "n_validation": n_validation,
+            "protocol": reducer.protocol_.name,
+            "seed": int(reducer.random_state),
+            "fit_seconds": float(info["group_train_time_s"]) / max(int(info["group_size"]), 1),
+            "group_fit_seconds": float(info["group_train_time_s"]),
+            "group_size": int(info["group_size"]),
+            "final_loss": final,
+            "region_seconds": region_seconds,
+            "regions": regions,
+            "conservatism_note": note,
+            "region_data": "θ̂ of the training and validation Π tables",
+        }
+    )
+
+
+def region_pool(workers: int) -> ProcessPoolExecutor | nullcontext:
+    """A pool of ``workers`` processes for the cells' regions, or a null context (inline) for one worker.
+
+    Spawned, not forked: the parent holds torch's thread pools, which a forked child must not inherit.
+    """
+    if workers < 2:
+        return nullcontext()
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def file_identity(path: str | Path | None) -> list[Any] | None:
@@ -346,38 +367,51 @@ def train_cells(
                   flush=True)
 
         fit_many(reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers)
-        for cell, reducer in zip(group, reducers):
-            final = {"train_loss": reducer.loss(X, Gamma)}
-            if X_val is not None:
-                final["validation_loss"] = reducer.loss(X_val, Gamma_val)
-            data = {
-                "train": str(args.train),
-                "validation": str(args.validation) if args.validation else None,
-                "rows_train": int(X.shape[0]),
-                "rows_validation": int(X_val.shape[0]) if X_val is not None else 0,
-                "max_rows": args.max_rows,
-                "read_s": read_s,
-                "system": system.name,
-                "route": embedding.route,
-                "angle_columns": list(angles),
-            }
-            folder = out_root / cell
-            folder.mkdir(parents=True, exist_ok=True)
-            (folder / CELL_JSON).unlink(missing_ok=True)  # the folder is incomplete until cell.json is rewritten
-            with atomic_write(folder / REQUEST_JSON, "w") as handle:
-                json.dump(requests[cell], handle, indent=1)
-            with atomic_write(folder / "training.json", "w") as handle:
-                json.dump(training_record(cell, reducer, data, final, arguments), handle, indent=1)
-            method = cell.split("/")[0]
-            model = from_dnn(embedding, reducer, method=method)
-            save_model(model, folder, extra={"cell": cell, "seed": reducer.random_state})
-            write_regions_and_summary(folder, args, system, embedding, reducer, model, X, X_val, final, cell)
-            print(
-                f"  {cell}: train loss {final['train_loss']:.4g}"
-                + (f", validation loss {final['validation_loss']:.4g}" if "validation_loss" in final else "")
-                + f"  -> {folder}",
-                flush=True,
-            )
+        X_regions = X if X_val is None else np.vstack([X, X_val])
+        n_validation = int(X_val.shape[0]) if X_val is not None else 0
+        data = {
+            "train": str(args.train),
+            "validation": str(args.validation) if args.validation else None,
+            "rows_train": int(X.shape[0]),
+            "rows_validation": n_validation,
+            "max_rows": args.max_rows,
+            "read_s": read_s,
+            "system": system.name,
+            "route": embedding.route,
+            "angle_columns": list(angles),
+        }
+        # The regions of finished cells are built in worker processes while the next cells' θ̂ are computed.
+        workers = min(len(group), args.threads or os.cpu_count() or 1) if args.regions else 1
+        with region_pool(workers) as pool:
+            pending: list[tuple[str, DNNReducer, dict[str, float], Any]] = []
+            for cell, reducer in zip(group, reducers):
+                final = {"train_loss": reducer.loss(X, Gamma)}
+                if X_val is not None:
+                    final["validation_loss"] = reducer.loss(X_val, Gamma_val)
+                folder = out_root / cell
+                folder.mkdir(parents=True, exist_ok=True)
+                (folder / CELL_JSON).unlink(missing_ok=True)  # the folder is incomplete until cell.json is rewritten
+                with atomic_write(folder / REQUEST_JSON, "w") as handle:
+                    json.dump(requests[cell], handle, indent=1)
+                with atomic_write(folder / "training.json", "w") as handle:
+                    json.dump(training_record(cell, reducer, data, final, arguments), handle, indent=1)
+                model = from_dnn(embedding, reducer, method=cell.split("/")[0])
+                save_model(model, folder, extra={"cell": cell, "seed": reducer.random_state})
+                outcome: Any = ({}, "no regions requested", 0.0)
+                if args.regions:
+                    job = (folder, reducer.transform(X_regions), model.M0, model.M, args.regions, args.region_seed, system.n_x, args.vertices)
+                    outcome = pool.submit(cell_regions, *job) if pool is not None else cell_regions(*job)
+                pending.append((cell, reducer, final, outcome))
+            for cell, reducer, final, outcome in pending:
+                regions, note, seconds = outcome.result() if isinstance(outcome, Future) else outcome
+                summary = cell_summary(cell, system, embedding, reducer, int(X.shape[0]), n_validation, final, regions, note, seconds)
+                write_cell_summary(out_root / cell, summary)
+                print(
+                    f"  {cell}: train loss {final['train_loss']:.4g}"
+                    + (f", validation loss {final['validation_loss']:.4g}" if "validation_loss" in final else "")
+                    + f", regions {seconds:.1f} s  -> {out_root / cell}",
+                    flush=True,
+                )
         info = reducers[0].training_info_
         print(
             f"  group: {info['group_train_time_s']:.1f} s training, {info['group_gflop_per_s']:.1f} GFLOP/s, "
