@@ -54,3 +54,23 @@ def test_summary_of_partial_cells(tmp_path):
 
 def test_summarize_without_cells_is_an_error(tmp_path):
     assert main(["summarize", "--sweep", str(tmp_path), "--csv", str(tmp_path / "s.csv")]) == 2
+
+
+def test_results_tables_show_the_chosen_cells_rounded(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    for n, e_pi in ((3, 1048.49), (5, 617.2)):
+        folder = sweep / "pca" / "minmax" / f"n{n}"
+        write_json(folder / "cell.json", {"numerical_rank": 42, "n_theta": 69, "fit_seconds": 2.44,
+                                          "regions": {"min-volume": {"volume": 1.0, "conservatism": 0.35612}}})
+        write_json(folder / "metrics.json", {"rms_e_pi": e_pi, "rms_e_xdot_per_sample": 3.6455})
+    write_json(sweep / "pca" / "minmax" / "n3" / "flight.json",
+               {"status": "landed", "position_error_max_m": 37.81, "compared_until_s": 1330.2})
+    markdown = tmp_path / "tables.md"
+    assert main(["results-tables", "--sweep", str(sweep), "--n", "3", "--regions-n", "3", "--markdown", str(markdown)]) == 0
+    text = markdown.read_text()
+    assert capsys.readouterr().out == text
+    assert "| minmax | 69 | 42 |" in text
+    assert "| pca | minmax |  | 0.356 |  |" in text  # hypercube, min-volume, mvee-axes
+    assert "| pca | minmax | 3 |  | 1048 |  |  | 3.65 | 0.356 | 37.8 over 1330 (landed) | 2.44 |" in text
+    assert "| 5 |" not in text
+    assert main(["results-tables", "--sweep", str(tmp_path / "empty")]) == 2

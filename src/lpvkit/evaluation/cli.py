@@ -107,15 +107,20 @@ def fly_cell(args: argparse.Namespace) -> int:
     return 0
 
 
+def cell_folders(cells: Sequence[str], sweep: str | None) -> list[Path]:
+    """The given cell folders, then every {method}/{norm}/n{n} folder under ``sweep``, each once."""
+    folders = [Path(c) for c in cells]
+    if sweep:
+        folders += sorted(p for p in Path(sweep).glob("*/*/n*") if p.is_dir() and p.name[1:].isdigit())
+    return list(dict.fromkeys(folders))
+
+
 def summarize(args: argparse.Namespace) -> int:
     """Write summary.csv and summary.md over the given (or every found) cell folder."""
     from lpvkit.evaluation.summary import summary_rows, write_summary
 
-    cells = [Path(c) for c in args.cells]
-    if args.sweep:
-        cells += sorted(p for p in Path(args.sweep).glob("*/*/n*") if p.is_dir() and p.name[1:].isdigit())
     start = time.perf_counter()
-    rows = summary_rows(dict.fromkeys(cells))
+    rows = summary_rows(cell_folders(args.cells, args.sweep))
     if not rows:
         raise ValueError("no cell folders found: give --cells or --sweep")
     write_summary(rows, args.csv, args.markdown)
@@ -137,8 +142,22 @@ def stage_times(args: argparse.Namespace) -> int:
     return 0
 
 
+def results_tables(args: argparse.Namespace) -> int:
+    """Print (and optionally write) the tables of docs/results.md from the sweep's cell folders."""
+    from lpvkit.evaluation.results_tables import results_tables as tables
+    from lpvkit.evaluation.summary import summary_rows
+    from lpvkit.io import atomic_write
+
+    text = tables(summary_rows(cell_folders([], args.sweep)), args.n, args.regions_n)
+    print(text, end="")
+    if args.markdown:
+        with atomic_write(Path(args.markdown), "w") as handle:
+            handle.write(text)
+    return 0
+
+
 def register(subparsers) -> None:
-    """Add ``evaluate-cell``, ``fly-reference``, ``fly``, ``summarize`` and ``stage-times`` to the lpvkit command line."""
+    """Add ``evaluate-cell``, ``fly-reference``, ``fly``, ``summarize``, ``stage-times`` and ``results-tables`` to the CLI."""
     parser = subparsers.add_parser("evaluate-cell", help="error measures e_Pi, e_xdot (paper eqs. 13-14) of one sweep cell")
     parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
@@ -174,6 +193,13 @@ def register(subparsers) -> None:
     parser.add_argument("--benchmarks", default="results/benchmarks", help="the workflow's benchmark folder")
     parser.add_argument("--markdown", help="also write the table to this markdown file")
     parser.set_defaults(handler=stage_times)
+
+    parser = subparsers.add_parser("results-tables", help="the results page's tables: rank, conservatism, errors at chosen n")
+    parser.add_argument("--sweep", default="results/sweep", help="the sweep folder with the cell folders")
+    parser.add_argument("--n", type=int, nargs="+", default=[1, 2, 3, 5, 10], help="n_θ̂ of the error table's rows")
+    parser.add_argument("--regions-n", type=int, default=3, help="n_θ̂ of the conservatism table")
+    parser.add_argument("--markdown", help="also write the tables to this markdown file")
+    parser.set_defaults(handler=results_tables)
 
 
 def standalone(register_commands: Callable, argv: Sequence[str] | None, prog: str) -> int:

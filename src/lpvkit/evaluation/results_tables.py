@@ -1,0 +1,78 @@
+"""The tables of docs/results.md from the sweep's cell folders: errors at chosen n_θ̂, conservatism, rank.
+
+The full summary (results/summary.md) has 27 columns; the results page shows the few a reader compares,
+rounded to three significant digits, so that `lpvkit results-tables` regenerates the page's tables.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from lpvkit.regions.build import METHODS as BOX_METHODS
+
+ERROR_COLUMNS = (
+    ("max e_Π", "max_e_pi"), ("RMS e_Π", "rms_e_pi"), ("max e_ẋ", "max_e_xdot"), ("RMS e_ẋ", "rms_e_xdot"),
+    ("RMS e_ẋ/√N", "rms_e_xdot_per_sample"), ("conservatism (min-volume)", "conservatism_min-volume"),
+)
+
+
+def number(value: Any) -> str:
+    """A value to three significant digits (whole numbers from 1000 to 99999); empty when missing or not finite."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    if not isinstance(value, float):
+        return str(value)
+    return f"{value:.0f}" if 1e3 <= abs(value) < 1e5 else f"{value:.3g}"
+
+
+def flight_text(row: dict[str, Any]) -> str:
+    """'max position error [m] over compared time [s] (status)' of a flown cell, empty for cells not flown."""
+    if row.get("flight_status") is None:
+        return ""
+    return f"{number(row['flight_position_error_max_m'])} over {number(row['flight_compared_until_s'])} ({row['flight_status']})"
+
+
+def markdown_table(header: Sequence[str], lines: Sequence[Sequence[str]]) -> str:
+    """A GitHub-flavoured markdown table."""
+    rows = [header, ["---"] * len(header), *lines]
+    return "\n".join("| " + " | ".join(r) + " |" for r in rows) + "\n"
+
+
+def error_table(rows: Sequence[dict[str, Any]], n_values: Sequence[int]) -> str:
+    """Errors, conservatism, flight and fit time of every cell whose n_θ̂ is in ``n_values``."""
+    header = ["method", "norm", "n", *(title for title, _ in ERROR_COLUMNS), "flight: max position error [m] over [s]", "fit [s]"]
+    lines = [
+        [r["method"], r["normalization"], str(r["n"]), *(number(r.get(key)) for _, key in ERROR_COLUMNS), flight_text(r), number(r.get("fit_s"))]
+        for r in rows
+        if r["n"] in n_values
+    ]
+    return markdown_table(header, lines)
+
+
+def conservatism_table(rows: Sequence[dict[str, Any]], n: int) -> str:
+    """Conservatism of every box construction for the cells at n_θ̂ = ``n``."""
+    header = ["method", "norm", *BOX_METHODS]
+    lines = [[r["method"], r["normalization"], *(number(r.get(f"conservatism_{b}")) for b in BOX_METHODS)] for r in rows if r["n"] == n]
+    return markdown_table(header, lines)
+
+
+def rank_table(rows: Sequence[dict[str, Any]]) -> str:
+    """n_θ and the numerical rank of the normalized Π_train, per normalization (from the PCA cells)."""
+    ranks: dict[str, tuple[str, str]] = {}
+    for r in rows:
+        if r.get("numerical_rank") is not None:
+            ranks.setdefault(r["normalization"], (number(r.get("n_theta")), number(r["numerical_rank"])))
+    return markdown_table(["normalization", "n_θ", "numerical rank of Π̄_N"], [[norm, *ranks[norm]] for norm in sorted(ranks)])
+
+
+def results_tables(rows: Sequence[dict[str, Any]], n_values: Sequence[int], regions_n: int) -> str:
+    """The results page's three tables, each under a heading."""
+    if not rows:
+        raise ValueError("no sweep cells to tabulate")
+    return (
+        "### Rank\n\n" + rank_table(rows)
+        + f"\n### Conservatism at n_θ̂ = {regions_n}\n\n" + conservatism_table(rows, regions_n)
+        + f"\n### Errors at n_θ̂ ∈ {{{', '.join(map(str, n_values))}}}\n\n" + error_table(rows, n_values)
+    )
