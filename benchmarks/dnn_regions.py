@@ -27,7 +27,8 @@ from lpvkit.systems import get_system
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", default="results/sweep", help="sweep folder of a finished run")
-    parser.add_argument("--pi", nargs=2, default=["results/data/pi_train.parquet", "results/data/pi_validation.parquet"])
+    parser.add_argument("--pi", nargs=2, default=["results/data/pi_train.parquet", "results/data/pi_validation.parquet"],
+                        help="training and validation Π tables (the regions are built on θ̂ of both)")
     parser.add_argument("--cells", nargs="+", default=["dnn/minmax/n3", "dnn/minmax/n4", "dnn/std/n3", "dnn/std/n4"])
     parser.add_argument("--workers", type=int, default=2, help="pool processes (train-dnn: one per thread)")
     parser.add_argument("--seed", type=int, default=20261213, help="region seed (the workflow's seed)")

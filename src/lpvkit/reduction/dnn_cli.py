@@ -15,8 +15,7 @@ curves, timings, seeds, protocol, data sizes, final losses), ``model.mat`` / ``m
 (save_model), ``regions.json`` / ``.npz`` / ``.mat`` (lpvkit.regions, on θ̂ of the training and
 validation rows, as reduce-pca writes them) and last ``cell.json`` (the summary evaluate-cell reads;
 its presence marks a complete cell). After a stacked training the cells' regions are built side by side
-in one spawned process per thread (cell_regions), as the regions of 20 cells take longer than training
-them with the fast protocol.
+in one spawned process per thread (cell_regions) while the next cells' θ̂ are computed.
 
 Snakemake (workflow/rules/reduce.smk) uses both ways: one stacked job trains every DNN cell of the
 sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one job per cell moves its
