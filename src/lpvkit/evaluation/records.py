@@ -29,6 +29,12 @@ def read_json(path: Path | str) -> dict[str, Any]:
     return json.loads(path.read_text())
 
 
+def read_optional_json(path: Path | str) -> dict[str, Any]:
+    """A JSON record's content, or {} when the file does not exist (yet): a cell folder may be partial."""
+    path = Path(path)
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
 def write_npz(path: Path | str, **arrays: np.ndarray) -> Path:
     """Write plain arrays to an .npz atomically (read back with allow_pickle=False)."""
     path = Path(path)

@@ -10,6 +10,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from lpvkit.evaluation.summary import markdown_table
 from lpvkit.regions.build import METHODS as BOX_METHODS
 
 ERROR_COLUMNS = (
@@ -32,12 +33,6 @@ def flight_text(row: dict[str, Any]) -> str:
     if row.get("flight_status") is None:
         return ""
     return f"{number(row['flight_position_error_max_m'])} over {number(row['flight_compared_until_s'])} ({row['flight_status']})"
-
-
-def markdown_table(header: Sequence[str], lines: Sequence[Sequence[str]]) -> str:
-    """A GitHub-flavoured markdown table."""
-    rows = [header, ["---"] * len(header), *lines]
-    return "\n".join("| " + " | ".join(r) + " |" for r in rows) + "\n"
 
 
 def error_table(rows: Sequence[dict[str, Any]], n_values: Sequence[int]) -> str:

@@ -13,6 +13,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from lpvkit.evaluation.summary import markdown_table
+
 CELL_STEM = re.compile(r"^(?P<method>.+)-(?P<norm>std|minmax)-n(?P<n>[0-9]+)$")
 
 
@@ -68,12 +70,10 @@ def stage_times(benchmarks: Path | str) -> list[StageTime]:
 
 def stage_table_markdown(times: list[StageTime]) -> str:
     """A markdown table of the stages, with a total row (peak RSS is the largest of any one job)."""
-    lines = ["| stage | jobs | job-seconds [s] | longest job [s] | CPU time [s] | peak RSS [MB] |", "|---|---|---|---|---|---|"]
-    for t in times:
-        lines.append(f"| {t.stage} | {t.jobs} | {t.job_seconds:.1f} | {t.longest_job_seconds:.1f} | {t.cpu_seconds:.1f} | {t.peak_rss_mb:.0f} |")
-    lines.append(
-        f"| total | {sum(t.jobs for t in times)} | {sum(t.job_seconds for t in times):.1f} | "
-        f"{max(t.longest_job_seconds for t in times):.1f} | {sum(t.cpu_seconds for t in times):.1f} | "
-        f"{max(t.peak_rss_mb for t in times):.0f} |"
-    )
-    return "\n".join(lines) + "\n"
+    header = ["stage", "jobs", "job-seconds [s]", "longest job [s]", "CPU time [s]", "peak RSS [MB]"]
+    lines = [[t.stage, str(t.jobs), f"{t.job_seconds:.1f}", f"{t.longest_job_seconds:.1f}", f"{t.cpu_seconds:.1f}", f"{t.peak_rss_mb:.0f}"]
+             for t in times]
+    lines.append(["total", str(sum(t.jobs for t in times)), f"{sum(t.job_seconds for t in times):.1f}",
+                  f"{max(t.longest_job_seconds for t in times):.1f}", f"{sum(t.cpu_seconds for t in times):.1f}",
+                  f"{max(t.peak_rss_mb for t in times):.0f}"])
+    return markdown_table(header, lines)

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 from lpvkit.evaluation.cells import cell_key
+from lpvkit.evaluation.records import read_optional_json
 from lpvkit.io import atomic_write
 from lpvkit.regions.build import METHODS as BOX_METHODS
 
@@ -27,11 +27,6 @@ COLUMNS = (
     "fit_s", *(f"conservatism_{b}" for b in BOX_METHODS), *(f"volume_{b}" for b in BOX_METHODS),
     *(f"flight_{f}" for f in FLIGHT_FIELDS),
 )
-
-
-def _read(path: Path) -> dict[str, Any]:
-    """A JSON file's content, or {} when the cell does not have it (yet)."""
-    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def fit_seconds(cell: dict[str, Any], training: dict[str, Any]) -> float | None:
@@ -46,14 +41,14 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
     """One summary row from the files of a cell folder."""
     directory = Path(directory)
     key = cell_key(directory)
-    cell, metrics, flight = (_read(directory / name) for name in ("cell.json", "metrics.json", "flight.json"))
-    regions = cell.get("regions") or _read(directory / "regions.json").get("regions", {})
+    cell, metrics, flight = (read_optional_json(directory / name) for name in ("cell.json", "metrics.json", "flight.json"))
+    regions = cell.get("regions") or read_optional_json(directory / "regions.json").get("regions", {})
     row: dict[str, Any] = {"method": key.method, "normalization": key.normalization, "n": key.n}
     row["n_samples"] = metrics.get("n_samples")
     for name in MEASURES:
         row[name], row[f"{name}_per_sample"] = metrics.get(name), metrics.get(f"{name}_per_sample")
     row["numerical_rank"], row["n_theta"] = cell.get("numerical_rank"), cell.get("n_theta")
-    row["fit_s"] = fit_seconds(cell, _read(directory / "training.json"))
+    row["fit_s"] = fit_seconds(cell, read_optional_json(directory / "training.json"))
     for box in BOX_METHODS:
         row[f"conservatism_{box}"] = regions.get(box, {}).get("conservatism")
         row[f"volume_{box}"] = regions.get(box, {}).get("volume")
@@ -91,12 +86,16 @@ def to_csv(rows: Sequence[dict[str, Any]], columns: Sequence[str] = COLUMNS) -> 
     return buffer.getvalue()
 
 
+def markdown_table(header: Sequence[str], lines: Sequence[Sequence[str]]) -> str:
+    """A GitHub-flavoured markdown table of text cells."""
+    rows = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    return "\n".join(rows + ["| " + " | ".join(line) + " |" for line in lines]) + "\n"
+
+
 def to_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[str] = COLUMNS) -> str:
     """The rows as a GitHub-flavoured markdown table (columns that are empty in every row are left out)."""
     shown = [c for c in columns if any(r.get(c) is not None for r in rows)] or list(columns[:3])
-    lines = ["| " + " | ".join(shown) + " |", "|" + "|".join("---" for _ in shown) + "|"]
-    lines += ["| " + " | ".join(_short(r.get(c)) for c in shown) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    return markdown_table(shown, [[_short(r.get(c)) for c in shown] for r in rows])
 
 
 def write_summary(rows: Sequence[dict[str, Any]], csv_path: Path | str, markdown_path: Path | str | None = None) -> None:

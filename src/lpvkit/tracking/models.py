@@ -86,11 +86,6 @@ class ScheduleModel(mlflow.pyfunc.PythonModel):
         return self.model.schedule(x, u)
 
 
-def _max_error(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """The largest absolute difference of two arrays."""
-    return float(np.max(np.abs(np.asarray(a) - np.asarray(b)), initial=0.0))
-
-
 def log_pca_model(cell: Path, example: pd.DataFrame, metadata: dict[str, Any]) -> LoggedCellModel:
     """Log the pyfunc ScheduleModel of a PCA cell into the active run, checked on the input example."""
     from mlflow.models import infer_signature

@@ -20,7 +20,6 @@ Plain Python (no MLflow), so what gets logged can be checked on its own. Names:
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -30,6 +29,7 @@ from typing import Any
 
 from lpvkit import __version__
 from lpvkit.evaluation.cells import CellKey, cell_key
+from lpvkit.evaluation.records import read_optional_json
 from lpvkit.evaluation.summary import cell_row
 
 from .settings import flatten, param_value, settings_params
@@ -90,11 +90,6 @@ class CellRecord:
 def metric_name(name: str) -> str:
     """A key MLflow accepts (letters, digits, _ - . / : and space): A[6,0] becomes A_6_0."""
     return _NAME.sub("_", name).strip("_")
-
-
-def read_optional(path: Path) -> dict[str, Any]:
-    """A JSON file's content, or {} when the cell does not have it."""
-    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def _summary(record: CellRecord) -> None:
@@ -175,10 +170,10 @@ def read_cell(directory: Path | str, settings: Mapping[str, Any] | None = None,
                         "lpvkit.version": __version__})
     record.params.update({"method": key.method, "normalization": key.normalization, "n": str(key.n), "code_version": __version__})
     _summary(record)
-    _metrics_file(record, read_optional(directory / "metrics.json"))
-    _cell_file(record, read_optional(directory / "cell.json"))
-    _flight_file(record, read_optional(directory / "flight.json"))
-    _training_file(record, read_optional(directory / "training.json"))
+    _metrics_file(record, read_optional_json(directory / "metrics.json"))
+    _cell_file(record, read_optional_json(directory / "cell.json"))
+    _flight_file(record, read_optional_json(directory / "flight.json"))
+    _training_file(record, read_optional_json(directory / "training.json"))
     if settings:
         record.params.update(settings_params(settings))
     if dataset:
