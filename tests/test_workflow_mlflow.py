@@ -69,6 +69,10 @@ def test_clean_run_has_one_run_per_cell_and_the_sweep_run(smoke):
         assert run.data.tags["lpvkit.model_uri"] == recorded["model_uri"]
     parent = mlflow_client.get_run(store.sweep_run_id)
     assert parent.data.tags["lpvkit.kind"] == "sweep" and parent.data.tags["lpvkit.cells"] == str(len(cells))
+    tables = {name: table["sha256"][:36] for name, table in read_json(results / "mlflow" / "dataset.json")["tables"].items()}
+    for run_id in (store.sweep_run_id, *runs.values()):  # rule mlflow_dataset created the rows; the cells link to them
+        inputs = mlflow_client.get_run(run_id).inputs.dataset_inputs
+        assert {d.dataset.name: d.dataset.digest for d in inputs} == tables and len(inputs) == len(tables)
     figures = {a.path for a in mlflow_client.list_artifacts(store.sweep_run_id, "figures")}
     assert figures == {f"figures/{p.name}" for p in (results / "figures").iterdir()}
     summary = Path(mlflow_client.download_artifacts(store.sweep_run_id, "summary/summary.csv"))

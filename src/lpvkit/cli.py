@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from lpvkit import __version__
+from lpvkit.tracking.retry import TrackingWriteError
 
 STAGE_MODULES = (
     "lpvkit.embedding.cli",
@@ -46,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.handler(args) or 0)
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, TrackingWriteError) as error:
         print(f"lpvkit {args.command}: error: {error}", file=sys.stderr)
         return 2
 

@@ -50,11 +50,13 @@ rule mlflow_init:
 
 rule mlflow_dataset:
     input:
+        store=MLFLOW_STORE,
         train=results("data", "pi_train.parquet"),
         validation=results("data", "pi_validation.parquet"),
     output:
         MLFLOW_DATASET,
     params:
+        uri=TRACKING_URI,
         code=LPVKIT_VERSION,
     log:
         results("logs", "mlflow", "dataset.log"),
@@ -63,7 +65,8 @@ rule mlflow_dataset:
         mem_mb=500,
         runtime=5,
     shell:
-        "{LPVKIT} track-dataset --pi-train {input.train} --pi-validation {input.validation} --output {output} > {log} 2>&1"
+        "{LPVKIT} track-dataset --store {input.store} --pi-train {input.train} --pi-validation {input.validation} "
+        "--output {output} > {log} 2>&1"
 
 
 rule track_cell:

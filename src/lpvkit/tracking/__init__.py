@@ -4,7 +4,10 @@ Modules, one job each:
 
 - `store`: the tracking URI (env ``MLFLOW_TRACKING_URI`` wins over the config), and the one init step
   that creates the store, the experiment and the parent run (`experiment.json`);
-- `dataset`: the digest of the Π tables a sweep was fitted and evaluated on (`dataset.json`);
+- `retry`: bounded retries of the MLflow calls that another process can make fail for a moment (a lost
+  check-then-insert race, a busy database), `RetryingClient`;
+- `dataset`: the digest of the Π tables a sweep was fitted and evaluated on (`dataset.json`), and their
+  dataset rows in the store, created once by one writer;
 - `settings`: the config values that shape one cell (what the Snakemake rule passes as params);
 - `record`: a cell folder read into tags, params, metrics, step curves and artifacts (no MLflow);
 - `models`: the cell's model as an MLflow model (PCA: pyfunc; DNN: the torch encoder, `encoder`);

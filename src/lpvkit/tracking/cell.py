@@ -12,10 +12,16 @@ tagged cell=pca/minmax/n3. Logging a cell again replaces its run, in this order:
 Two logging jobs of different cells never touch each other's runs; two of the same cell leave the one
 that started last. A job killed outright (SIGKILL) during step 1 leaves a RUNNING run, which
 `lpvkit compare` ignores (it reads FINISHED runs) and the next logging of that cell deletes.
+
+Every write is retried on a lost race or a busy database (`retry`): the client calls through
+`RetryingClient`, the fluent start and end of the run and the model logging through `retrying` (what a
+model logging that lost a race left behind is deleted before it is logged again). The dataset rows the
+run links to exist already: `dataset.log_dataset` created them, once, before any cell logs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -26,7 +32,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from lpvkit.evaluation.records import write_json
 
+from .dataset import dataset_inputs
 from .record import CellRecord, read_cell
+from .retry import RetryingClient, TrackingWriteError, retrying
 from .store import (
     KIND_TAG,
     PARENT_TAG,
@@ -38,15 +46,15 @@ from .store import (
 )
 
 if TYPE_CHECKING:
-    from mlflow import MlflowClient
     from mlflow.entities import Run
+
+    from .models import LoggedCellModel
 
 T = TypeVar("T")
 MAX_PARAMS_PER_BATCH = 100
 MAX_METRICS_PER_BATCH = 1000
 MAX_PARAM_LENGTH = 6000
 MODEL_URI_TAG = "lpvkit.model_uri"
-DATASET_CONTEXTS = {"pi_train": "training", "pi_validation": "validation"}
 
 
 @dataclass(frozen=True)
@@ -76,7 +84,7 @@ def chunks(items: Sequence[T], size: int) -> Iterator[Sequence[T]]:
         yield items[start:start + size]
 
 
-def _log_values(mlflow_client: MlflowClient, run_id: str, record: CellRecord) -> None:
+def _log_values(mlflow_client: RetryingClient, run_id: str, record: CellRecord) -> None:
     """Params, metrics and step curves in batches within MLflow's limits."""
     from mlflow.entities import Metric, Param
 
@@ -94,15 +102,10 @@ def _log_values(mlflow_client: MlflowClient, run_id: str, record: CellRecord) ->
         mlflow_client.log_batch(run_id, metrics=batch)
 
 
-def _log_inputs(mlflow_client: MlflowClient, run_id: str, record: CellRecord) -> None:
-    """The Π tables as the run's dataset inputs (name, digest, path), with their role as context."""
-    from mlflow.entities import Dataset, DatasetInput, InputTag
-
-    inputs = [DatasetInput(Dataset(d["name"], d["digest"], "local", d["source"]),
-                           [InputTag("mlflow.data.context", DATASET_CONTEXTS.get(d["name"], d["name"]))])
-              for d in record.datasets]
-    if inputs:
-        mlflow_client.log_inputs(run_id, inputs)
+def _log_inputs(mlflow_client: RetryingClient, run_id: str, record: CellRecord) -> None:
+    """The Π tables as the run's dataset inputs: links to the rows `dataset.log_dataset` created (retried)."""
+    if record.datasets:
+        mlflow_client.log_inputs(run_id, dataset_inputs(record.datasets))
 
 
 def cell_filter(cell: str, store: StoreInfo) -> str:
@@ -110,36 +113,70 @@ def cell_filter(cell: str, store: StoreInfo) -> str:
     return f"tags.cell = '{quoted(cell)}' and tags.`{PARENT_TAG}` = '{store.sweep_run_id}'"
 
 
-def active_cell_runs(mlflow_client: MlflowClient, store: StoreInfo, cell: str) -> list[Run]:
+def active_cell_runs(mlflow_client: RetryingClient, store: StoreInfo, cell: str) -> list[Run]:
     """Every active (not deleted) run of a cell under the sweep run, whatever its status."""
     return list(mlflow_client.search_runs([store.experiment_id], cell_filter(cell, store), max_results=1000))
 
 
-def _delete(mlflow_client: MlflowClient, experiment_id: str, run_id: str) -> None:
-    """Delete a run and the models logged in it."""
+def _delete_models(mlflow_client: RetryingClient, experiment_id: str, run_id: str) -> None:
+    """Delete the models logged in a run."""
     for model in mlflow_client.search_logged_models([experiment_id], filter_string=f"source_run_id = '{run_id}'"):
         mlflow_client.delete_logged_model(model.model_id)
+
+
+def _delete(mlflow_client: RetryingClient, experiment_id: str, run_id: str) -> None:
+    """Delete a run and the models logged in it."""
+    _delete_models(mlflow_client, experiment_id, run_id)
     mlflow_client.delete_run(run_id)
 
 
-def _discard(mlflow_client: MlflowClient, experiment_id: str, run_id: str) -> None:
+def _discard(mlflow_client: RetryingClient, experiment_id: str, run_id: str) -> None:
     """Mark a run that did not finish FAILED and delete it; report (not raise) a failure to do so."""
     from mlflow.exceptions import MlflowException
 
     try:
         mlflow_client.set_terminated(run_id, "FAILED")
         _delete(mlflow_client, experiment_id, run_id)
-    except (MlflowException, OSError) as error:  # the original error is what the caller must see
+    except (MlflowException, TrackingWriteError, OSError) as error:  # the original error is what the caller must see
         print(f"could not delete the unfinished run {run_id}: {error}", file=sys.stderr)
 
 
-def retire_older_runs(mlflow_client: MlflowClient, store: StoreInfo, cell: str, run: Run) -> list[str]:
+def retire_older_runs(mlflow_client: RetryingClient, store: StoreInfo, cell: str, run: Run) -> list[str]:
     """Delete the cell's active runs that started before `run` (ties broken by run id); return their ids."""
     mine = (run.info.start_time, run.info.run_id)
     older = [r.info.run_id for r in active_cell_runs(mlflow_client, store, cell) if (r.info.start_time, r.info.run_id) < mine]
     for run_id in older:
         _delete(mlflow_client, store.experiment_id, run_id)
     return older
+
+
+@contextlib.contextmanager
+def active_run(run_id: str, tracking_uri: str) -> Iterator[None]:
+    """The run as MLflow's active (fluent) run for the block, which logging a model needs; FINISHED after it.
+
+    Starting and ending the run are retried (`retrying`); on an error in the block the run is ended
+    FAILED, as far as the store allows (the caller then deletes it), and the error goes on.
+    """
+    import mlflow
+
+    retrying(mlflow.start_run, run_id=run_id, what=f"resume run {run_id}", store=tracking_uri)
+    try:
+        yield
+    except BaseException:
+        with contextlib.suppress(Exception):
+            mlflow.end_run("FAILED")
+        raise
+    retrying(mlflow.end_run, "FINISHED", what=f"end run {run_id}", store=tracking_uri)
+
+
+def _log_model(mlflow_client: RetryingClient, store: StoreInfo, run_id: str, record: CellRecord, system: str,
+               pi_validation: Path | str) -> LoggedCellModel:
+    """The cell's MLflow model, logged into the active run; an attempt that lost a race is removed and logged again."""
+    from .models import log_cell_model
+
+    return retrying(log_cell_model, record.directory, record.key.name, record.key.method, system, pi_validation,
+                    what=f"{record.key.name}: log the model", store=store.tracking_uri,
+                    on_retry=lambda: _delete_models(mlflow_client, store.experiment_id, run_id))
 
 
 def log_cell(store: StoreInfo, directory: Path | str, settings: Mapping[str, Any] | None = None,
@@ -150,10 +187,6 @@ def log_cell(store: StoreInfo, directory: Path | str, settings: Mapping[str, Any
     given; `pi_validation` (the validation Π table) gives the model's input example: without it the
     model is not logged as an MLflow model (model.npz is an artifact either way).
     """
-    import mlflow
-
-    from .models import log_cell_model
-
     start = time.perf_counter()
     record = read_cell(directory, settings, dataset)
     system = record.tags.get("system")
@@ -165,13 +198,13 @@ def log_cell(store: StoreInfo, directory: Path | str, settings: Mapping[str, Any
     run_id = run.info.run_id
     model = None
     try:
-        with fluent_uri(store.tracking_uri), mlflow.start_run(run_id=run_id):  # FINISHED, or FAILED on an error
+        with fluent_uri(store.tracking_uri), active_run(run_id, store.tracking_uri):  # FINISHED at the end
             _log_values(mlflow_client, run_id, record)
             _log_inputs(mlflow_client, run_id, record)
             for path in record.artifacts:
                 mlflow_client.log_artifact(run_id, str(path))
             if pi_validation is not None:
-                model = log_cell_model(record.directory, record.key.name, record.key.method, system, pi_validation)
+                model = _log_model(mlflow_client, store, run_id, record, system, pi_validation)
                 mlflow_client.set_tag(run_id, MODEL_URI_TAG, model.model_uri)
     except BaseException:
         _discard(mlflow_client, store.experiment_id, run_id)

@@ -15,6 +15,8 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
+from lpvkit.evaluation.records import write_json
+
 from .compare import FORMATS
 
 DEFAULT_STORE = "results/mlflow/experiment.json"
@@ -71,12 +73,19 @@ def track_init(args: argparse.Namespace) -> int:
 
 
 def track_dataset(args: argparse.Namespace) -> int:
-    """Write dataset.json: the digests of the Π tables."""
-    from .dataset import write_dataset_record
+    """Create the Π tables' dataset rows in the store (as inputs of the sweep run), then write dataset.json."""
+    from .dataset import dataset_record, log_dataset
+    from .store import StoreInfo
 
-    record = write_dataset_record({"pi_train": args.pi_train, "pi_validation": args.pi_validation}, args.output)
+    record = dataset_record({"pi_train": args.pi_train, "pi_validation": args.pi_validation})
+    logged = ""
+    if args.store:
+        store = StoreInfo.read(args.store)
+        log_dataset(store, record)
+        logged = f", logged into sweep run {store.sweep_run_id}"
+    write_json(args.output, record)
     print(f"data set {record['hash']}: " + ", ".join(f"{n} {t['sha256'][:12]}" for n, t in record["tables"].items())
-          + f" -> {args.output}")
+          + f"{logged} -> {args.output}")
     return 0
 
 
@@ -107,8 +116,6 @@ def track_cell(args: argparse.Namespace) -> int:
 
 def track_sweep(args: argparse.Namespace) -> int:
     """Log the summary, figures and config into the sweep run; write sweep.json."""
-    from lpvkit.evaluation.records import write_json
-
     from .store import StoreInfo
     from .sweep import log_sweep
 
@@ -149,9 +156,11 @@ def register(subparsers) -> None:
     parser.add_argument("--output", default=DEFAULT_STORE, help="experiment.json the logging jobs read")
     parser.set_defaults(handler=track_init)
 
-    parser = subparsers.add_parser("track-dataset", help="digest of the Π tables (dataset.json) for the cell runs")
+    parser = subparsers.add_parser("track-dataset", help="digest of the Π tables (dataset.json) and their dataset rows in the store")
     parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
+    parser.add_argument("--store", default=None,
+                        help="experiment.json from track-init: create the tables' dataset rows there, before any cell logs")
     parser.add_argument("--output", required=True, help="dataset.json")
     parser.set_defaults(handler=track_dataset)
 

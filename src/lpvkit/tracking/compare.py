@@ -12,6 +12,7 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+from .retry import retrying
 from .store import KIND_TAG, PARENT_TAG, StoreInfo, fluent_uri
 
 if TYPE_CHECKING:
@@ -28,11 +29,13 @@ def finished_cell_runs(store: StoreInfo) -> pd.DataFrame:
     import mlflow
 
     with fluent_uri(store.tracking_uri):
-        frame = mlflow.search_runs(
+        frame = retrying(
+            mlflow.search_runs,
             experiment_ids=[store.experiment_id],
             filter_string=f"tags.`{KIND_TAG}` = 'cell' and tags.`{PARENT_TAG}` = '{store.sweep_run_id}' "
             "and attributes.status = 'FINISHED'",
             order_by=["attributes.start_time DESC"],
+            what="search the cell runs", store=store.tracking_uri,
         )
     return frame.drop_duplicates("tags.cell", keep="first") if len(frame) else frame
 

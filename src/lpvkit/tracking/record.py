@@ -32,13 +32,13 @@ from lpvkit.evaluation.cells import CellKey, cell_key
 from lpvkit.evaluation.records import read_optional_json
 from lpvkit.evaluation.summary import cell_row
 
+from .dataset import dataset_entries
 from .settings import flatten, param_value, settings_params
 
 # Files of a cell folder logged as the run's artifacts, where present.
 ARTIFACTS = ("cell.json", "metrics.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat",
              "training.json", "flight.json", "flight.npz")
 MAX_TAG = 5000
-DIGEST_LENGTH = 36  # the longest dataset digest MLflow stores
 _NAME = re.compile(r"[^\w./\- :]+")
 _METRICS_SKIP = ("cell", "method", "normalization", "n", "pi_validation", "definitions", "seconds")
 _CELL_SKIP = ("method", "normalization", "n", "name", "seed", "regions", "singular_values", "final_loss", "region_data",
@@ -151,7 +151,7 @@ def _dataset(record: CellRecord, dataset: Mapping[str, Any]) -> None:
     for name, table in dataset["tables"].items():
         record.params[f"data.{name}.sha256"] = table["sha256"]
         record.params[f"data.{name}.samples"] = param_value(table["metadata"].get("samples"))
-        record.datasets.append({"name": name, "digest": table["sha256"][:DIGEST_LENGTH], "source": table["path"]})
+    record.datasets = dataset_entries(dataset)
 
 
 def read_cell(directory: Path | str, settings: Mapping[str, Any] | None = None,

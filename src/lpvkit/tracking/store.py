@@ -19,8 +19,9 @@ from urllib.parse import urlparse
 
 from lpvkit.evaluation.records import read_json, write_json
 
+from .retry import RetryingClient
+
 if TYPE_CHECKING:
-    from mlflow import MlflowClient
     from mlflow.entities import Run
 
 ENV_URI = "MLFLOW_TRACKING_URI"
@@ -92,11 +93,12 @@ def artifact_location(uri: str, configured: str | None, results: Path | str) -> 
     return None if is_remote(uri) else (Path(results) / DEFAULT_ARTIFACTS).resolve().as_uri()
 
 
-def client(uri: str) -> MlflowClient:
-    """An MlflowClient on the store (imported here: mlflow takes seconds to import)."""
-    from mlflow import MlflowClient
+def client(uri: str) -> RetryingClient:
+    """An MlflowClient on the store whose calls are retried on a lost race or a busy database (`retry`).
 
-    return MlflowClient(tracking_uri=uri)
+    mlflow is imported only here: it takes seconds to import.
+    """
+    return RetryingClient(uri)
 
 
 @contextlib.contextmanager
@@ -121,7 +123,7 @@ def fluent_uri(uri: str) -> Iterator[None]:
             os.environ[ENV_URI] = saved_env
 
 
-def _experiment_id(mlflow_client: MlflowClient, name: str, location: str | None) -> str:
+def _experiment_id(mlflow_client: RetryingClient, name: str, location: str | None) -> str:
     """The id of the experiment `name`, created (or restored from deleted) when needed."""
     from mlflow.entities import LifecycleStage
 
@@ -133,7 +135,7 @@ def _experiment_id(mlflow_client: MlflowClient, name: str, location: str | None)
     return experiment.experiment_id
 
 
-def sweep_runs(mlflow_client: MlflowClient, experiment_id: str, sweep_name: str) -> list[Run]:
+def sweep_runs(mlflow_client: RetryingClient, experiment_id: str, sweep_name: str) -> list[Run]:
     """The active parent runs named `sweep_name` in the experiment, oldest first."""
     found = mlflow_client.search_runs(
         [experiment_id],
