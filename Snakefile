@@ -7,10 +7,12 @@ from lpvkit.config_checks import check_config
 min_version("9.0")
 
 
+# The paper protocol; `--configfile overlay.yaml` merges an overlay over it (config/quick.yaml, config/smoke.yaml),
+# and the schema fills every key still missing with its default (lpvkit.configuration reads configs the same way).
 configfile: "config/config.yaml"
 
 
-validate(config, schema="workflow/schemas/config.schema.yaml")
+validate(config, schema="workflow/schemas/config.schema.yaml", set_default=True)
 check_config(config)
 
 

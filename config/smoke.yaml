@@ -1,82 +1,26 @@
 # Smoke configuration: the whole pipeline in seconds; what the test suite runs.
-system: gprv
-results: results
-seed: 20261213
+# An overlay: `snakemake --cores 2 --configfile config/smoke.yaml` merges it over config/config.yaml, and
+# every key it leaves out keeps that value (the schema's default, workflow/schemas/config.schema.yaml).
 embedding:
-  route: physical
   region_samples: 20000
 simulation:
   train_descents: 2
   validation_descents: 1
-  dt: 0.0025
-  start_altitude: 300.0
-  start_offset: 2000.0
+  start_altitude: 300.0   # short descents from 300 m
   max_duration: 600.0
-  programme:
+  programme:              # phases scaled down to fit a 300 m descent
     homing_duration: [5.0, 10.0]
-    dither: 0.05
-    dither_hold: [2.0, 8.0]
     hold: [5.0, 15.0]
-    straight_fraction: 0.35
-    turn_delta_a: [0.1, 0.5]
-    spiral_probability: 0.1
     spiral_duration: [10.0, 20.0]
-    spiral_delta_a: [0.4, 0.6]
-    symmetric_fraction: 0.3
-    symmetric_delta_s: [0.0, 0.4]
-    guidance_delta_a: [0.3, 0.5]
-    guard_radius: 1500.0
-    guard_angle_deg: 90.0
-    min_turn_deg: 10.0
-    max_turn_duration: 90.0
-    max_turn_rate: 0.09
-    turn_rate_per_delta_a: 0.15
-    rate_limit: 0.3
     final_approach_altitude: [100.0, 150.0]
-    flare_altitude: [6.0, 12.0]
-    flare_rate: 0.5
-  wind:
-    enabled: false
-    ground_speed: [0.0, 8.0]
-    top_speed: [0.0, 15.0]
-    top_altitude: 5500.0
-    veer_deg: 45.0
-    log_law_height: 100.0
-    roughness: 0.05
-    turbulence_sigma: [1.0, 1.0, 0.5]
-    turbulence_tau: [10.0, 30.0]
-    turbulence_dt: 0.1
-    gust_amplitude: [3.0, 8.0]
-    gust_duration: [10.0, 30.0]
-    gust_interval: 120.0
-    max_horizontal: 18.0
-    max_vertical: 2.0
 dataset:
   pi_train_samples: 5000
   pi_validation_samples: 2000
 sweep:
-  methods: [pca, pca-ls, dnn]
-  normalizations: [std, minmax]
   n: [1, 2, 3]
-  regions: [hypercube, min-volume, mvee-axes]
   vertices: true
 dnn:
   protocol: fast
   settings: {hidden: [64, 64]}
-  max_rows: null
-  device: auto
-  train_together: true
-evaluation:
-  flight_n: [3, 5, 10]
-  flight_descent: 0
-  flight_duration: null
-  flight_overrun: 60.0
-  record_hz: 10.0
-  regions_normalization: minmax
-  regions_methods: [pca, dnn]
-  figure_formats: [png, pdf]
 mlflow:
   experiment: lpvkit-gprv-smoke
-  tracking_uri: null
-  artifacts: null
-  sweep_run: sweep

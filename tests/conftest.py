@@ -12,6 +12,7 @@ import pytest
 import yaml
 from filelock import FileLock
 
+from lpvkit.configuration import load_config
 from lpvkit.systems import gprv, robot_arm
 
 
@@ -62,8 +63,9 @@ def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
 
 
 def smoke_config(directory: Path, **overrides) -> Path:
-    """A copy of config/smoke.yaml writing into ``directory``/results, with top-level overrides."""
-    config = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    """The whole smoke config (config/smoke.yaml over the defaults) writing into ``directory``/results, with
+    top-level overrides (each replaces its section)."""
+    config = load_config(ROOT / "config" / "smoke.yaml")
     config["results"] = str(directory / "results")
     config.update(overrides)
     path = directory / "config.yaml"

@@ -11,6 +11,7 @@ import yaml
 import lpvkit
 from conftest import ROOT
 from lpvkit.cli import main as lpvkit_main
+from lpvkit.configuration import load_config
 from lpvkit.evaluation.cli import main as evaluation_main
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
 from lpvkit.evaluation.flight import earth_radius, fly, inputs_from_shard, save_reference
@@ -32,7 +33,7 @@ def system():
 @pytest.fixture(scope="module")
 def long_descent(tmp_path_factory, system):
     """A smoke-config validation descent released at 3000 m instead of 300 m, so it flies for more than 10 minutes."""
-    config = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    config = load_config(ROOT / "config" / "smoke.yaml")
     section = {k: v for k, v in config["simulation"].items() if not k.endswith("_descents")}
     section.update(start_altitude=3000.0, max_duration=2400.0)
     path = tmp_path_factory.mktemp("long") / "traj-0000.parquet"

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import yaml
 
+from lpvkit.configuration import load_config
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -22,7 +24,7 @@ def _snakemake(configfile: Path, *targets: str) -> subprocess.CompletedProcess:
 
 
 def test_embedding_rule_builds_and_is_then_up_to_date(tmp_path):
-    config = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    config = load_config(ROOT / "config" / "smoke.yaml")
     config["results"] = str(tmp_path / "results")
     configfile = tmp_path / "config.yaml"
     configfile.write_text(yaml.safe_dump(config))
@@ -35,7 +37,7 @@ def test_embedding_rule_builds_and_is_then_up_to_date(tmp_path):
 
 
 def test_invalid_config_stops_before_any_work(tmp_path):
-    config = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    config = load_config(ROOT / "config" / "smoke.yaml")
     config.update(results=str(tmp_path / "results"), seed="abc")
     configfile = tmp_path / "config.yaml"
     configfile.write_text(yaml.safe_dump(config))

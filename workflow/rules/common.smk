@@ -2,11 +2,13 @@
 
 from pathlib import Path
 
+from lpvkit.provenance import code_digest
+
 RESULTS = Path(config["results"])
 SYSTEM = config["system"]
 LPVKIT = "lpvkit"
-# In params of shell rules, so a new package version reruns them (Snakemake does not see code changes).
-LPVKIT_VERSION = __import__("lpvkit").__version__
+# Every rule has the param code=code_digest("lpvkit.<stage>.cli"): the digest of the lpvkit source that
+# command runs, so a change in that code reruns the rule (Snakemake does not see Python code changes).
 
 # Each rule file appends the outputs `snakemake` (rule all) should build.
 ALL_TARGETS = []

@@ -16,7 +16,7 @@ rule pi_table:
         exact=lambda wildcards: "--exact" if wildcards.split == "train" else "",
         route=config["embedding"]["route"],
         seed=config["seed"],
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.data.cli"),
     log:
         results("logs", "dataset", "pi_{split}.log"),
     benchmark:
@@ -36,9 +36,11 @@ rule descent_report:
     output:
         results("data", "descents.csv"),
     params:
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.simulation.cli"),
     log:
         results("logs", "dataset", "descents.log"),
+    benchmark:
+        results("benchmarks", "dataset", "descents.tsv")
     threads: 1
     resources:
         mem_mb=2000,

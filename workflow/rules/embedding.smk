@@ -9,8 +9,11 @@ rule embedding:
         route=config["embedding"]["route"],
         samples=config["embedding"]["region_samples"],
         seed=config["seed"],
+        code=code_digest("lpvkit.embedding.cli"),
     log:
         results("logs", "embedding", f"{SYSTEM}.log"),
+    benchmark:
+        results("benchmarks", "embedding", f"{SYSTEM}.tsv")
     threads: 1
     resources:
         mem_mb=2000,

@@ -26,7 +26,7 @@ rule evaluate_cell:
         **CELL_WILDCARDS,
     params:
         outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.evaluation.cli"),
     log:
         results("logs", "evaluate", "{method}", "{norm}", "n{n}.log"),
     benchmark:
@@ -50,7 +50,7 @@ rule fly_reference:
     params:
         duration="" if EVALUATION["flight_duration"] is None else f"--duration {EVALUATION['flight_duration']}",
         overrun=EVALUATION["flight_overrun"],
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.evaluation.cli"),
     log:
         results("logs", "flights", "validation-{descent}", "reference.log"),
     benchmark:
@@ -76,7 +76,7 @@ rule fly_cell:
     params:
         outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
         record_hz=EVALUATION["record_hz"],
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.evaluation.cli"),
     log:
         results("logs", "flights", FLIGHT_SOURCE, "{method}", "{norm}", "n{n}.log"),
     benchmark:
@@ -100,9 +100,11 @@ rule summarize:
         md=results("summary.md"),
     params:
         cells=[results("sweep", cell) for cell in SWEEP_CELLS],
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.evaluation.cli"),
     log:
         results("logs", "evaluate", "summary.log"),
+    benchmark:
+        results("benchmarks", "evaluate", "summary.tsv")
     threads: 1
     resources:
         mem_mb=1000,

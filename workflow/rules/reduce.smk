@@ -33,7 +33,7 @@ rule reduce_pca:
         vertices="--vertices" if SWEEP["vertices"] else "",
         route=config["embedding"]["route"],
         seed=config["seed"],
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.reduction.cli"),
     log:
         results("logs", "sweep", "{method}", "{norm}", "n{n}.log"),
     benchmark:
@@ -90,7 +90,7 @@ rule train_dnn_stack:
     params:
         args=DNN_ARGS,
         cells=" ".join(DNN_CELLS),
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.reduction.dnn_cli"),
     log:
         results("logs", "sweep", "dnn-stack.log"),
     benchmark:
@@ -122,7 +122,7 @@ rule train_dnn:
     params:
         args=DNN_ARGS,
         stack=f"--from-stack {DNN_STACK}" if DNN["train_together"] else "",
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.reduction.dnn_cli"),
     log:
         results("logs", "sweep", "{method}", "{norm}", "n{n}.log"),
     benchmark:

@@ -34,9 +34,11 @@ rule figure_singular_values:
     params:
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.plots.cli"),
     log:
         results("logs", "figures", "fig2_singular_values.log"),
+    benchmark:
+        results("benchmarks", "figures", "fig2_singular_values.tsv")
     threads: 1
     resources:
         mem_mb=1000,
@@ -56,9 +58,11 @@ rule figure_errors:
     params:
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.plots.cli"),
     log:
         results("logs", "figures", "fig3_errors_{measure}.log"),
+    benchmark:
+        results("benchmarks", "figures", "fig3_errors_{measure}.tsv")
     threads: 1
     resources:
         mem_mb=1000,
@@ -80,9 +84,11 @@ rule figure_flights:
     params:
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.plots.cli"),
     log:
         results("logs", "figures", "fig4_flights_{method}_{norm}.log"),
+    benchmark:
+        results("benchmarks", "figures", "fig4_flights_{method}_{norm}.tsv")
     threads: 1
     resources:
         mem_mb=2000,
@@ -107,9 +113,11 @@ rule figure_regions:
         cells=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}") for m in REGIONS_METHODS],
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.plots.cli"),
     log:
         results("logs", "figures", "fig5_regions_{norm}_n{n}.log"),
+    benchmark:
+        results("benchmarks", "figures", "fig5_regions_{norm}_n{n}.tsv")
     threads: 1
     resources:
         mem_mb=2000,

@@ -21,7 +21,7 @@ rule simulate_descent:
     params:
         settings=DESCENT_SETTINGS,
         seed=config["seed"],
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.simulation.cli"),
     log:
         results("logs", "simulate", "{split}", "traj-{descent}.log"),
     benchmark:

@@ -36,9 +36,11 @@ rule mlflow_init:
         experiment=MLFLOW["experiment"],
         sweep=MLFLOW["sweep_run"],
         artifacts="" if MLFLOW["artifacts"] is None else f"--artifacts {MLFLOW['artifacts']}",
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.tracking.cli"),
     log:
         results("logs", "mlflow", "init.log"),
+    benchmark:
+        results("benchmarks", "mlflow", "init.tsv")
     threads: 1
     resources:
         mem_mb=1000,
@@ -57,9 +59,11 @@ rule mlflow_dataset:
         MLFLOW_DATASET,
     params:
         uri=TRACKING_URI,
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.tracking.cli"),
     log:
         results("logs", "mlflow", "dataset.log"),
+    benchmark:
+        results("benchmarks", "mlflow", "dataset.tsv")
     threads: 1
     resources:
         mem_mb=500,
@@ -85,7 +89,7 @@ rule track_cell:
             cell_settings(config, wc.method, f"{wc.method}/{wc.norm}/n{wc.n}" in FLIGHT_CELLS), sort_keys=True
         ),
         uri=TRACKING_URI,
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.tracking.cli"),
     log:
         results("logs", "mlflow", "{method}", "{norm}", "n{n}.log"),
     benchmark:
@@ -112,9 +116,11 @@ rule track_sweep:
     params:
         config=json.dumps(config, sort_keys=True),
         uri=TRACKING_URI,
-        code=LPVKIT_VERSION,
+        code=code_digest("lpvkit.tracking.cli"),
     log:
         results("logs", "mlflow", "sweep.log"),
+    benchmark:
+        results("benchmarks", "mlflow", "sweep.tsv")
     threads: 1
     resources:
         mem_mb=1000,

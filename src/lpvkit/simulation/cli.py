@@ -5,37 +5,17 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
-import yaml
-
+from lpvkit.configuration import load_config
 from lpvkit.io import atomic_write
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.simulation.seeds import SPLITS
 from lpvkit.systems import REGISTRY, get_system
 
 
-def load_config(paths: Sequence[str | Path]) -> dict[str, Any]:
-    """Workflow config files merged left to right (later files override keys, like ``--configfile a b``)."""
-    merged: dict[str, Any] = {}
-    for path in paths:
-        with open(path) as handle:
-            _merge(merged, yaml.safe_load(handle) or {})
-    return merged
-
-
-def _merge(into: dict, update: Mapping) -> None:
-    for key, value in update.items():
-        if isinstance(value, Mapping) and isinstance(into.get(key), dict):
-            _merge(into[key], value)
-        else:
-            into[key] = value
-
-
 def _simulation_settings(args: argparse.Namespace) -> tuple[SimulationConfig, int, str]:
-    config = load_config(args.config) if args.config else {}
+    config = load_config(*args.config) if args.config else {}
     section = dict(config.get("simulation", {}))
     if args.settings:
         section.update(json.loads(args.settings))
@@ -59,7 +39,7 @@ def check_descents(args: argparse.Namespace) -> int:
     from lpvkit.data.shards import shard_path
     from lpvkit.simulation.runner import summarize_shard, summary_table
 
-    config = load_config(args.config) if args.config else {}
+    config = load_config(*args.config) if args.config else {}
     system = get_system(args.system or config.get("system", "gprv"))
     paths = [Path(p) for p in args.shards]
     if not paths:
@@ -101,7 +81,7 @@ def register(subparsers) -> None:
     """Add ``simulate`` and ``check-descents`` to the lpvkit command line."""
     parser = subparsers.add_parser("simulate", help="simulate one guided descent (RK4, 400 Hz) and write its Parquet shard")
     parser.add_argument("--system", choices=sorted(REGISTRY), help="system name (default: the config's, else gprv)")
-    parser.add_argument("--config", nargs="*", default=[], help="workflow config file(s), merged left to right")
+    parser.add_argument("--config", nargs="*", default=[], help="workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does")
     parser.add_argument("--settings", help="JSON of the simulation section (overrides the config's)")
     parser.add_argument("--seed", type=int, help="master seed (default: the config's)")
     parser.add_argument("--split", required=True, choices=SPLITS)
@@ -111,7 +91,7 @@ def register(subparsers) -> None:
 
     parser = subparsers.add_parser("check-descents", help="per-descent duration, touchdown, peaks and envelope report")
     parser.add_argument("shards", nargs="*", help="shard files (default: every shard the config lists)")
-    parser.add_argument("--config", nargs="*", default=[], help="workflow config file(s), merged left to right")
+    parser.add_argument("--config", nargs="*", default=[], help="workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does")
     parser.add_argument("--system", choices=sorted(REGISTRY), help="system name (default: the config's, else gprv)")
     parser.add_argument("--split", nargs="+", default=list(SPLITS), choices=SPLITS, help="splits to check with --config")
     parser.add_argument("--output", help="also write the table as CSV")
