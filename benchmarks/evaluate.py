@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from lpvkit.evaluation.cells import load_cell_model
+from lpvkit.reduction import load_model
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
 from lpvkit.evaluation.flight import FlightInputs, earth_radius, fly, inputs_from_shard
 from lpvkit.evaluation.flight_metrics import compare_flights
@@ -80,12 +80,12 @@ def flight_benchmark(results: Path, rank_cell: Path | None, naive_steps: int) ->
           f"({reference.t[-1]:.0f} s flown, {reference.status})")
     sweep = results / "sweep"
     pca_cell = next((c for c in (sweep / "pca" / "minmax" / "n3", *sorted(sweep.glob("pca/*/n*"))) if (c / "model.npz").is_file()))
-    models = {f"PCA {pca_cell.relative_to(sweep)}": load_cell_model(pca_cell)}
+    models = {f"PCA {pca_cell.relative_to(sweep)}": load_model(pca_cell)}
     if rank_cell is not None:
-        models[f"PCA full rank (n = {load_cell_model(rank_cell).n_theta_hat})"] = load_cell_model(rank_cell)
+        models[f"PCA full rank (n = {load_model(rank_cell).n_theta_hat})"] = load_model(rank_cell)
     dnn_cell = sweep / "dnn" / "minmax" / "n3"
     if (dnn_cell / "model.npz").is_file():
-        models["DNN dnn/minmax/n3"] = load_cell_model(dnn_cell)
+        models["DNN dnn/minmax/n3"] = load_model(dnn_cell)
     else:
         x = reference.x[::50]
         models["DNN 4x128 (random weights)"] = paper_size_dnn(models[next(iter(models))], x, inputs.u[::50][: x.shape[0]])

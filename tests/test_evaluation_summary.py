@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from lpvkit.evaluation.cells import cell_key
+from lpvkit.cells import CellKey
 from lpvkit.evaluation.cli import main
-from lpvkit.evaluation.records import jsonable, write_json
 from lpvkit.evaluation.summary import COLUMNS, summary_rows
+from lpvkit.io import jsonable, write_json
 
 
 def test_records_write_strict_json(tmp_path):
@@ -23,10 +23,10 @@ def test_records_write_strict_json(tmp_path):
 
 
 def test_cell_key_from_the_folder_layout(tmp_path):
-    key = cell_key(tmp_path / "sweep" / "pca-ls" / "minmax" / "n7")
+    key = CellKey.from_folder(tmp_path / "sweep" / "pca-ls" / "minmax" / "n7")
     assert (key.method, key.normalization, key.n, key.name) == ("pca-ls", "minmax", 7, "pca-ls/minmax/n7")
     with pytest.raises(ValueError, match="not a sweep cell folder"):
-        cell_key(tmp_path / "sweep" / "pca" / "minmax")
+        CellKey.from_folder(tmp_path / "sweep" / "pca" / "minmax")
 
 
 def test_summary_of_partial_cells(tmp_path):

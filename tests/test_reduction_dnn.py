@@ -15,7 +15,7 @@ import pytest
 import scipy.io
 import torch
 
-from lpvkit.reduction import NORMALIZATION_KINDS, PCAReducer, load_model, save_model
+from lpvkit.reduction import PCAReducer, load_model, save_model
 from lpvkit.reduction.dnn import (
     PROTOCOLS,
     DNNReducer,
@@ -25,7 +25,7 @@ from lpvkit.reduction.dnn import (
     from_dnn,
     resolve_protocol,
 )
-from lpvkit.reduction.dnn_cli import NORMALIZATIONS, parse_cell, register
+from lpvkit.reduction.dnn_cli import parse_cell, register
 from lpvkit.reduction.dnn_train import (
     ModelSpec,
     ReferenceNetwork,
@@ -128,7 +128,6 @@ def test_cli_module_is_light() -> None:
     """Importing the CLI module (every `lpvkit` command does) loads neither torch nor scikit-learn nor scipy."""
     code = "import sys, lpvkit.reduction.dnn_cli; print(sorted(m for m in ('torch', 'sklearn', 'scipy') if m in sys.modules))"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
-    assert NORMALIZATIONS == NORMALIZATION_KINDS
 
 
 def test_cell_seed_and_names() -> None:

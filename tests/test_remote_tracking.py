@@ -26,7 +26,7 @@ from mlflow_server import (
     serving,
 )
 
-from lpvkit.evaluation.records import read_json
+from lpvkit.io import read_json
 from lpvkit.tracking.store import ENV_URI
 
 pytestmark = pytest.mark.slow

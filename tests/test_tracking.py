@@ -20,8 +20,8 @@ import pytest
 import yaml
 
 import lpvkit
-from lpvkit.evaluation.cells import load_cell_model
-from lpvkit.evaluation.records import read_json
+from lpvkit.reduction import load_model
+from lpvkit.io import read_json
 from lpvkit.evaluation.summary import cell_row, summary_rows, to_csv
 from lpvkit.reduction.dnn import DNNSchedulingMap
 from lpvkit.tracking.cell import active_cell_runs, log_cell
@@ -306,7 +306,7 @@ def test_pytorch_model_of_a_dnn_cell_equals_the_numpy_map(store, logged, smoke, 
     import torch
 
     results, _ = smoke
-    model = load_cell_model(results / "sweep" / DNN_CELL)
+    model = load_model(results / "sweep" / DNN_CELL)
     rows = np.array(validation_rows, dtype=np.float64)  # writable: torch warns on read-only arrays
     expected = model.schedule(rows[:, :12], rows[:, 12:])
     assert logged[DNN_CELL].model_flavor == "pytorch"

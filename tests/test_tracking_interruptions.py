@@ -23,7 +23,7 @@ from conftest import ROOT, run_snakemake, smoke_config
 from mlflow_server import BIN, env_without_uri
 from workflow_runs import kill, start_snakemake, wait_for
 
-from lpvkit.evaluation.records import read_json
+from lpvkit.io import read_json
 from lpvkit.tracking.cell import active_cell_runs
 from lpvkit.tracking.compare import finished_cell_runs
 from lpvkit.tracking.store import StoreInfo, client

@@ -30,7 +30,7 @@ from pathlib import Path
 import pytest
 from mlflow_server import BIN, env_without_uri, serving
 
-from lpvkit.evaluation.records import read_json
+from lpvkit.io import read_json
 from lpvkit.tracking.dataset import log_dataset, write_dataset_record
 from lpvkit.tracking.store import ENV_URI, StoreInfo, artifact_location, client, init_store
 

@@ -18,7 +18,7 @@ import yaml
 from conftest import run_snakemake, smoke_config
 from mlflow_server import BIN, entries, get, search_runs, serving
 
-from lpvkit.evaluation.records import read_json
+from lpvkit.io import read_json
 from lpvkit.tracking.store import ENV_URI, StoreInfo, client
 
 pytestmark = pytest.mark.slow

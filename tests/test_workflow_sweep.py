@@ -85,10 +85,9 @@ def test_bad_n_is_rejected(smoke_run, tmp_path):
     assert not (tmp_path / "c").exists()
 
 
-def test_cli_choices_match_the_library():
-    from lpvkit.reduction import NORMALIZATION_KINDS
-    from lpvkit.reduction.cli import NORMALIZATIONS, REGION_METHODS
+def test_cli_box_choices_match_the_library():
+    """The box names are copied into the CLI (importing lpvkit.regions would slow every command); kept equal here."""
+    from lpvkit.reduction.cli import REGION_METHODS
     from lpvkit.regions import METHODS
 
-    assert tuple(NORMALIZATIONS) == tuple(NORMALIZATION_KINDS)
     assert tuple(REGION_METHODS) == tuple(METHODS)

@@ -4,6 +4,9 @@ The schema (workflow/schemas/config.schema.yaml) types every key and bounds each
 depends on several keys or on the model is checked here, so a bad config fails at parse time with one
 message per problem that names the key and its allowed values, instead of failing hours into a run:
 
+- the names of methods, normalizations, boxes and DNN presets, against the libraries that define them
+  (`lpvkit.cells`, `lpvkit.regions.METHODS`), with the closest name for a typo: the schema lists none of
+  them, so a new method or box is added in its library only;
 - sweep.n at most n_Π, the number of scheduling entries of the configured embedding (asked of lpvkit);
 - sweep.vertices only up to n_θ̂ = 10 (2^n vertex systems per box);
 - evaluation.record_hz, flight_duration and flight_overrun a whole number of RK4 steps of simulation.dt;
@@ -18,14 +21,17 @@ message per problem that names the key and its allowed values, instead of failin
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from lpvkit.cells import is_dnn, methods
 from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
-from lpvkit.reduction.dnn_protocol import resolve_protocol
+from lpvkit.reduction import NORMALIZATION_KINDS
+from lpvkit.reduction.dnn_protocol import PROTOCOLS, resolve_protocol
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.systems import get_system
 from lpvkit.systems.base import System
@@ -88,6 +94,29 @@ def _descent_settings(config: Config) -> dict[str, Any]:
     return {k: v for k, v in config["simulation"].items() if not k.endswith("_descents")}
 
 
+def _unknown(key: str, given: str | list[str], allowed: Iterable[str]) -> Iterator[str]:
+    """A problem for each name of `given` (one name or a list) that is not allowed, with the closest allowed name."""
+    allowed = tuple(allowed)
+    for name in [given] if isinstance(given, str) else given:
+        if name not in allowed:
+            close = difflib.get_close_matches(name, allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            yield f"{key}: unknown name {name!r}{hint}; allowed: {', '.join(allowed)}"
+
+
+def _names(config: Config) -> Iterator[str]:
+    """Methods, normalizations, boxes and presets are names the libraries define."""
+    from lpvkit.regions.build import METHODS as BOXES
+
+    sweep, evaluation = config["sweep"], config["evaluation"]
+    yield from _unknown("sweep.methods", sweep["methods"], methods())
+    yield from _unknown("sweep.normalizations", sweep["normalizations"], NORMALIZATION_KINDS)
+    yield from _unknown("sweep.regions", sweep["regions"], BOXES)
+    yield from _unknown("evaluation.regions_methods", evaluation["regions_methods"], methods())
+    yield from _unknown("evaluation.regions_normalization", evaluation["regions_normalization"], NORMALIZATION_KINDS)
+    yield from _unknown("dnn.protocol", config["dnn"]["protocol"], PROTOCOLS)
+
+
 def _simulation(config: Config) -> Iterator[str]:
     """The simulation section parses (ranges are [low, high] with low <= high)."""
     try:
@@ -148,8 +177,8 @@ def _flight_descent(config: Config) -> Iterator[str]:
 def _dnn(config: Config) -> Iterator[str]:
     """Every DNN protocol the sweep trains resolves with dnn.settings; dnn.max_rows fits in Π_train."""
     dnn = config["dnn"]
-    presets = dict.fromkeys([dnn["protocol"], *(m[len("dnn-"):] for m in config["sweep"]["methods"] if m.startswith("dnn-"))])
-    for preset in presets:
+    presets = dict.fromkeys([dnn["protocol"], *(m[len("dnn-"):] for m in config["sweep"]["methods"] if is_dnn(m) and m != "dnn")])
+    for preset in (p for p in presets if p in PROTOCOLS):  # unknown presets: _names
         try:
             resolve_protocol(preset, **dnn["settings"])
         except (ValueError, TypeError) as error:
@@ -174,7 +203,7 @@ def _train_samples(config: Config) -> Iterator[str]:
 
 
 CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
-    _simulation, _whole_steps, _scheduling_dimension, _flight_descent, _dnn, _train_samples,
+    _names, _simulation, _whole_steps, _scheduling_dimension, _flight_descent, _dnn, _train_samples,
 )
 
 __all__ = ["CHECKS", "ConfigError", "available_samples", "check_config", "scheduling_entries", "steps_per"]

@@ -17,7 +17,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: mlflow_server.py (not a package)
 from mlflow_server import entries, get, search_runs
 
-from lpvkit.evaluation.records import read_json
+from lpvkit.io import read_json
 
 
 def merged(base: dict, override: dict) -> dict:

@@ -1,7 +1,11 @@
-"""Helpers shared by every rule file: paths under the results folder and the list of final targets."""
+"""Helpers shared by every rule file: paths under the results folder, the sweep's cells, the final targets.
+
+A cell's name, folder, file stems and wildcard constraints come from lpvkit.cells (the cell contract).
+"""
 
 from pathlib import Path
 
+from lpvkit.cells import CellKey, is_dnn, is_pca, methods, sweep_keys, wildcard_constraints
 from lpvkit.provenance import code_digest
 
 RESULTS = Path(config["results"])
@@ -17,3 +21,31 @@ ALL_TARGETS = []
 def results(*parts):
     """A path under the configured results folder, as a string for Snakemake."""
     return str(RESULTS.joinpath(*parts))
+
+
+SWEEP = config["sweep"]
+SWEEP_KEYS = sweep_keys(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])
+SWEEP_CELLS = [key.name for key in SWEEP_KEYS]
+CELL_WILDCARDS = wildcard_constraints()
+PCA_WILDCARDS = wildcard_constraints(m for m in methods() if is_pca(m))
+DNN_WILDCARDS = wildcard_constraints(m for m in methods() if is_dnn(m))
+
+
+def cell_file(name):
+    """A file of a sweep cell, with the {method}, {norm}, {n} wildcards."""
+    return results("sweep", "{method}", "{norm}", "n{n}", name)
+
+
+def cell_key(wildcards):
+    """The key of the cell a job's {method}, {norm}, {n} wildcards name."""
+    return CellKey(wildcards.method, wildcards.norm, int(wildcards.n))
+
+
+def cell_folder(wildcards):
+    """The folder of the cell a job's wildcards name."""
+    return str(cell_key(wildcards).folder(results("sweep")))
+
+
+def sweep_files(name, cells=SWEEP_CELLS):
+    """A file of every listed sweep cell."""
+    return [results("sweep", cell, name) for cell in cells]

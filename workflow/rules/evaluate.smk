@@ -2,17 +2,10 @@
 
 EVALUATION = config["evaluation"]
 EVALUATE = LPVKIT
-SWEEP_CELLS = expand("{method}/{norm}/n{n}", method=SWEEP["methods"], norm=SWEEP["normalizations"], n=SWEEP["n"])
 FLIGHT_N = [n for n in EVALUATION["flight_n"] if n in SWEEP["n"]]
-FLIGHT_CELLS = expand("{method}/{norm}/n{n}", method=SWEEP["methods"], norm=SWEEP["normalizations"], n=FLIGHT_N)
+FLIGHT_CELLS = [key.name for key in sweep_keys(SWEEP["methods"], SWEEP["normalizations"], FLIGHT_N)]
 FLIGHT_SOURCE = f"validation-{EVALUATION['flight_descent']:04d}"
 REFERENCE = results("flights", FLIGHT_SOURCE, "reference.npz")
-CELL_WILDCARDS = {"method": r"[a-z0-9-]+", "norm": "std|minmax", "n": r"[0-9]+"}
-
-
-def sweep_files(name, cells=SWEEP_CELLS):
-    """A file of every listed sweep cell."""
-    return [results("sweep", cell, name) for cell in cells]
 
 
 rule evaluate_cell:
@@ -25,7 +18,7 @@ rule evaluate_cell:
     wildcard_constraints:
         **CELL_WILDCARDS,
     params:
-        outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
+        outdir=cell_folder,
         code=code_digest("lpvkit.evaluation.cli"),
     log:
         results("logs", "evaluate", "{method}", "{norm}", "n{n}.log"),
@@ -74,7 +67,7 @@ rule fly_cell:
     wildcard_constraints:
         **CELL_WILDCARDS,
     params:
-        outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
+        outdir=cell_folder,
         record_hz=EVALUATION["record_hz"],
         code=code_digest("lpvkit.evaluation.cli"),
     log:

@@ -5,13 +5,7 @@ one job per cell takes its result into the sweep; that job trains the cell alone
 itself (`snakemake -R results/sweep/dnn/minmax/n3/cell.json`), with the same numbers.
 """
 
-SWEEP = config["sweep"]
-PCA_METHODS = [m for m in SWEEP["methods"] if m in ("pca", "pca-ls")]
-
-
-def cell_file(name):
-    """A file of a sweep cell, with the {method}, {norm}, {n} wildcards."""
-    return results("sweep", "{method}", "{norm}", "n{n}", name)
+PCA_CELLS = [key.name for key in SWEEP_KEYS if is_pca(key.method)]
 
 
 rule reduce_pca:
@@ -24,11 +18,9 @@ rule reduce_pca:
         regions=multiext(cell_file("regions"), ".json", ".npz", ".mat"),
         cell=cell_file("cell.json"),
     wildcard_constraints:
-        method="pca|pca-ls",
-        norm="std|minmax",
-        n=r"[0-9]+",
+        **PCA_WILDCARDS,
     params:
-        outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
+        outdir=cell_folder,
         regions=" ".join(SWEEP["regions"]),
         vertices="--vertices" if SWEEP["vertices"] else "",
         route=config["embedding"]["route"],
@@ -49,14 +41,11 @@ rule reduce_pca:
         "--output {params.outdir} > {log} 2>&1"
 
 
-ALL_TARGETS.extend(
-    expand(results("sweep", "{method}", "{norm}", "n{n}", "cell.json"), method=PCA_METHODS, norm=SWEEP["normalizations"], n=SWEEP["n"])
-)
+ALL_TARGETS.extend(sweep_files("cell.json", PCA_CELLS))
 
 
 DNN = config["dnn"]
-DNN_METHODS = [m for m in SWEEP["methods"] if m.startswith("dnn")]
-DNN_CELLS = expand("{method}/{norm}/n{n}", method=DNN_METHODS, norm=SWEEP["normalizations"], n=SWEEP["n"])
+DNN_CELLS = [key.name for key in SWEEP_KEYS if is_dnn(key.method)]
 DNN_STACK = results("dnn-stack")
 DNN_MANIFEST = results("dnn-stack", "manifest.json")
 # Every core of a local run (--cores); on a cluster the profile sets the threads per job (set-threads).
@@ -116,9 +105,7 @@ rule train_dnn:
         training=cell_file("training.json"),
         cell=cell_file("cell.json"),
     wildcard_constraints:
-        method="dnn(-[a-z0-9-]+)?",
-        norm="std|minmax",
-        n=r"[0-9]+",
+        **DNN_WILDCARDS,
     params:
         args=DNN_ARGS,
         stack=f"--from-stack {DNN_STACK}" if DNN["train_together"] else "",
@@ -136,4 +123,4 @@ rule train_dnn:
         "--cells {wildcards.method}/{wildcards.norm}/n{wildcards.n} {params.stack} --out {RESULTS}/sweep > {log} 2>&1"
 
 
-ALL_TARGETS.extend(results("sweep", cell, "cell.json") for cell in DNN_CELLS)
+ALL_TARGETS.extend(sweep_files("cell.json", DNN_CELLS))

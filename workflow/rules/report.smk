@@ -9,7 +9,7 @@ absent, so a partial sweep still draws what is there.
 
 PLOT = f"{LPVKIT} plot"
 FIGURE_SUFFIXES = [f".{fmt}" for fmt in EVALUATION["figure_formats"]]
-SPECTRUM_METHOD = next((m for m in ("pca", "pca-ls") if m in SWEEP["methods"]), None)
+SPECTRUM_METHOD = next((m for m in SWEEP["methods"] if is_pca(m)), None)
 REGIONS_NORM = EVALUATION["regions_normalization"]
 REGIONS_METHODS = [m for m in EVALUATION["regions_methods"] if m in SWEEP["methods"]]
 
@@ -79,8 +79,8 @@ rule figure_flights:
         [report(f, caption="../report/fig4_flights.rst", category="Figures", labels={"figure": "Fig. 4", "file": Path(f).name})
          for f in figure("fig4_flights_{method}_{norm}")],
     wildcard_constraints:
-        method=r"[a-z0-9-]+",
-        norm="std|minmax",
+        method=CELL_WILDCARDS["method"],
+        norm=CELL_WILDCARDS["norm"],
     params:
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
@@ -107,7 +107,7 @@ rule figure_regions:
         [report(f, caption="../report/fig5_regions.rst", category="Figures", labels={"figure": "Fig. 5", "file": Path(f).name})
          for f in figure("fig5_regions_{norm}_n{n}")],
     wildcard_constraints:
-        norm="std|minmax",
+        norm=CELL_WILDCARDS["norm"],
         n="3",
     params:
         cells=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}") for m in REGIONS_METHODS],

@@ -9,7 +9,7 @@ MLFLOW_TRACKING_URI first, and is a param of every rule: pointing at another sto
 
 import json
 
-from lpvkit.tracking.settings import cell_settings, is_dnn
+from lpvkit.tracking.settings import cell_settings
 from lpvkit.tracking.store import resolve_tracking_uri
 
 MLFLOW = config["mlflow"]
@@ -22,7 +22,7 @@ CELL_FILES = ["cell.json", "model.npz", "model.mat", "regions.json", "regions.np
 
 def track_inputs(wildcards):
     """The files of one cell that its run logs: flight files where the cell is flown, training.json for DNN cells."""
-    cell = f"{wildcards.method}/{wildcards.norm}/n{wildcards.n}"
+    cell = cell_key(wildcards).name
     names = CELL_FILES + (["flight.json", "flight.npz"] if cell in FLIGHT_CELLS else [])
     names += ["training.json"] if is_dnn(wildcards.method) else []
     return {name.replace(".", "_"): results("sweep", cell, name) for name in names}
@@ -84,9 +84,9 @@ rule track_cell:
     wildcard_constraints:
         **CELL_WILDCARDS,
     params:
-        outdir=lambda wc: results("sweep", wc.method, wc.norm, f"n{wc.n}"),
+        outdir=cell_folder,
         settings=lambda wc: json.dumps(
-            cell_settings(config, wc.method, f"{wc.method}/{wc.norm}/n{wc.n}" in FLIGHT_CELLS), sort_keys=True
+            cell_settings(config, wc.method, cell_key(wc).name in FLIGHT_CELLS), sort_keys=True
         ),
         uri=TRACKING_URI,
         code=code_digest("lpvkit.tracking.cli"),

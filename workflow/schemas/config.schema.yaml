@@ -178,17 +178,17 @@ properties:
     properties:
       methods:
         type: array
-        items: {type: string, enum: [pca, pca-ls, dnn, dnn-fast, dnn-paper-pca, dnn-paper-es, dnn-fast-pca, dnn-fast-es]}
+        items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it)"
+        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it); names checked against lpvkit.cells.methods()"
         default: ["pca", "pca-ls", "dnn"]
       normalizations:
         type: array
-        items: {type: string, enum: [std, minmax]}
+        items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: normalization of Π (paper Remark 1)
+        description: "normalization of Π (paper Remark 1): std, minmax (lpvkit.reduction.NORMALIZATION_KINDS)"
         default: ["std", "minmax"]
       n:
         type: array
@@ -199,10 +199,10 @@ properties:
         default: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
       regions:
         type: array
-        items: {type: string, enum: [hypercube, min-volume, mvee-axes]}
+        items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: box constructions of Θ̂ exported with every cell
+        description: "box constructions of Θ̂ exported with every cell: hypercube, min-volume, mvee-axes (lpvkit.regions.METHODS)"
         default: ["hypercube", "min-volume", "mvee-axes"]
       vertices:
         type: boolean
@@ -216,8 +216,7 @@ properties:
     properties:
       protocol:
         type: string
-        enum: [paper, paper-pca, paper-es, fast, fast-pca, fast-es]
-        description: "protocol preset of the plain dnn cells (paper: the paper's; the others are measured against it)"
+        description: "protocol preset of the plain dnn cells (paper: the paper's; the others, lpvkit.reduction.dnn_protocol.PROTOCOLS, are measured against it)"
         default: "paper"
       settings:
         type: object
@@ -272,12 +271,11 @@ properties:
         default: 10.0
       regions_normalization:
         type: string
-        enum: [std, minmax]
         description: normalization of the n_θ̂ = 3 cells drawn in Fig. 5
         default: "minmax"
       regions_methods:
         type: array
-        items: {type: string, enum: [pca, pca-ls, dnn, dnn-fast, dnn-paper-pca, dnn-paper-es, dnn-fast-pca, dnn-fast-es]}
+        items: {type: string}
         uniqueItems: true
         description: "methods drawn in Fig. 5 (those in sweep.methods), one panel each"
         default: ["pca", "dnn"]

@@ -28,13 +28,14 @@ def _embedding_of(model):
 def evaluate_cell(args: argparse.Namespace) -> int:
     """Write a cell's metrics.json: e_Π and e_ẋ (paper eqs. 13-14) on the validation Π table."""
     from lpvkit.data.pi import read_pi
-    from lpvkit.evaluation.cells import cell_key, load_cell_model
+    from lpvkit.cells import CellKey
+    from lpvkit.reduction import load_model
     from lpvkit.evaluation.metrics import evaluate_model
-    from lpvkit.evaluation.records import write_json
+    from lpvkit.io import write_json
 
     cell = Path(args.cell)
-    key = cell_key(cell)
-    model = load_cell_model(cell)
+    key = CellKey.from_folder(cell)
+    model = load_model(cell)
     if model.system_name is None:
         raise ValueError(f"{cell}/model.npz names no system: cannot rebuild the embedding it was reduced from")
     system = get_system(model.system_name)
@@ -56,7 +57,7 @@ def fly_reference(args: argparse.Namespace) -> int:
     from lpvkit.evaluation.compiled import compile_nonlinear
     from lpvkit.evaluation.flight import earth_radius, fly, inputs_from_shard, save_reference
     from lpvkit.evaluation.flight_metrics import flight_summary
-    from lpvkit.evaluation.records import write_json
+    from lpvkit.io import write_json
 
     system = get_system(args.system)
     inputs = inputs_from_shard(args.shard, system, args.duration, args.overrun)
@@ -75,15 +76,16 @@ def fly_reference(args: argparse.Namespace) -> int:
 
 def fly_cell(args: argparse.Namespace) -> int:
     """Fly a cell's reduced model self-scheduled with the reference's inputs; write flight.json and flight.npz."""
-    from lpvkit.evaluation.cells import cell_key, load_cell_model
+    from lpvkit.cells import CellKey
+    from lpvkit.reduction import load_model
     from lpvkit.evaluation.compiled import check_against, compile_model
     from lpvkit.evaluation.flight import decimation, earth_radius, fly, load_reference
     from lpvkit.evaluation.flight_metrics import compare_flights, flight_summary, position_error
-    from lpvkit.evaluation.records import write_json, write_npz
+    from lpvkit.io import write_json, write_npz
 
     cell = Path(args.cell)
-    key = cell_key(cell)
-    model = load_cell_model(cell)
+    key = CellKey.from_folder(cell)
+    model = load_model(cell)
     system = get_system(model.system_name or args.system)
     radius = earth_radius(system)
     reference, inputs = load_reference(args.reference)

@@ -19,7 +19,7 @@ import numpy as np
 from lpvkit.data.shards import read_shard
 from lpvkit.evaluation.compiled import CompiledDerivative
 from lpvkit.evaluation.kernels import STATUS_LANDED, STATUS_NAMES, STATUS_RUNNING
-from lpvkit.evaluation.records import write_npz
+from lpvkit.io import write_npz
 from lpvkit.systems.base import System
 
 CHUNK_STEPS = 40_000  # steps per compiled call between progress lines (100 s of flight at 400 Hz)

@@ -9,13 +9,11 @@ busy the stage's share of the run's wall time is about half of it.
 from __future__ import annotations
 
 import csv
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from lpvkit.cells import CellKey
 from lpvkit.evaluation.summary import markdown_table
-
-CELL_STEM = re.compile(r"^(?P<method>.+)-(?P<norm>std|minmax)-n(?P<n>[0-9]+)$")
 
 
 @dataclass(frozen=True)
@@ -33,8 +31,8 @@ class StageTime:
 def stage_of(path: Path, root: Path) -> str:
     """The stage a benchmark file belongs to: its folder, plus the method for a sweep-cell file."""
     folder = path.parent.relative_to(root).as_posix()
-    match = CELL_STEM.match(path.stem)
-    return f"{folder}/{match['method']}" if match else folder
+    key = CellKey.from_stem(path.stem)
+    return f"{folder}/{key.method}" if key else folder
 
 
 def _number(value: str) -> float:

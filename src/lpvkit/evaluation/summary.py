@@ -14,9 +14,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from lpvkit.evaluation.cells import cell_key
-from lpvkit.evaluation.records import read_optional_json
-from lpvkit.io import atomic_write
+from lpvkit.cells import CELL_JSON, CellKey
+from lpvkit.io import atomic_write, read_optional_json
 from lpvkit.regions.build import METHODS as BOX_METHODS
 
 MEASURES = ("max_e_pi", "rms_e_pi", "max_e_xdot", "rms_e_xdot")
@@ -40,8 +39,8 @@ def fit_seconds(cell: dict[str, Any], training: dict[str, Any]) -> float | None:
 def cell_row(directory: Path | str) -> dict[str, Any]:
     """One summary row from the files of a cell folder."""
     directory = Path(directory)
-    key = cell_key(directory)
-    cell, metrics, flight = (read_optional_json(directory / name) for name in ("cell.json", "metrics.json", "flight.json"))
+    key = CellKey.from_folder(directory)
+    cell, metrics, flight = (read_optional_json(directory / name) for name in (CELL_JSON, "metrics.json", "flight.json"))
     regions = cell.get("regions") or read_optional_json(directory / "regions.json").get("regions", {})
     row: dict[str, Any] = {"method": key.method, "normalization": key.normalization, "n": key.n}
     row["n_samples"] = metrics.get("n_samples")

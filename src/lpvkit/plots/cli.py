@@ -43,13 +43,13 @@ def plot_errors(args: argparse.Namespace) -> int:
 
 def plot_flights(args: argparse.Namespace) -> int:
     """Fig. 4 from the reference flight and the cells' flight.npz."""
-    from lpvkit.evaluation.cells import cell_key
+    from lpvkit.cells import CellKey
     from lpvkit.plots.flights import flights_figure, load_flight_track, load_reference_track
 
     start = time.perf_counter()
     reference, radius = load_reference_track(args.reference)
     paths = [Path(p) for p in args.flights if Path(p).is_file()]
-    keys = [cell_key(p.parent) for p in paths]
+    keys = [CellKey.from_folder(p.parent) for p in paths]
     tracks = [load_flight_track(p, rf"$n_{{\hat\theta}}$ = {k.n}") for p, k in sorted(zip(paths, keys), key=lambda pk: pk[1].n)]
     title = args.title or ", ".join(sorted({f"{k.method}, {k.normalization}" for k in keys}))
     fig = flights_figure(reference, tracks, radius, title)
@@ -63,7 +63,8 @@ def plot_regions(args: argparse.Namespace) -> int:
     import numpy as np
 
     from lpvkit.data.pi import read_pi
-    from lpvkit.evaluation.cells import cell_key, load_cell_model
+    from lpvkit.cells import CellKey
+    from lpvkit.reduction import load_model
     from lpvkit.evaluation.metrics import table_signals
     from lpvkit.plots.regions import panel_from_cell, regions_figure
     from lpvkit.systems import get_system
@@ -73,8 +74,8 @@ def plot_regions(args: argparse.Namespace) -> int:
     for cell in (Path(c) for c in args.cells):
         if not (cell / "model.npz").is_file():
             continue
-        key = cell_key(cell)
-        model = load_cell_model(cell)
+        key = CellKey.from_folder(cell)
+        model = load_model(cell)
         if model.n_theta_hat != 3:
             raise ValueError(f"{cell}: Fig. 5 draws n_theta_hat = 3 models, this one has {model.n_theta_hat}")
         system = get_system(model.system_name or args.system)

@@ -6,6 +6,10 @@ scikit-learn and scipy load only when a reducer or model is used; torch only whe
 
 from importlib import import_module
 
+# The vocabularies other stages name cells by (lpvkit.cells), defined here so that naming them is cheap.
+NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax")  # normalization of Π (paper Remark 1)
+PCA_METHODS: tuple[str, ...] = ("pca", "pca-ls")  # reductions with a PCA scheduling map: paper §3.1, and its LS re-fit
+
 _EXPORTS = {
     "SCHEDULING_MAPS": "affine",
     "AffineLPV": "affine",
@@ -25,13 +29,12 @@ _EXPORTS = {
     "ModelFormatError": "model_io",
     "load_model": "model_io",
     "save_model": "model_io",
-    "NORMALIZATION_KINDS": "normalization",
     "Normalizer": "normalization",
     "SOLVERS": "pca",
     "PCAReducer": "pca",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "PCA_METHODS"])
 
 
 def __getattr__(name: str):

@@ -3,24 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lpvkit.io import atomic_write
+from lpvkit.cells import CellKey, write_cell_json
+from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS
 from lpvkit.systems import REGISTRY, System, get_system
 
 if TYPE_CHECKING:
     from lpvkit.data.pi import PiTable
 
-PCA_METHODS = ("pca", "pca-ls")
-NORMALIZATIONS = ("std", "minmax")  # checked against lpvkit.reduction.NORMALIZATION_KINDS in the tests
-REGION_METHODS = ("hypercube", "min-volume", "mvee-axes")  # likewise lpvkit.regions.METHODS
-CELL_JSON = "cell.json"
+REGION_METHODS = ("hypercube", "min-volume", "mvee-axes")  # checked against lpvkit.regions.METHODS in the tests
 
 
 def states_and_inputs(table: PiTable, system: System) -> tuple[np.ndarray, np.ndarray]:
@@ -28,14 +24,6 @@ def states_and_inputs(table: PiTable, system: System) -> tuple[np.ndarray, np.nd
     x = np.column_stack([table.columns[name] for name in system.state_names])
     u = np.column_stack([table.columns[name] for name in system.input_names])
     return x, u
-
-
-def write_cell_summary(directory: Path, summary: dict) -> Path:
-    """Write cell.json last: its presence marks a complete cell folder."""
-    path = directory / CELL_JSON
-    with atomic_write(path, "w") as handle:
-        json.dump(summary, handle, indent=2)
-    return path
 
 
 def reduce_pca(args: argparse.Namespace) -> int:
@@ -67,7 +55,8 @@ def reduce_pca(args: argparse.Namespace) -> int:
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     write_regions(out, report, system.n_x, vertices=args.vertices)
-    cell = {"method": args.method, "normalization": args.normalization, "n": args.n, "name": f"{args.method}/{args.normalization}/n{args.n}"}
+    key = CellKey(args.method, args.normalization, args.n)
+    cell = {"method": key.method, "normalization": key.normalization, "n": key.n, "name": key.name}
     save_model(model, out, extra={"cell": cell})
     summary = {
         **cell,
@@ -85,7 +74,7 @@ def reduce_pca(args: argparse.Namespace) -> int:
         "conservatism_note": report.conservatism_note,
         "region_data": "θ̂ of the training and validation Π tables",
     }
-    write_cell_summary(out, summary)
+    write_cell_json(out, summary)
     print(f"{cell['name']}: numerical rank {reducer.numerical_rank_} of {embedding.n_theta}, fit {fit_seconds:.2f} s, "
           f"regions {region_seconds:.2f} s; conservatism " + ", ".join(f"{m} {r.conservatism}" for m, r in report.regions.items()))
     return 0
@@ -99,7 +88,7 @@ def register(subparsers) -> None:
     parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
     parser.add_argument("--method", default="pca", choices=PCA_METHODS)
-    parser.add_argument("--normalization", default="minmax", choices=NORMALIZATIONS)
+    parser.add_argument("--normalization", default="minmax", choices=NORMALIZATION_KINDS)
     parser.add_argument("--n", type=int, required=True, help="reduced scheduling dimension n_theta_hat")
     parser.add_argument("--regions", nargs="+", default=list(REGION_METHODS), choices=REGION_METHODS, help="box constructions")
     parser.add_argument("--vertices", action="store_true", help="also export the 2^n vertex systems of every box")

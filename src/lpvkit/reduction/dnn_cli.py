@@ -32,7 +32,6 @@ import json
 import multiprocessing
 import os
 import platform
-import re
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -44,33 +43,28 @@ import numpy as np
 
 from lpvkit.io import atomic_write, jsonable
 
-from .cli import CELL_JSON, NORMALIZATIONS, REGION_METHODS, write_cell_summary
+from lpvkit.cells import CELL_JSON, CellKey, is_dnn, sweep_keys, write_cell_json
+from lpvkit.reduction import NORMALIZATION_KINDS
+
+from .cli import REGION_METHODS
 from .dnn_protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
 
 if TYPE_CHECKING:
     from .dnn import DNNReducer
 
 
-CELL_PATTERN = re.compile(r"^(?P<method>dnn(?:-[a-z0-9-]+)?)/(?P<norm>[a-z]+)/n(?P<n>[0-9]+)$")
 DESCENT_COLUMNS = ("descent_id", "descent")
 REQUEST_JSON = "request.json"
 PROGRESS_SECONDS = 30.0  # between progress lines of a long training
-DEFAULT_CELLS = tuple(f"dnn/{norm}/n{n}" for norm in NORMALIZATIONS for n in range(1, 11))
+DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], NORMALIZATION_KINDS, range(1, 11)))
 
 
 def parse_cell(cell: str) -> tuple[str, str, int]:
-    """Return (method, normalization, n) of a cell name such as "dnn/minmax/n3", or raise ValueError."""
-    match = CELL_PATTERN.match(cell.strip())
-    if match is None:
-        raise ValueError(f"cell {cell!r} is not of the form dnn/{{std|minmax}}/n{{n}} or dnn-{{preset}}/{{norm}}/n{{n}}")
-    method, norm, n = match["method"], match["norm"], int(match["n"])
-    if norm not in NORMALIZATIONS:
-        raise ValueError(f"cell {cell!r}: normalization must be one of {', '.join(NORMALIZATIONS)}")
-    if method != "dnn" and method[4:] not in PROTOCOLS:
-        raise ValueError(f"cell {cell!r}: unknown protocol preset {method[4:]!r}; presets are {', '.join(PROTOCOLS)}")
-    if n < 1:
-        raise ValueError(f"cell {cell!r}: n must be >= 1")
-    return method, norm, n
+    """Return (method, normalization, n) of a DNN cell name such as "dnn/minmax/n3", or raise ValueError."""
+    key = CellKey.parse(cell)
+    if not is_dnn(key.method):
+        raise ValueError(f"cell {cell!r} is not a DNN cell: its method must be dnn or dnn-{{preset}}")
+    return key.method, key.normalization, key.n
 
 
 def parse_settings(items: Sequence[str]) -> dict[str, str]:
@@ -404,7 +398,7 @@ def train_cells(
             for cell, reducer, final, outcome in pending:
                 regions, note, seconds = outcome.result() if isinstance(outcome, Future) else outcome
                 summary = cell_summary(cell, system, embedding, reducer, int(X.shape[0]), n_validation, final, regions, note, seconds)
-                write_cell_summary(out_root / cell, summary)
+                write_cell_json(out_root / cell, summary)
                 print(
                     f"  {cell}: train loss {final['train_loss']:.4g}"
                     + (f", validation loss {final['validation_loss']:.4g}" if "validation_loss" in final else "")

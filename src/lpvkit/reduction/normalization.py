@@ -10,8 +10,9 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
+from lpvkit.reduction import NORMALIZATION_KINDS
+
 NormalizationKind = Literal["std", "minmax"]
-NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax")
 
 
 def check_kind(kind: str) -> str:

@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from lpvkit.evaluation.records import write_json
+from lpvkit.io import write_json
 
 from .dataset import dataset_inputs
 from .record import CellRecord, read_cell

@@ -15,7 +15,7 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-from lpvkit.evaluation.records import write_json
+from lpvkit.io import write_json
 
 from .compare import FORMATS
 
@@ -91,7 +91,7 @@ def track_dataset(args: argparse.Namespace) -> int:
 
 def track_cell(args: argparse.Namespace) -> int:
     """Log one cell as its MLflow run (replacing its previous run); write mlflow_run.json."""
-    from lpvkit.evaluation.records import read_json
+    from lpvkit.io import read_json
 
     from .cell import log_cell
     from .store import StoreInfo, absolute_uri

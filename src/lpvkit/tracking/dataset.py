@@ -18,7 +18,7 @@ import hashlib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from lpvkit.evaluation.records import write_json
+from lpvkit.io import write_json
 
 from .store import StoreInfo, client
 

@@ -26,10 +26,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from lpvkit.evaluation.cells import load_cell_model
+from lpvkit.cells import is_dnn
+from lpvkit.reduction import load_model
 from lpvkit.systems import get_system
-
-from .settings import is_dnn
 
 MODEL_NAME = "model"
 EXAMPLE_ROWS = 5
@@ -72,7 +71,7 @@ class ScheduleModel(mlflow.pyfunc.PythonModel):
 
     def load_context(self, context: mlflow.pyfunc.PythonModelContext) -> None:
         """Load the model folder holding the model.npz artifact, and its input columns."""
-        self.model = load_cell_model(Path(context.artifacts["model"]).parent)
+        self.model = load_model(Path(context.artifacts["model"]).parent)
         system = get_system(self.model.system_name)
         self.states, self.inputs = list(system.state_names), list(system.input_names)
 
@@ -90,7 +89,7 @@ def log_pca_model(cell: Path, example: pd.DataFrame, metadata: dict[str, Any]) -
     """Log the pyfunc ScheduleModel of a PCA cell into the active run, checked on the input example."""
     from mlflow.models import infer_signature
 
-    model = load_cell_model(cell)
+    model = load_model(cell)
     states = example.iloc[:, :model.n_x].to_numpy()
     theta = model.schedule(states, example.iloc[:, model.n_x:].to_numpy())
     info = mlflow.pyfunc.log_model(
@@ -108,7 +107,7 @@ def log_dnn_model(cell: Path, example: pd.DataFrame, check: NDArray[np.float64],
 
     from .encoder import SchedulingEncoder, check_encoder, encoder_output
 
-    scheduling_map = load_cell_model(cell).scheduling_map
+    scheduling_map = load_model(cell).scheduling_map
     module = SchedulingEncoder(scheduling_map).eval()
     error = check_encoder(module, scheduling_map, check)
     rows = np.array(example, dtype=np.float64)  # a writable copy: torch warns on read-only arrays

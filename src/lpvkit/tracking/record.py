@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from lpvkit import __version__
-from lpvkit.evaluation.cells import CellKey, cell_key
-from lpvkit.evaluation.records import read_optional_json
+from lpvkit.cells import CellKey, read_cell_json
+from lpvkit.io import read_optional_json
 from lpvkit.evaluation.summary import cell_row
 
 from .dataset import dataset_entries
@@ -162,16 +162,15 @@ def read_cell(directory: Path | str, settings: Mapping[str, Any] | None = None,
     params; `dataset`: the dataset.json record of the Π tables.
     """
     directory = Path(directory)
-    key = cell_key(directory)
-    if not (directory / "cell.json").is_file():
-        raise FileNotFoundError(f"no cell.json in {directory}: the cell {key.name} has not been reduced (yet)")
+    key = CellKey.from_folder(directory)
+    cell = read_cell_json(directory)  # required: the cell folder is complete
     record = CellRecord(key, directory)
     record.tags.update({"cell": key.name, "method": key.method, "norm": key.normalization, "n": str(key.n),
                         "lpvkit.version": __version__})
     record.params.update({"method": key.method, "normalization": key.normalization, "n": str(key.n), "code_version": __version__})
     _summary(record)
     _metrics_file(record, read_optional_json(directory / "metrics.json"))
-    _cell_file(record, read_optional_json(directory / "cell.json"))
+    _cell_file(record, cell)
     _flight_file(record, read_optional_json(directory / "flight.json"))
     _training_file(record, read_optional_json(directory / "training.json"))
     if settings:

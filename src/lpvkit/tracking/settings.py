@@ -11,17 +11,14 @@ import json
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+from lpvkit.cells import is_dnn
+
 # Top-level config sections every cell depends on (the data it was fitted on and how).
 DATA_SECTIONS = ("system", "seed", "embedding", "simulation", "dataset")
 # Per-cell keys of the sweep section (methods, normalizations and n are the cell's own name).
 SWEEP_KEYS = ("regions", "vertices")
 # Evaluation keys that shape a flown cell's flight (the others shape figures only).
 FLIGHT_KEYS = ("flight_descent", "flight_duration", "flight_overrun", "record_hz")
-
-
-def is_dnn(method: str) -> bool:
-    """Whether a sweep method is a DNN reduction (dnn or dnn-{preset})."""
-    return method == "dnn" or method.startswith("dnn-")
 
 
 def cell_settings(config: Mapping[str, Any], method: str, flown: bool) -> dict[str, Any]:

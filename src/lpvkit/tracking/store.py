@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
 
-from lpvkit.evaluation.records import read_json, write_json
+from lpvkit.io import read_json, write_json
 
 from .retry import RetryingClient
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from lpvkit import __version__
-from lpvkit.evaluation.records import read_json
+from lpvkit.io import read_json
 
 from .store import StoreInfo, client
 
