@@ -118,6 +118,8 @@ class RetryingClient:
         self.client: MlflowClient = MlflowClient(tracking_uri=tracking_uri)
 
     def __getattr__(self, name: str) -> Any:
+        if name in ("client", "tracking_uri"):  # not set yet (e.g. during copying): no recursion
+            raise AttributeError(name)
         attribute = getattr(self.client, name)
         if not callable(attribute):
             return attribute
