@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from lpvkit.embedding.embedding import ROUTES
+from lpvkit.embedding import ROUTES
 from lpvkit.simulation.seeds import SPLITS
 from lpvkit.systems import REGISTRY, get_system
 

@@ -1,5 +1,18 @@
-"""Exact LPV embeddings: A(x, u, w), B_u, B_w, the scheduling entries Γ and the hypercube Θ."""
+"""Exact LPV embeddings: A(x, u, w), B_u, B_w, the scheduling entries Γ and the hypercube Θ.
 
-from lpvkit.embedding.embedding import ROUTES, Embedding, Entry, ThetaBounds
+The classes are imported lazily (PEP 562): the command line names the routes without importing SymPy.
+"""
 
-__all__ = ["ROUTES", "Embedding", "Entry", "ThetaBounds"]
+from importlib import import_module
+
+ROUTES: tuple[str, ...] = ("physical", "ftc")  # factorization routes: the physical one, and the automatic FTC
+
+_EXPORTS = {"Embedding": "embedding", "Entry": "embedding", "ThetaBounds": "embedding"}
+
+__all__ = ["ROUTES", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(f"lpvkit.embedding.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'lpvkit.embedding' has no attribute {name!r}")

@@ -7,7 +7,7 @@ import csv
 import json
 from pathlib import Path
 
-from lpvkit.embedding.embedding import ROUTES
+from lpvkit.embedding import ROUTES
 from lpvkit.io import atomic_write
 from lpvkit.systems import REGISTRY, get_system
 

@@ -15,12 +15,12 @@ import numpy as np
 import sympy as sp
 from numpy.polynomial.legendre import leggauss
 
+from lpvkit.embedding import ROUTES
 from lpvkit.embedding.codegen import KernelSet, compile_kernels, substitute_auxiliaries, system_tag
 from lpvkit.embedding.intervals import IntervalEvaluator
 from lpvkit.systems.base import OperatingRegion, System
 from lpvkit.validation import as_batch
 
-ROUTES = ("physical", "ftc")
 _MATRIX_PREFIX = {"A": "A", "B_u": "B", "B_w": "Bw"}
 
 

@@ -11,7 +11,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from lpvkit.plots.style import FORMATS
+from lpvkit.plots import ALL_FORMATS, FORMATS
 
 
 def _save(fig, args: argparse.Namespace, what: str, start: float) -> int:
@@ -98,7 +98,7 @@ def register(subparsers) -> None:
     def figure(name: str, help_text: str, handler) -> argparse.ArgumentParser:
         sub = figures.add_parser(name, help=help_text)
         sub.add_argument("--output", required=True, help="output path without suffix, e.g. results/figures/fig2_singular_values")
-        sub.add_argument("--formats", nargs="+", default=list(FORMATS), choices=["png", "pdf", "svg"], help="file formats")
+        sub.add_argument("--formats", nargs="+", default=list(FORMATS), choices=ALL_FORMATS, help="file formats")
         sub.add_argument("--system", default="gprv", help="system, where a file does not name it")
         sub.set_defaults(handler=handler)
         return sub

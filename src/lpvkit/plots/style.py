@@ -19,10 +19,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from lpvkit.io import atomic_path  # noqa: E402
+from lpvkit.plots import FORMATS  # noqa: E402
 
 COLUMN_WIDTH_IN = 3.5
 DPI = 300
-FORMATS = ("png", "pdf")
 PAPER_RC = {
     "font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fontsize": 7, "xtick.labelsize": 7,
     "ytick.labelsize": 7, "lines.linewidth": 1.0, "lines.markersize": 3, "axes.grid": True, "grid.alpha": 0.3,

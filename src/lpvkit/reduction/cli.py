@@ -10,11 +10,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lpvkit.cells import CellKey, write_cell_json
+from lpvkit.embedding import ROUTES
 from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS
-from lpvkit.systems import REGISTRY, System, get_system
+from lpvkit.systems import REGISTRY, get_system
 
 if TYPE_CHECKING:
     from lpvkit.data.pi import PiTable
+    from lpvkit.systems.base import System
 
 REGION_METHODS = ("hypercube", "min-volume", "mvee-axes")  # checked against lpvkit.regions.METHODS in the tests
 
@@ -84,7 +86,7 @@ def register(subparsers) -> None:
     """Add ``reduce-pca`` to the lpvkit command line."""
     parser = subparsers.add_parser("reduce-pca", help="fit one PCA / PCA-LS sweep cell and write its model and regions")
     parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY))
-    parser.add_argument("--route", default="physical", choices=("physical", "ftc"))
+    parser.add_argument("--route", default="physical", choices=ROUTES)
     parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
     parser.add_argument("--method", default="pca", choices=PCA_METHODS)

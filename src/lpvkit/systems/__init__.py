@@ -1,10 +1,20 @@
-"""Nonlinear systems, one module each, and a registry to look them up by name."""
+"""Nonlinear systems, one module each, and a registry to look them up by name.
+
+The declarative types of `lpvkit.systems.base` are imported lazily (PEP 562), so that naming the systems
+(the command line's choices) does not import SymPy.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from importlib import import_module
+from typing import TYPE_CHECKING
 
-from lpvkit.systems.base import Auxiliary, Factorization, OperatingRegion, Parameter, Signal, SymbolicModel, System
+if TYPE_CHECKING:
+    from lpvkit.systems.base import System
+
+_EXPORTS = {"Auxiliary": "base", "Factorization": "base", "OperatingRegion": "base", "Parameter": "base", "Signal": "base",
+            "SymbolicModel": "base", "System": "base"}
 
 
 def _gprv() -> System:
@@ -30,4 +40,10 @@ def get_system(name: str) -> System:
         raise ValueError(f"unknown system {name!r}; available: {sorted(REGISTRY)}") from None
 
 
-__all__ = ["REGISTRY", "Auxiliary", "Factorization", "OperatingRegion", "Parameter", "Signal", "SymbolicModel", "System", "get_system"]
+__all__ = ["REGISTRY", *_EXPORTS, "get_system"]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(f"lpvkit.systems.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'lpvkit.systems' has no attribute {name!r}")
