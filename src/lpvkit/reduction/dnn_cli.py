@@ -41,9 +41,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lpvkit.io import atomic_write, jsonable
-
 from lpvkit.cells import CELL_JSON, CellKey, is_dnn, sweep_keys, write_cell_json
+from lpvkit.io import atomic_write, jsonable
 from lpvkit.reduction import NORMALIZATION_KINDS
 
 from .cli import REGION_METHODS

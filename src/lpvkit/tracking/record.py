@@ -29,8 +29,8 @@ from typing import Any
 
 from lpvkit import __version__
 from lpvkit.cells import CellKey, read_cell_json
-from lpvkit.io import read_optional_json
 from lpvkit.evaluation.summary import cell_row
+from lpvkit.io import read_optional_json
 
 from .dataset import dataset_entries
 from .settings import flatten, param_value, settings_params
