@@ -26,6 +26,7 @@ from mlflow_server import (
     serving,
 )
 
+from lpvkit.configuration import load_config
 from lpvkit.io import read_json
 from lpvkit.tracking.store import ENV_URI
 
@@ -44,7 +45,7 @@ def remote(tmp_path_factory):
     root = tmp_path_factory.mktemp("remote")
     server_dir = root / "server"
     server_dir.mkdir()
-    smoke = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    smoke = load_config(ROOT / "config" / "smoke.yaml")
     configfile = smoke_config(root, sweep=SWEEP, evaluation={**smoke["evaluation"], **EVALUATION})
     config = yaml.safe_load(configfile.read_text())
     arguments = ["server", "--backend-store-uri", f"sqlite:///{server_dir / 'server.db'}",

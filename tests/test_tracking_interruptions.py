@@ -18,11 +18,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
-import yaml
 from conftest import ROOT, run_snakemake, smoke_config
 from mlflow_server import BIN, env_without_uri
 from workflow_runs import kill, start_snakemake, wait_for
 
+from lpvkit.configuration import load_config
 from lpvkit.io import read_json
 from lpvkit.tracking.cell import active_cell_runs
 from lpvkit.tracking.compare import finished_cell_runs
@@ -58,7 +58,7 @@ def runs_by_cell(store: StoreInfo) -> dict[str, list[Run]]:
 
 
 def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
-    smoke = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    smoke = load_config(ROOT / "config" / "smoke.yaml")
     configfile = smoke_config(tmp_path, sweep=SWEEP, evaluation={**smoke["evaluation"], "flight_n": [], "figure_formats": ["png"]})
     results, log = tmp_path / "results", tmp_path / "first.log"
     store_file = results / "mlflow" / "experiment.json"

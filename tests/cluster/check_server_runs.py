@@ -12,18 +12,11 @@ import sys
 from itertools import product
 from pathlib import Path
 
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: mlflow_server.py (not a package)
 from mlflow_server import entries, get, search_runs
 
+from lpvkit.configuration import load_config
 from lpvkit.io import read_json
-
-
-def merged(base: dict, override: dict) -> dict:
-    """Two configs merged as Snakemake merges --configfile files (nested sections key by key)."""
-    return {**base, **{key: merged(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
-                       for key, value in override.items()}}
 
 
 def problems(uri: str, results: Path, config: dict) -> tuple[list[str], str]:
@@ -53,9 +46,7 @@ def problems(uri: str, results: Path, config: dict) -> tuple[list[str], str]:
 
 def main(argv: list[str]) -> int:
     uri, results, *configfiles = argv
-    config: dict = {}
-    for path in configfiles:
-        config = merged(config, yaml.safe_load(Path(path).read_text()))
+    config = load_config(*configfiles)  # config/config.yaml, the overlays, the defaults: what the run saw
     found, summary = problems(uri, Path(results), config)
     print("\n".join(found) if found else summary, file=sys.stderr if found else sys.stdout)
     return 1 if found else 0
