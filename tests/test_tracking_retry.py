@@ -121,6 +121,7 @@ def test_a_write_that_keeps_failing_stops_with_one_clear_error(tmp_path, pauses)
     assert "\n" not in message and "pca/minmax/n3: log the model" in message and "sqlite:////r/mlflow.db" in message
     assert f"{ATTEMPTS} times" in message and "database is locked" in message and "rerun" in message
     assert all(p <= 1.5 * MAX_DELAY for p in pauses) and sum(pauses) < 1.5 * 10.0  # bounded: gives up within ~10 s
+    assert not is_transient(raised.value)  # an outer retry does not start the attempts over
 
 
 def test_retrying_client_retries_a_real_store_call(tmp_path, monkeypatch, pauses):

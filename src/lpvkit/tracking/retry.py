@@ -60,6 +60,8 @@ def is_transient(error: BaseException) -> bool:
     seen: set[int] = set()
     current: BaseException | None = error
     while current is not None and id(current) not in seen:
+        if isinstance(current, TrackingWriteError):
+            return False  # already retried to the end: retrying it again would multiply the attempts
         seen.add(id(current))
         text = str(current).lower()
         if any(message in text for message in TRANSIENT_MESSAGES):
