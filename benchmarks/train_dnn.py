@@ -31,8 +31,8 @@ import numpy as np
 import torch
 
 from lpvkit.reduction import PCAReducer
-from lpvkit.reduction.dnn import DNNReducer, cell_seed, features, fit_input_normalizer, resolve_protocol
-from lpvkit.reduction.dnn_train import ModelSpec, fit_many, resolve_threads, train_flop_per_sample, train_stack
+from lpvkit.reduction.dnn import DNNReducer, cell_seed, features, fit_input_normalizer, fit_many, resolve_protocol
+from lpvkit.reduction.dnn_train import ModelSpec, resolve_threads, train_flop_per_sample, train_stack
 from lpvkit.reduction.normalization import Normalizer
 from lpvkit.systems import gprv
 

@@ -80,3 +80,38 @@ def test_the_closure_holds_every_module_an_import_really_loads(stage):
     script = f"import sys, {stage}; print(' '.join(m for m in sys.modules if m == 'lpvkit' or m.startswith('lpvkit.')))"
     loaded = set(subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, cwd=ROOT).stdout.split())
     assert stage in loaded and loaded <= provenance.import_closure(stage), loaded - provenance.import_closure(stage)
+
+
+def import_cycles() -> list[list[str]]:
+    """Every cycle of the import statements of src/lpvkit (module level, in functions and under TYPE_CHECKING alike)."""
+    import pkgutil
+
+    import lpvkit
+
+    modules = ["lpvkit", *(m.name for m in pkgutil.walk_packages(lpvkit.__path__, "lpvkit."))]
+    graph = {m: sorted(provenance.module_imports(m, names_in_strings=False)) for m in modules}
+    cycles, state = [], {}
+
+    def visit(module: str, path: list[str]) -> None:
+        state[module] = "open"
+        for target in graph.get(module, ()):
+            if state.get(target) == "open":
+                cycles.append([*path[path.index(target):], target])
+            elif target not in state:
+                visit(target, [*path, target])
+        state[module] = "done"
+
+    for module in modules:
+        if module not in state:
+            visit(module, [module])
+    return cycles
+
+
+# The one cycle left on purpose: `System.embedding()`, the documented way to embed a system (README), builds an
+# `Embedding` (imported when called), and the embedding modules name `System` and its parts in their signatures.
+ALLOWED_CYCLE_MODULES = {"lpvkit.systems.base", "lpvkit.embedding.embedding", "lpvkit.embedding.intervals"}
+
+
+def test_no_import_cycle_in_src_but_the_embedding_entry_point():
+    """dnn ↔ dnn_train, systems.base ↔ codegen, systems.base ↔ validation and systems ↔ gprv were cycles once."""
+    assert [c for c in import_cycles() if not set(c) <= ALLOWED_CYCLE_MODULES] == []

@@ -22,6 +22,7 @@ from lpvkit.reduction.dnn import (
     DNNSchedulingMap,
     cell_seed,
     features,
+    fit_many,
     from_dnn,
     resolve_protocol,
 )
@@ -29,7 +30,6 @@ from lpvkit.reduction.dnn_cli import parse_cell, register
 from lpvkit.reduction.dnn_train import (
     ModelSpec,
     ReferenceNetwork,
-    fit_many,
     holdout_split,
     train_reference,
     train_stack,

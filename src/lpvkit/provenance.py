@@ -64,12 +64,13 @@ def lazy_exports(package: str) -> dict[str, str]:
 
 
 @functools.cache
-def module_imports(name: str) -> frozenset[str]:
+def module_imports(name: str, names_in_strings: bool = True) -> frozenset[str]:
     """The lpvkit modules `name` imports anywhere in its source.
 
     Counted: ``import m``; ``from p import x`` (p, and p.x where that is a module, or the module of p's lazy
     export x); relative imports, resolved; and every string literal that names an lpvkit module (what
-    `importlib.import_module` loads, e.g. a registry of map kinds). A package's ``__getattr__`` is not
+    `importlib.import_module` loads, e.g. a registry of map kinds; left out with `names_in_strings`
+    False, which gives the import statements alone). A package's ``__getattr__`` is not
     followed as a whole: each name imported from the package brings the module that name comes from.
     (Reaching a lazy export as an attribute, ``import p; p.x``, is not followed: lpvkit imports names.)
     """
@@ -96,7 +97,8 @@ def module_imports(name: str) -> frozenset[str]:
             found.add(target)
             exports = lazy_exports(target)
             found.update(exports.get(alias.name, f"{target}.{alias.name}") for alias in node.names)
-        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value.startswith(f"{PACKAGE}."):
+        elif (names_in_strings and isinstance(node, ast.Constant) and isinstance(node.value, str)
+              and node.value.startswith(f"{PACKAGE}.")):
             found.add(node.value)
     return frozenset(m for m in found if m != name and module_path(m) is not None)
 

@@ -17,14 +17,23 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+from typing import Protocol
 
 import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-from lpvkit.systems.base import Auxiliary, System
-
 CODEGEN_VERSION = 3
+
+
+class Auxiliary(Protocol):
+    """An intermediate quantity as code generation sees it (`lpvkit.systems.base.Auxiliary` is one): a symbol
+    and its defining expression. Code generation sits below the systems and knows nothing else of them."""
+
+    @property
+    def symbol(self) -> sp.Symbol: ...
+    @property
+    def expression(self) -> sp.Expr: ...
 
 
 class _KernelPrinter(PythonCodePrinter):
@@ -162,14 +171,3 @@ def compile_kernels(tag: str, symbols, auxiliaries: Sequence[Auxiliary], groups:
         sys.modules[module_name] = module
         spec.loader.exec_module(module)
     return KernelSet(module=module, sizes={g: len(e) for g, e in groups.items()}, path=path)
-
-
-def system_tag(system: System) -> str:
-    """A file-name-safe tag for a system and its parameter set."""
-    return f"{system.name}_{system.parameter_hash}"
-
-
-def compile_system_kernels(system: System) -> KernelSet:
-    """The kernel for f itself."""
-    model = system.symbolic
-    return compile_kernels(system_tag(system) + "_f", system.symbols, model.auxiliaries, {"f": list(model.f)})

@@ -16,7 +16,7 @@ import sympy as sp
 from numpy.polynomial.legendre import leggauss
 
 from lpvkit.embedding import ROUTES
-from lpvkit.embedding.codegen import KernelSet, compile_kernels, substitute_auxiliaries, system_tag
+from lpvkit.embedding.codegen import KernelSet, compile_kernels, substitute_auxiliaries
 from lpvkit.embedding.intervals import IntervalEvaluator
 from lpvkit.systems.base import OperatingRegion, System
 from lpvkit.validation import as_batch
@@ -167,7 +167,7 @@ class Embedding:
         if self.route == "ftc":
             groups = {g: substitute_auxiliaries(exprs, aux) for g, exprs in groups.items()}
             aux = ()
-        return compile_kernels(f"{system_tag(self.system)}_{self.route}", self.system.symbols, aux, groups)
+        return compile_kernels(f"{self.system.kernel_tag}_{self.route}", self.system.symbols, aux, groups)
 
     def _evaluate(self, group: str, X: np.ndarray, U: np.ndarray, W: np.ndarray) -> np.ndarray:
         if self.route == "physical":

@@ -7,8 +7,9 @@ h_k = tanh(h_{k-1} W_k + b_k) (4 × 128 by default), the reduced scheduling
 decoder Γ̄̂ = θ̂ W_dec + b_dec in normalized Γ space. With Γ = N⁻¹(Γ̄) = Γ̄ / S + Π_c the model is
 affine in θ̂ by construction: M̂_0 = [A_0 B_0] + vec⁻¹(Π_c + b_dec / S), M̂_i = vec⁻¹(W_dec[i] / S).
 
-Training (torch) lives in `dnn_train`; this module is plain NumPy, so code that only evaluates a saved
-model (GNC, evaluation) never imports torch. `DNNSchedulingMap` (kind "dnn") is the saved encoder.
+The estimator and `fit_many` (several reducers trained as one stack) are here; the training engine
+(torch) lives in `dnn_train`, which `fit_many` imports when it trains and which imports nothing of this
+module. Code that only evaluates a saved model (GNC, evaluation) never imports torch. `DNNSchedulingMap` (kind "dnn") is the saved encoder.
 
 Loss and penalty (our reading of the paper, recorded here once): the data term is eq. 11 on the
 normalized entries, mean over samples of the squared 2-norm over the n_Π entries (a sum over entries,
@@ -21,9 +22,9 @@ defaults; our choice); Adam's β = (0.9, 0.999), ε = 1e-8 (PyTorch's defaults).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,6 +35,9 @@ from .affine import AffineLPV, SchedulingMap, entry_positions
 from .dnn_protocol import INITS, PROTOCOLS, SCHEDULES, DNNProtocol, cell_seed, resolve_protocol
 from .normalization import NormalizationKind, Normalizer, as_samples, check_kind
 
+if TYPE_CHECKING:
+    from .dnn_train import TrainedWeights
+
 __all__ = [
     "GPRV_ANGLE_COLUMNS",
     "INITS",
@@ -42,7 +46,7 @@ __all__ = [
     "DNNProtocol",
     "DNNReducer",
     "DNNSchedulingMap",
-    "TrainedWeights",
+    "fit_many",
     "cell_seed",
     "features",
     "fit_input_normalizer",
@@ -184,21 +188,6 @@ class DNNSchedulingMap(SchedulingMap, kind="dnn"):
         )
 
 
-@dataclass
-class TrainedWeights:
-    """One trained network in normalized coordinates, float64 (what the trainer hands back per model)."""
-
-    hidden_weights: list[NDArray[np.float64]]
-    hidden_biases: list[NDArray[np.float64]]
-    out_weight: NDArray[np.float64]
-    out_bias: NDArray[np.float64]
-    bypass_weight: NDArray[np.float64]
-    decoder_weight: NDArray[np.float64]
-    decoder_bias: NDArray[np.float64]
-    history: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    info: dict[str, Any] = field(default_factory=dict)
-
-
 class DNNReducer(BaseEstimator):
     """Learn θ̂ = ψ̂(x, u) with n components and an affine decoder θ̂ → Γ (paper §3.2), scikit-learn style.
 
@@ -250,8 +239,6 @@ class DNNReducer(BaseEstimator):
         Gamma_val: ArrayLike | None = None,
     ) -> DNNReducer:
         """Train on [x u] rows X and their Γ; `groups` are descent ids (needed for early stopping)."""
-        from .dnn_train import fit_many
-
         fit_many([self], X, Gamma, groups=groups, names=names, X_val=X_val, Gamma_val=Gamma_val)
         return self
 
@@ -310,6 +297,120 @@ class DNNReducer(BaseEstimator):
         check_is_fitted(self, "decoder_weight_")
         residual = self.transform(X) @ self.decoder_weight_ + self.decoder_bias_ - self.normalizer_.transform(Gamma)
         return float(np.mean(np.sum(residual**2, axis=1)))
+
+
+@dataclass
+class PreparedData:
+    """Normalizers and normalized arrays shared by a group of reducers."""
+
+    kinds: list[str]
+    normalizers: dict[str, Normalizer]
+    inputs: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
+    tables: list[tuple[NDArray[np.float64], NDArray[np.float64]]]
+    val: list[tuple[NDArray[np.float64], NDArray[np.float64]]] | None
+
+
+def prepare(
+    kinds: Sequence[str],
+    X: NDArray[np.float64],
+    Gamma: NDArray[np.float64],
+    angle_columns: Sequence[int],
+    names: Sequence[str] | None,
+    X_val: NDArray[np.float64] | None,
+    Gamma_val: NDArray[np.float64] | None,
+) -> PreparedData:
+    """Fit the input and Γ normalizers of each kind on all training rows and normalize train and validation."""
+    F = features(X, angle_columns)
+    F_val = features(X_val, angle_columns) if X_val is not None else None
+    kinds = sorted(set(kinds))
+    normalizers, inputs, tables, val = {}, {}, [], [] if X_val is not None else None
+    for kind in kinds:
+        normalizers[kind] = Normalizer(kind).fit(Gamma, names)
+        inputs[kind] = fit_input_normalizer(F, kind)
+        c, s = inputs[kind]
+        tables.append(((F - c) * s, normalizers[kind].transform(Gamma)))
+        if val is not None:
+            val.append(((F_val - c) * s, normalizers[kind].transform(Gamma_val)))
+    return PreparedData(kinds, normalizers, inputs, tables, val)
+
+
+def fit_many(
+    reducers: Sequence[DNNReducer],
+    X: ArrayLike,
+    Gamma: ArrayLike,
+    groups: ArrayLike | None = None,
+    names: Sequence[str] | None = None,
+    X_val: ArrayLike | None = None,
+    Gamma_val: ArrayLike | None = None,
+    max_steps: int | None = None,
+    progress: Callable[[int, dict[str, NDArray]], None] | None = None,
+    workers: int | None = None,
+) -> list[DNNReducer]:
+    """Fit several DNNReducers on the same data as one stacked network; each ends as if fitted alone.
+
+    All reducers must share the protocol, split_seed, angle_columns, threads and device (what the stack
+    shares); n_components, normalization and random_state may differ. `max_steps`, `progress` and
+    `workers` are passed to `train_stack`.
+    """
+    from .dnn_train import ModelSpec, holdout_split, monitor_rows, pca_init, train_stack  # torch: only to train
+
+    if not reducers:
+        return []
+    protocols = [resolve_protocol(r.protocol) for r in reducers]
+    protocol = protocols[0]
+    shared = {(p, r.split_seed, tuple(r.angle_columns), r.threads, str(r.device)) for p, r in zip(protocols, reducers)}
+    if len(shared) != 1:
+        raise ValueError("reducers trained together must share protocol, split_seed, angle_columns, threads and device")
+    X, Gamma = as_samples(X, "X"), as_samples(Gamma, "Gamma")
+    if X.shape[0] != Gamma.shape[0]:
+        raise ValueError(f"X has {X.shape[0]} rows and Gamma {Gamma.shape[0]}")
+    if (X_val is None) != (Gamma_val is None):
+        raise ValueError("give both X_val and Gamma_val, or neither")
+    X_val = as_samples(X_val, "X_val") if X_val is not None else None
+    Gamma_val = as_samples(Gamma_val, "Gamma_val") if Gamma_val is not None else None
+    first = reducers[0]
+    for r in reducers:
+        n = r.n_components
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= Gamma.shape[1]:
+            raise ValueError(f"n_components must be an int in 1..{Gamma.shape[1]}, got {n!r}")
+    data = prepare([r.normalization for r in reducers], X, Gamma, first.angle_columns, names, X_val, Gamma_val)
+    if protocol.early_stopping:
+        if groups is None:
+            raise ValueError("early stopping holds out whole descents: pass groups= (the descent id of each row)")
+        fit_rows, held_rows, held_ids = holdout_split(groups, protocol.holdout_fraction, first.split_seed)
+    else:
+        fit_rows, held_rows, held_ids = np.arange(X.shape[0]), np.zeros(0, dtype=np.int64), np.zeros(0)
+    cap = protocol.monitor_samples
+    subsets = {"train": fit_rows[monitor_rows(fit_rows.size, cap, first.split_seed, 0)]}
+    if held_rows.size:
+        subsets["holdout"] = held_rows[monitor_rows(held_rows.size, cap, first.split_seed, 1)]
+    monitors = {name: [(Z[rows], Y[rows]) for Z, Y in data.tables] for name, rows in subsets.items()}
+    if data.val is not None:
+        rows = monitor_rows(data.val[0][0].shape[0], cap, first.split_seed, 2)
+        monitors["val"] = [(Z[rows], Y[rows]) for Z, Y in data.val]
+    table_of = {k: i for i, k in enumerate(data.kinds)}
+    hidden_last = protocol.hidden[-1] if protocol.hidden else data.tables[0][0].shape[1]
+    specs = []
+    for r in reducers:
+        k = table_of[r.normalization]
+        init = None
+        if protocol.init == "pca":
+            Z, Y = data.tables[k]
+            init = pca_init(Z[fit_rows], Y[fit_rows], int(r.n_components), hidden_last)
+        specs.append(ModelSpec(int(r.n_components), k, int(r.random_state), init))
+    results = train_stack(
+        specs, data.tables, fit_rows, protocol, monitors, first.device, first.threads, max_steps, progress, workers
+    )
+    for r, res in zip(reducers, results):
+        res.info.update(
+            split_seed=int(first.split_seed),
+            n_holdout_rows=int(held_rows.size),
+            holdout_descents=np.asarray(held_ids).tolist(),
+            monitor_rows={name: int(rows.size) for name, rows in subsets.items()},
+        )
+        c, s = data.inputs[r.normalization]
+        r.set_fitted(res, data.normalizers[r.normalization], c, s, X.shape[1], protocol)
+    return list(reducers)
 
 
 def from_dnn(embedding: Any, reducer: DNNReducer, method: str = "dnn") -> AffineLPV:

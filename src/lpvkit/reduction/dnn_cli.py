@@ -310,7 +310,7 @@ def train_cells(
 ) -> None:
     """Train `cells` (stacked per protocol) and write each cell's folder under args.out."""
     from .dnn import DNNReducer, from_dnn
-    from .dnn_train import fit_many
+    from .dnn import fit_many
     from .model_io import save_model
 
     names = tuple(embedding.names)

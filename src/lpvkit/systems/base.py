@@ -153,11 +153,18 @@ class System:
         digest = hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
         return digest[:16]
 
+    @property
+    def kernel_tag(self) -> str:
+        """A file-name-safe tag of the system and its parameter set, for its compiled kernels."""
+        return f"{self.name}_{self.parameter_hash}"
+
     @cached_property
     def _kernels(self):
-        from lpvkit.embedding.codegen import compile_system_kernels
+        """The compiled kernel of f itself."""
+        from lpvkit.embedding.codegen import compile_kernels
 
-        return compile_system_kernels(self)
+        model = self.symbolic
+        return compile_kernels(f"{self.kernel_tag}_f", self.symbols, model.auxiliaries, {"f": list(model.f)})
 
     @property
     def f_point(self):

@@ -28,7 +28,7 @@ import numpy as np
 import sympy as sp
 from scipy.optimize import least_squares
 
-from lpvkit.systems import atmosphere
+import lpvkit.systems.atmosphere as atmosphere
 from lpvkit.systems.base import (
     Auxiliary,
     Factorization,
