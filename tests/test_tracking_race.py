@@ -30,8 +30,8 @@ from pathlib import Path
 import pytest
 from mlflow_server import BIN, env_without_uri, serving
 
-from lpvkit.io import read_json
-from lpvkit.tracking.dataset import log_dataset, write_dataset_record
+from lpvkit.io import read_json, write_json
+from lpvkit.tracking.dataset import dataset_record, log_dataset
 from lpvkit.tracking.store import ENV_URI, StoreInfo, artifact_location, client, init_store
 
 pytestmark = pytest.mark.slow
@@ -57,7 +57,8 @@ def prepare(uri: str, folder: Path, results: Path, experiment: str) -> tuple[Sto
     store = init_store(uri, experiment, "sweep", location)
     store.write(folder / "experiment.json")
     tables = {"pi_train": results / "data" / "pi_train.parquet", "pi_validation": results / "data" / "pi_validation.parquet"}
-    dataset = write_dataset_record(tables, folder / "dataset.json")
+    dataset = dataset_record(tables)
+    write_json(folder / "dataset.json", dataset)
     log_dataset(store, dataset)
     return store, dataset
 

@@ -18,20 +18,15 @@ import pytest
 import yaml
 
 from lpvkit.configuration import SCHEMA, ConfigFileError, defaults, load_config, merge, read_yaml, with_defaults
+from lpvkit.tracking.settings import flatten
 
 ROOT = Path(__file__).resolve().parents[1]
 OVERLAYS = ("quick", "smoke")
 
 
-def leaves(config: dict, prefix: str = "") -> dict[str, object]:
-    """Dotted key → value of every non-mapping value."""
-    out = {}
-    for key, value in config.items():
-        if isinstance(value, dict) and value:
-            out.update(leaves(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
+def leaves(config: dict) -> dict[str, object]:
+    """Dotted key → value of every non-mapping value (an empty mapping is a value)."""
+    return dict(flatten(config))
 
 
 def test_every_schema_key_has_a_default_and_the_defaults_are_config_yaml():

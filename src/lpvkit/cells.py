@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from lpvkit.io import atomic_write
-from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS
+from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS, check_kind
 
 CELL_JSON = "cell.json"
 DNN_METHOD = "dnn"
@@ -66,13 +66,6 @@ def check_method(method: str) -> str:
     return method
 
 
-def check_normalization(normalization: str) -> str:
-    """`normalization` if it is one of `NORMALIZATION_KINDS`, else ValueError naming the allowed ones."""
-    if normalization not in NORMALIZATION_KINDS:
-        raise ValueError(f"unknown normalization {normalization!r}; allowed: {', '.join(NORMALIZATION_KINDS)}")
-    return normalization
-
-
 @dataclass(frozen=True, order=True)
 class CellKey:
     """A sweep cell's key: method (pca, pca-ls, dnn, dnn-{preset}), normalization (std, minmax), n_θ̂ ≥ 1."""
@@ -98,7 +91,7 @@ class CellKey:
     def checked(self) -> CellKey:
         """The key itself, once its method, normalization and n are known to be valid (else ValueError)."""
         check_method(self.method)
-        check_normalization(self.normalization)
+        check_kind(self.normalization)
         if self.n < 1:
             raise ValueError(f"cell {self.name}: n must be >= 1")
         return self

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lpvkit.cells import CellKey, is_dnn, is_pca, methods, sweep_keys, wildcard_constraints
 from lpvkit.provenance import code_digest
+from lpvkit.reduction import PCA_METHODS
 
 RESULTS = Path(config["results"])
 SYSTEM = config["system"]
@@ -27,7 +28,7 @@ SWEEP = config["sweep"]
 SWEEP_KEYS = sweep_keys(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])
 SWEEP_CELLS = [key.name for key in SWEEP_KEYS]
 CELL_WILDCARDS = wildcard_constraints()
-PCA_WILDCARDS = wildcard_constraints(m for m in methods() if is_pca(m))
+PCA_WILDCARDS = wildcard_constraints(PCA_METHODS)
 DNN_WILDCARDS = wildcard_constraints(m for m in methods() if is_dnn(m))
 
 

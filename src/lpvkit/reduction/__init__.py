@@ -10,6 +10,14 @@ from importlib import import_module
 NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax")  # normalization of Π (paper Remark 1)
 PCA_METHODS: tuple[str, ...] = ("pca", "pca-ls")  # reductions with a PCA scheduling map: paper §3.1, and its LS re-fit
 
+
+def check_kind(kind: str) -> str:
+    """Return `kind` if it is a known normalization, else raise ValueError naming the allowed ones."""
+    if kind not in NORMALIZATION_KINDS:
+        raise ValueError(f"unknown normalization {kind!r}; allowed: {', '.join(map(repr, NORMALIZATION_KINDS))}")
+    return kind
+
+
 _EXPORTS = {
     "SCHEDULING_MAPS": "affine",
     "AffineLPV": "affine",
@@ -34,7 +42,7 @@ _EXPORTS = {
     "PCAReducer": "pca",
 }
 
-__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "PCA_METHODS"])
+__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "PCA_METHODS", "check_kind"])
 
 
 def __getattr__(name: str):

@@ -10,16 +10,11 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from lpvkit.reduction import NORMALIZATION_KINDS
+from lpvkit.reduction import NORMALIZATION_KINDS, check_kind
+
+__all__ = ["NORMALIZATION_KINDS", "NormalizationKind", "Normalizer", "as_samples", "check_kind"]
 
 NormalizationKind = Literal["std", "minmax"]
-
-
-def check_kind(kind: str) -> str:
-    """Return `kind` if it is a known normalization, else raise ValueError naming the allowed ones."""
-    if kind not in NORMALIZATION_KINDS:
-        raise ValueError(f"unknown normalization kind {kind!r}: allowed values are {', '.join(map(repr, NORMALIZATION_KINDS))}")
-    return kind
 
 
 def as_samples(Pi: ArrayLike, name: str = "Pi") -> NDArray[np.float64]:

@@ -18,8 +18,6 @@ import hashlib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from lpvkit.io import write_json
-
 from .store import StoreInfo, client
 
 if TYPE_CHECKING:
@@ -61,13 +59,6 @@ def dataset_record(tables: dict[str, Path | str]) -> dict[str, Any]:
     records = {name: table_record(path) for name, path in sorted(tables.items())}
     combined = hashlib.sha256("\n".join(f"{n}:{r['sha256']}" for n, r in records.items()).encode()).hexdigest()
     return {"hash": combined[:16], "tables": records}
-
-
-def write_dataset_record(tables: dict[str, Path | str], output: Path | str) -> dict[str, Any]:
-    """Compute the record and write it as JSON, atomically."""
-    record = dataset_record(tables)
-    write_json(output, record)
-    return record
 
 
 def dataset_entries(record: dict[str, Any]) -> list[dict[str, str]]:
