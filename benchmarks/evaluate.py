@@ -28,7 +28,7 @@ from lpvkit.reduction import load_model
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
 from lpvkit.evaluation.flight import FlightInputs, earth_radius, fly, inputs_from_shard
 from lpvkit.evaluation.flight_metrics import compare_flights
-from lpvkit.reduction.affine import AffineLPV
+from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.reduction.dnn import DNNSchedulingMap, features
 from lpvkit.systems import gprv
 

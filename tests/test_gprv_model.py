@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lpvkit.systems import atmosphere, gprv
-from lpvkit.validation import InputBoundsWarning
+from lpvkit.signal_checks import InputBoundsWarning
 
 
 def test_atmosphere_matches_coesa76_troposphere():

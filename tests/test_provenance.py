@@ -32,7 +32,7 @@ def copied_source(tmp_path, monkeypatch) -> Path:
 def test_the_closure_follows_module_level_function_level_and_relative_imports():
     closure = provenance.import_closure("lpvkit.reduction.cli")
     # module level, function level, lazy exports (lpvkit.reduction.PCAReducer) and module names in strings
-    assert {"lpvkit.reduction.cli", "lpvkit.reduction.pca", "lpvkit.regions.report", "lpvkit.data.pi"} <= closure
+    assert {"lpvkit.reduction.cli", "lpvkit.reduction.pca", "lpvkit.regions.scheduling_regions", "lpvkit.data.pi"} <= closure
     assert "lpvkit.reduction.dnn" in closure  # affine.MAP_MODULES: a saved DNN map is loaded by name
     assert {"lpvkit", "lpvkit.reduction", "lpvkit.regions"} <= closure  # the packages' __init__ run too
     assert not any(m.startswith(("lpvkit.plots", "lpvkit.tracking")) for m in closure)

@@ -19,7 +19,7 @@ from lpvkit.embedding import ROUTES
 from lpvkit.embedding.codegen import KernelSet, compile_kernels, substitute_auxiliaries
 from lpvkit.embedding.intervals import IntervalEvaluator
 from lpvkit.systems.base import OperatingRegion, System
-from lpvkit.validation import as_batch
+from lpvkit.signal_checks import as_batch
 
 _MATRIX_PREFIX = {"A": "A", "B_u": "B", "B_w": "Bw"}
 

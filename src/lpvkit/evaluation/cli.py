@@ -133,7 +133,7 @@ def summarize(args: argparse.Namespace) -> int:
 
 def stage_times(args: argparse.Namespace) -> int:
     """Print (and optionally write) the time and peak memory per workflow stage from the benchmark files."""
-    from lpvkit.evaluation.stages import stage_table_markdown, stage_times as collect
+    from lpvkit.evaluation.stage_times import stage_table_markdown, stage_times as collect
     from lpvkit.io import atomic_write
 
     table = stage_table_markdown(collect(args.benchmarks))

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.polynomial.legendre import leggauss
 
 from lpvkit.evaluation.kernels import bound_functions
-from lpvkit.reduction.affine import AffineLPV
+from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.systems import get_system
 from lpvkit.systems.base import System
 

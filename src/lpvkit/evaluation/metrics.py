@@ -14,7 +14,7 @@ import numpy as np
 
 from lpvkit.data.pi import PiTable
 from lpvkit.evaluation.errors import ErrorMeasures, error_measures
-from lpvkit.reduction.affine import AffineLPV, entry_positions
+from lpvkit.reduction.lpv_model import AffineLPV, entry_positions
 from lpvkit.systems.base import System
 
 DEFINITIONS = (

@@ -19,14 +19,14 @@ def check_kind(kind: str) -> str:
 
 
 _EXPORTS = {
-    "SCHEDULING_MAPS": "affine",
-    "AffineLPV": "affine",
-    "PCASchedulingMap": "affine",
-    "SchedulingMap": "affine",
-    "entry_positions": "affine",
-    "from_pca": "affine",
-    "refit_least_squares": "affine",
-    "scheduling_map_from_arrays": "affine",
+    "SCHEDULING_MAPS": "scheduling_map",
+    "AffineLPV": "lpv_model",
+    "PCASchedulingMap": "scheduling_map",
+    "SchedulingMap": "scheduling_map",
+    "entry_positions": "lpv_model",
+    "from_pca": "lpv_model",
+    "refit_least_squares": "lpv_model",
+    "scheduling_map_from_arrays": "scheduling_map",
     "DNNReducer": "dnn",
     "DNNSchedulingMap": "dnn",
     "from_dnn": "dnn",

@@ -32,7 +32,7 @@ def reduce_pca(args: argparse.Namespace) -> int:
     """Fit PCA on Π_train, build the affine LPV model (and its LS refit), its regions, and write the cell."""
     from lpvkit.data.pi import read_pi  # heavy imports here: every lpvkit command imports this module
     from lpvkit.reduction import PCAReducer, from_pca, refit_least_squares, save_model
-    from lpvkit.regions.report import scheduling_regions, write_regions
+    from lpvkit.regions.scheduling_regions import scheduling_regions, write_regions
 
     system = get_system(args.system)
     embedding = system.embedding(args.route)

@@ -31,7 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from .affine import AffineLPV, SchedulingMap, entry_positions
+from .lpv_model import AffineLPV, entry_positions
+from .scheduling_map import SchedulingMap
 from .dnn_protocol import INITS, PROTOCOLS, SCHEDULES, DNNProtocol, cell_seed, resolve_protocol
 from .normalization import NormalizationKind, Normalizer, as_samples, check_kind
 

@@ -165,7 +165,7 @@ def cell_regions(
 
     A module-level function of plain arrays, so a process pool can build the cells' regions side by side.
     """
-    from lpvkit.regions.report import scheduling_regions, write_regions
+    from lpvkit.regions.scheduling_regions import scheduling_regions, write_regions
 
     start = time.perf_counter()
     report = scheduling_regions(theta, M0, M, methods, seed=seed)

@@ -17,7 +17,8 @@ import scipy.io
 
 from lpvkit.io import atomic_write
 
-from .affine import SCHEDULING_MAPS, AffineLPV, scheduling_map_from_arrays
+from .lpv_model import AffineLPV
+from .scheduling_map import SCHEDULING_MAPS, scheduling_map_from_arrays
 
 FORMAT_VERSION = 1
 MODEL_NPZ = "model.npz"

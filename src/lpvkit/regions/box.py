@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lpvkit.regions._validation import as_point_cloud
+from lpvkit.regions.point_clouds import as_point_cloud
 
 MAX_VERTEX_DIM = 16
 _ORTHONORMAL_TOL = 1e-8

@@ -6,7 +6,7 @@ from typing import Callable
 
 from numpy.typing import ArrayLike
 
-from lpvkit.regions._validation import as_point_cloud
+from lpvkit.regions.point_clouds import as_point_cloud
 from lpvkit.regions.box import Box
 from lpvkit.regions.hypercube import hypercube
 from lpvkit.regions.oriented_box import ellipsoid_axes_box, minimum_volume_box

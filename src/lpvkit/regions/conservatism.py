@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numpy.typing import ArrayLike
 
-from lpvkit.regions._validation import as_point_cloud
+from lpvkit.regions.point_clouds import as_point_cloud
 from lpvkit.regions.box import Box
 from lpvkit.regions.hull import DEFAULT_SUBSAMPLE, HullVolume, convex_hull_volume
 

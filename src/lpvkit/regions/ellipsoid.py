@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lpvkit.regions._validation import affine_rank, as_point_cloud
+from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
 from lpvkit.regions.hull import hull_vertices
 
 HULL_REDUCTION_MAX_DIM = 5

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from lpvkit.regions._validation import affine_rank, as_point_cloud
+from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
 
 HULL_MAX_DIM = 8
 SUBSAMPLE_ABOVE_DIM = 6

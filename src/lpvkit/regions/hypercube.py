@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from lpvkit.regions._validation import as_point_cloud
+from lpvkit.regions.point_clouds import as_point_cloud
 from lpvkit.regions.box import Box
 
 

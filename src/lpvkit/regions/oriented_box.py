@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 from scipy.spatial import ConvexHull
 
-from lpvkit.regions._validation import affine_rank, as_point_cloud
+from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
 from lpvkit.regions.box import Box, aligned_box
 from lpvkit.regions.calipers import min_area_rectangle
 from lpvkit.regions.ellipsoid import minimum_volume_ellipsoid

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sympy as sp
 
-from lpvkit.validation import as_batch
+from lpvkit.signal_checks import as_batch
 
 if TYPE_CHECKING:
     from lpvkit.embedding import Embedding

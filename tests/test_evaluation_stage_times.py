@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from lpvkit.cli import main
-from lpvkit.evaluation.stages import stage_table_markdown, stage_times
+from lpvkit.evaluation.stage_times import stage_table_markdown, stage_times
 
 HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
 

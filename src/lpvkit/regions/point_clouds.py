@@ -1,4 +1,4 @@
-"""Input checks shared by the region constructions."""
+"""θ̂ point clouds as the region constructions take them: shape and finiteness checks, the affine rank."""
 
 from __future__ import annotations
 

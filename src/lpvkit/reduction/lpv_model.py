@@ -1,4 +1,4 @@
-"""Reduced affine LPV model M̂(θ̂) = M̂_0 + Σ θ̂_i M̂_i (paper eq. 12) and its scheduling maps ψ̂(x, u).
+"""Reduced affine LPV model M̂(θ̂) = M̂_0 + Σ θ̂_i M̂_i (paper eq. 12), its construction from PCA and its LS re-fit.
 
 Layout: M̂ = [Â B̂_u] has shape (n_x, n_x + n_u); an entry ("B", i, j) sits at column n_x + j.
 Samples are in rows everywhere: x (N, n_x), u (N, n_u), θ̂ (N, n), Γ (N, n_Π).
@@ -6,125 +6,17 @@ Samples are in rows everywhere: x (N, n_x), u (N, n_u), θ̂ (N, n), Γ (N, n_Π
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from importlib import import_module
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from .normalization import as_samples
+from .scheduling_map import PCASchedulingMap, SchedulingMap
 
 Entry = tuple[str, int, int]
-SCHEDULING_MAPS: dict[str, type[SchedulingMap]] = {}
-
-
-class SchedulingMap(ABC):
-    """A map ψ̂(x, u) -> θ̂ that can be stored as plain arrays, so reduced models save without pickle.
-
-    Subclasses register themselves by kind: `class DNNSchedulingMap(SchedulingMap, kind="dnn")`.
-    `load_model` then rebuilds them with `from_arrays`; `needs_embedding` says whether that needs
-    the system's embedding (the PCA map evaluates Γ(x, u) through it, an MLP map does not).
-    """
-
-    kind: ClassVar[str]
-    needs_embedding: ClassVar[bool] = False
-
-    def __init_subclass__(cls, kind: str | None = None, **kwargs: Any) -> None:
-        """Register a concrete subclass under `kind` so a saved model names its map by a string."""
-        super().__init_subclass__(**kwargs)
-        if kind is not None:
-            known = SCHEDULING_MAPS.get(kind)
-            if known is not None and (known.__module__, known.__qualname__) != (cls.__module__, cls.__qualname__):
-                raise ValueError(f"scheduling map kind {kind!r} is already registered by {SCHEDULING_MAPS[kind].__name__}")
-            cls.kind = kind
-            SCHEDULING_MAPS[kind] = cls
-
-    @property
-    @abstractmethod
-    def n_theta_hat(self) -> int:
-        """Number of reduced scheduling variables the map returns."""
-
-    @abstractmethod
-    def __call__(self, x: ArrayLike, u: ArrayLike, w: ArrayLike | None = None) -> NDArray[np.float64]:
-        """Return θ̂ (N, n_theta_hat) for states x (N, n_x) and inputs u (N, n_u)."""
-
-    @abstractmethod
-    def to_arrays(self) -> dict[str, NDArray]:
-        """Return the map's parameters as named arrays (what `save_model` writes)."""
-
-    @classmethod
-    @abstractmethod
-    def from_arrays(cls, arrays: Mapping[str, NDArray], embedding: Any = None) -> SchedulingMap:
-        """Rebuild the map from `to_arrays` output (and the embedding where `needs_embedding`)."""
-
-
-# Kinds defined outside this module, imported on first use so loading a saved model needs no extra import.
-MAP_MODULES: dict[str, str] = {"dnn": "lpvkit.reduction.dnn"}
-
-
-def scheduling_map_from_arrays(kind: str, arrays: Mapping[str, NDArray], embedding: Any = None) -> SchedulingMap:
-    """Rebuild a registered scheduling map of `kind` from its arrays (importing its module if known)."""
-    if kind not in SCHEDULING_MAPS and kind in MAP_MODULES:
-        import_module(MAP_MODULES[kind])
-    if kind not in SCHEDULING_MAPS:
-        raise ValueError(
-            f"unknown scheduling map kind {kind!r}: registered kinds are {sorted(SCHEDULING_MAPS)} "
-            "(import the module that defines it first)"
-        )
-    return SCHEDULING_MAPS[kind].from_arrays(arrays, embedding)
-
-
-def _embedding_gamma(embedding: Any, x: ArrayLike, u: ArrayLike, w: ArrayLike | None) -> NDArray[np.float64]:
-    """Evaluate Γ(x, u[, w]) through the embedding, passing w only when given."""
-    gamma = embedding.gamma(x, u) if w is None else embedding.gamma(x, u, w)
-    return np.asarray(gamma, dtype=np.float64)
-
-
-class PCASchedulingMap(SchedulingMap, kind="pca"):
-    """ψ̂(x, u) = U_sᵀ S (Γ(x, u) - Π_c): the PCA map, evaluated through the full embedding's Γ."""
-
-    needs_embedding = True
-
-    def __init__(self, embedding: Any, center: ArrayLike, scale: ArrayLike, components: ArrayLike) -> None:
-        """Keep the embedding and the normalizer/PCA arrays (center, scale: (n_Π,), components: (n_Π, n))."""
-        self.embedding = embedding
-        self.center = np.asarray(center, dtype=np.float64).copy()
-        self.scale = np.asarray(scale, dtype=np.float64).copy()
-        self.components = np.atleast_2d(np.asarray(components, dtype=np.float64)).copy()
-        n_entries = len(embedding.names)
-        if self.center.shape != (n_entries,) or self.scale.shape != (n_entries,) or self.components.shape[0] != n_entries:
-            raise ValueError(
-                f"PCA map arrays (center {self.center.shape}, scale {self.scale.shape}, components "
-                f"{self.components.shape}) do not match the embedding's {n_entries} entries"
-            )
-
-    @classmethod
-    def from_reducer(cls, embedding: Any, reducer: Any) -> PCASchedulingMap:
-        """Build the map from a fitted `PCAReducer`."""
-        return cls(embedding, reducer.normalizer_.center_, reducer.normalizer_.scale_, reducer.components_)
-
-    @property
-    def n_theta_hat(self) -> int:
-        """Number of principal components kept."""
-        return self.components.shape[1]
-
-    def __call__(self, x: ArrayLike, u: ArrayLike, w: ArrayLike | None = None) -> NDArray[np.float64]:
-        """Return θ̂ = ((Γ(x, u) - center) * scale) @ components, shape (N, n)."""
-        return ((_embedding_gamma(self.embedding, x, u, w) - self.center) * self.scale) @ self.components
-
-    def to_arrays(self) -> dict[str, NDArray]:
-        """Return center, scale and components."""
-        return {"center": self.center, "scale": self.scale, "components": self.components}
-
-    @classmethod
-    def from_arrays(cls, arrays: Mapping[str, NDArray], embedding: Any = None) -> PCASchedulingMap:
-        """Rebuild from `to_arrays` output; the embedding is required (the map evaluates Γ)."""
-        if embedding is None:
-            raise ValueError("the PCA scheduling map needs the system's embedding to evaluate Γ(x, u)")
-        return cls(embedding, arrays["center"], arrays["scale"], arrays["components"])
 
 
 def as_entry(entry: Any) -> Entry:
