@@ -12,6 +12,8 @@ from lpvkit.cells import (
     CellKey,
     is_dnn,
     is_pca,
+    map_name,
+    map_names,
     methods,
     read_cell_json,
     sweep_keys,
@@ -47,6 +49,17 @@ def test_the_vocabularies_are_the_libraries():
     assert methods() == (*PCA_METHODS, "dnn", *(f"dnn-{p}" for p in PROTOCOLS))
     assert all(is_pca(m) != is_dnn(m) for m in methods())
     assert {CellKey.parse(f"{m}/{k}/n2").normalization for m in methods() for k in NORMALIZATION_KINDS} == set(NORMALIZATION_KINDS)
+
+
+def test_cells_share_a_map_only_where_the_method_keeps_another_ones_map():
+    """pca-ls keeps PCA's map (its boxes are PCA's); every other method, each DNN preset too, has its own."""
+    from lpvkit.reduction.pca_methods import PCA_REGISTRY
+
+    assert map_name("pca-ls") == map_name("pca") == "pca"
+    assert CellKey("pca-ls", "std", 3).map_key == CellKey("pca", "std", 3).map_key == CellKey("pca", "std", 3)
+    assert all(map_name(m) == m for m in methods() if m not in PCA_REGISTRY or PCA_REGISTRY[m].shares_map_of is None)
+    assert set(map_names()) == set(methods()) - {"pca-ls"}
+    assert CellKey("dnn", "minmax", 2).map_key == CellKey("dnn", "minmax", 2)
 
 
 def test_sweep_keys_are_in_snakemakes_expand_order():

@@ -32,10 +32,11 @@ def copied_source(tmp_path, monkeypatch) -> Path:
 def test_the_closure_follows_module_level_function_level_and_relative_imports():
     closure = provenance.import_closure("lpvkit.reduction.cli")
     # module level, function level, lazy exports (lpvkit.reduction.PCAReducer) and module names in strings
-    assert {"lpvkit.reduction.cli", "lpvkit.reduction.pca", "lpvkit.regions.scheduling_regions", "lpvkit.data.pi"} <= closure
-    assert "lpvkit.reduction.dnn" in closure  # affine.MAP_MODULES: a saved DNN map is loaded by name
-    assert {"lpvkit", "lpvkit.reduction", "lpvkit.regions"} <= closure  # the packages' __init__ run too
-    assert not any(m.startswith(("lpvkit.plots", "lpvkit.tracking")) for m in closure)
+    assert {"lpvkit.reduction.cli", "lpvkit.reduction.pca", "lpvkit.reduction.pca_methods", "lpvkit.data.pi"} <= closure
+    assert "lpvkit.reduction.dnn" in closure  # scheduling_map.MAP_MODULES: a saved DNN map is loaded by name
+    assert {"lpvkit", "lpvkit.reduction"} <= closure  # the packages' __init__ run too
+    assert not any(m.startswith(("lpvkit.regions", "lpvkit.plots", "lpvkit.tracking")) for m in closure)  # boxes: another stage
+    assert {"lpvkit.regions", "lpvkit.regions.scheduling", "lpvkit.regions.oriented_box"} <= provenance.import_closure("lpvkit.regions.cli")
     tracking = provenance.import_closure("lpvkit.tracking.cli")
     assert {"lpvkit.tracking.cell", "lpvkit.tracking.retry", "lpvkit.tracking.models"} <= tracking  # relative imports
     with pytest.raises(ValueError, match="no lpvkit module 'lpvkit.nothing'"):
@@ -66,12 +67,12 @@ def test_the_digest_is_the_same_in_every_process():
 def test_every_rule_passes_the_digest_of_the_code_it_runs():
     text = "\n".join(path.read_text() for path in (ROOT / "workflow" / "rules").glob("*.smk"))
     rules = len(re.findall(r"(?m)^rule \w+:$", text))
-    assert rules == 19 and len(re.findall(r'(?m)^        code=code_digest\("lpvkit\.', text)) == rules and "LPVKIT_VERSION" not in text
+    assert rules == 21 and len(re.findall(r'(?m)^        code=code_digest\("lpvkit\.', text)) == rules and "LPVKIT_VERSION" not in text
     assert text.count("\n    benchmark:\n") == rules
 
 
 STAGE_MODULES = ("lpvkit.embedding.cli", "lpvkit.simulation.cli", "lpvkit.data.cli", "lpvkit.reduction.cli",
-                 "lpvkit.reduction.dnn_cli", "lpvkit.evaluation.cli", "lpvkit.plots.cli", "lpvkit.tracking.cli")
+                 "lpvkit.reduction.dnn_cli", "lpvkit.regions.cli", "lpvkit.evaluation.cli", "lpvkit.plots.cli", "lpvkit.tracking.cli")
 
 
 @pytest.mark.parametrize("stage", STAGE_MODULES)

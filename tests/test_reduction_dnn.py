@@ -339,9 +339,9 @@ def run_cli(argv: list[str]) -> int:
 
 
 def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gprv_data, tmp_path) -> None:
-    """train-dnn writes training.json, model.npz/.mat, regions.* and cell.json per cell; a cell rebuilt alone
-    equals the stacked one (M̂ and θ̂ to 1e-6 relative; its regions, built inline, equal the stack's, built in
-    a process pool, to 1e-5); early-stopping cells use the descent_id column."""
+    """train-dnn writes request.json, training.json, model.npz/.mat and reduction.json per cell (the regions
+    stage follows); a cell rebuilt alone equals the stacked one (M̂ and θ̂ to 1e-6 relative); early-stopping
+    cells use the descent_id column."""
     (X, G, descent), (Xv, Gv, dv) = gprv_data
     names = gprv_embedding.names
     write_pi(tmp_path / "pi_train.parquet", gprv_system, names, X, G, descent)
@@ -349,22 +349,18 @@ def test_cli_trains_cells_together_and_one_alone(gprv_system, gprv_embedding, gp
     common = ["train-dnn", "--train", str(tmp_path / "pi_train.parquet"), "--validation", str(tmp_path / "pi_validation.parquet")]
     common += ["--threads", "1", "--set", "epochs=2", "--set", "hidden=16,16", "--set", "batch_size=64", "--set", "patience=1"]
     cells = ["dnn/std/n1", "dnn/minmax/n2", "dnn-paper-es/minmax/n2"]
-    assert run_cli([*common, "--threads", "2", "--out", str(tmp_path / "group"), "--cells", *cells]) == 0  # regions: 2 workers
+    assert run_cli([*common, "--threads", "2", "--out", str(tmp_path / "group"), "--cells", *cells]) == 0
     assert run_cli([*common, "--out", str(tmp_path / "alone"), "--cells", "dnn/minmax/n2"]) == 0
-    files = ["cell.json", "model.mat", "model.npz", "regions.json", "regions.mat", "regions.npz", "request.json", "training.json"]
+    files = ["model.mat", "model.npz", "reduction.json", "request.json", "training.json"]
     for cell in cells:
         folder = tmp_path / "group" / cell
         assert sorted(p.name for p in folder.iterdir()) == files
         record = json.loads((folder / "training.json").read_text())
         assert record["cell"] == cell and record["protocol"]["epochs"] == 2 and len(record["history"]["val_loss"]) == 2
         assert record["final"]["validation_loss"] > 0 and record["timings"]["group_train_time_s"] > 0
-        summary = json.loads((folder / "cell.json").read_text())
-        assert summary["name"] == cell and summary["n_train"] == X.shape[0] and set(summary["regions"]) == {"hypercube", "min-volume", "mvee-axes"}
+        summary = json.loads((folder / "reduction.json").read_text())
+        assert summary["name"] == cell and summary["n_train"] == X.shape[0] and summary["n_validation"] == Xv.shape[0]
     assert sorted(p.name for p in (tmp_path / "alone/dnn/minmax/n2").iterdir()) == files
-    with np.load(tmp_path / "group/dnn/minmax/n2/regions.npz") as pooled, np.load(tmp_path / "alone/dnn/minmax/n2/regions.npz") as inline:
-        assert pooled.files == inline.files
-        for key in pooled.files:
-            np.testing.assert_allclose(inline[key], pooled[key], rtol=1e-5, atol=1e-5 * np.abs(pooled[key]).max(initial=1.0), err_msg=key)
     record = json.loads((tmp_path / "group/dnn-paper-es/minmax/n2/training.json").read_text())
     assert record["protocol"]["early_stopping"] and len(record["training"]["holdout_descents"]) == 1
     group, alone = load_model(tmp_path / "group/dnn/minmax/n2"), load_model(tmp_path / "alone/dnn/minmax/n2")
@@ -381,7 +377,7 @@ def test_cli_takes_stacked_cells_once_and_only_when_their_settings_match(gprv_sy
     whose settings differ from the stacked run is trained anew and the stacked entry is left alone."""
     (X, G, descent), (Xv, Gv, dv) = gprv_data
     write_pi(tmp_path / "pi_train.parquet", gprv_system, gprv_embedding.names, X, G, descent)
-    common = ["train-dnn", "--train", str(tmp_path / "pi_train.parquet"), "--threads", "1", "--regions"]
+    common = ["train-dnn", "--train", str(tmp_path / "pi_train.parquet"), "--threads", "1"]
     common += ["--set", "epochs=2", "--set", "hidden=16,16", "--set", "batch_size=64"]
     stack, sweep, manifest = tmp_path / "stack", tmp_path / "sweep", tmp_path / "stack" / "manifest.json"
     cells = ["dnn/std/n1", "dnn/minmax/n2"]
@@ -394,7 +390,7 @@ def test_cli_takes_stacked_cells_once_and_only_when_their_settings_match(gprv_sy
     assert capsys.readouterr().out.count("taken from the stacked training") == 2
     assert not (stack / "dnn/minmax/n2").exists() and manifest.is_file()
     for cell in cells:
-        assert sorted(p.name for p in (sweep / cell).iterdir()) == ["cell.json", "model.mat", "model.npz", "request.json", "training.json"]
+        assert sorted(p.name for p in (sweep / cell).iterdir()) == ["model.mat", "model.npz", "reduction.json", "request.json", "training.json"]
         assert min(p.stat().st_mtime_ns for p in (sweep / cell).iterdir()) >= manifest.stat().st_mtime_ns
     np.testing.assert_array_equal(load_model(sweep / "dnn/minmax/n2").M, stacked.M)
     assert run_cli([*common, "--out", str(sweep), "--from-stack", str(stack), "--cells", "dnn/minmax/n2"]) == 0
@@ -402,5 +398,5 @@ def test_cli_takes_stacked_cells_once_and_only_when_their_settings_match(gprv_sy
     assert run_cli([*common, "--out", str(stack), "--cells", "dnn/std/n1"]) == 0
     assert run_cli([*common, "--set", "epochs=3", "--out", str(sweep), "--from-stack", str(stack), "--cells", "dnn/std/n1"]) == 0
     assert "taken from" not in capsys.readouterr().out
-    assert (stack / "dnn/std/n1/cell.json").is_file()
+    assert (stack / "dnn/std/n1/reduction.json").is_file()
     assert json.loads((sweep / "dnn/std/n1/training.json").read_text())["protocol"]["epochs"] == 3

@@ -13,7 +13,7 @@ import yaml
 import lpvkit
 from conftest import run_snakemake
 
-DNN_FILES = {"cell.json", "model.mat", "model.npz", "regions.json", "regions.mat", "regions.npz", "request.json",
+DNN_FILES = {"cell.json", "model.mat", "model.npz", "reduction.json", "regions.json", "regions.mat", "regions.npz", "request.json",
              "training.json", "metrics.json"}
 
 
@@ -73,7 +73,7 @@ def test_rerunning_one_dnn_cell_retrains_it_alone_and_touches_nothing_else(smoke
     original = lpvkit.load_model(target)
 
     summary = str(results / "summary.csv")
-    run = run_snakemake(configfile, summary, extra=("-R", str(target / "cell.json")))
+    run = run_snakemake(configfile, summary, extra=("-R", str(target / "model.npz")))
     assert run.returncode == 0, run.stderr[-3000:]
     assert "train_dnn_stack" not in run.stderr  # the stack is not retrained for one cell
     log = (results / "logs" / "sweep" / "dnn" / "minmax" / "n2.log").read_text()

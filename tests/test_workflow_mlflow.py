@@ -121,7 +121,7 @@ def test_rerunning_one_cell_replaces_only_its_files_and_run(smoke, tmp_path):
     sweep = tmp_path / "results" / "sweep"
     before_files, before_runs = file_times(sweep), active_runs(store)
 
-    rerun = run_snakemake(configfile, extra=("-R", str(sweep / RERUN_CELL / "cell.json")))
+    rerun = run_snakemake(configfile, extra=("-R", str(sweep / RERUN_CELL / "model.npz")))
     assert rerun.returncode == 0, rerun.stderr[-4000:]
     after_files, after_runs = file_times(sweep), active_runs(store)
     changed = {path for path, mtime in after_files.items() if before_files.get(path) != mtime}

@@ -10,7 +10,6 @@ import lpvkit
 from conftest import run_snakemake
 from lpvkit.cli import main
 from lpvkit.data.pi import read_pi
-from lpvkit.reduction.cli import states_and_inputs
 from lpvkit.systems import gprv
 
 
@@ -40,7 +39,7 @@ def test_box_coordinate_model_and_vertices_match_the_model(smoke_run):
     model = lpvkit.load_model(cell)
     system = gprv.system()
     validation = read_pi(results / "data" / "pi_validation.parquet", system)
-    x, u = states_and_inputs(validation, system)
+    x, u = validation.signals(system)
     theta = model.schedule(x, u)
     A, B = model.matrices(theta)
     regions = np.load(cell / "regions.npz")
@@ -63,12 +62,12 @@ def test_full_rank_pca_adds_no_error_on_validation_descents(smoke_run, tmp_path)
     rank = json.loads((results / "sweep" / "pca" / "minmax" / "n1" / "cell.json").read_text())["numerical_rank"]
     cell = tmp_path / "rank"
     args = ["reduce-pca", "--pi-train", str(results / "data" / "pi_train.parquet"), "--pi-validation",
-            str(results / "data" / "pi_validation.parquet"), "--n", str(rank), "--regions", "hypercube", "--output", str(cell)]
+            str(results / "data" / "pi_validation.parquet"), "--n", str(rank), "--output", str(cell)]
     assert main(args) == 0
     model = lpvkit.load_model(cell)
     system = gprv.system()
     validation = read_pi(results / "data" / "pi_validation.parquet", system)
-    x, u = states_and_inputs(validation, system)
+    x, u = validation.signals(system)
     gamma = validation.gamma()
     gamma_hat = model.gamma_hat(model.schedule(x, u))
     scale = np.abs(gamma).max(axis=0)
@@ -83,11 +82,3 @@ def test_bad_n_is_rejected(smoke_run, tmp_path):
             str(results / "data" / "pi_validation.parquet"), "--n", "70", "--output", str(tmp_path / "c")]
     assert main(args) == 2
     assert not (tmp_path / "c").exists()
-
-
-def test_cli_box_choices_match_the_library():
-    """The box names are copied into the CLI (importing lpvkit.regions would slow every command); kept equal here."""
-    from lpvkit.reduction.cli import REGION_METHODS
-    from lpvkit.regions import METHODS
-
-    assert tuple(REGION_METHODS) == tuple(METHODS)

@@ -11,8 +11,13 @@ them, so a new one is added there and only there:
   ``dnn`` and ``dnn-{preset}`` for every preset of `lpvkit.reduction.dnn_protocol.PROTOCOLS` (trained
   together in one stacked job).
 
-A cell folder is complete once its cell.json exists: `write_cell_json` writes it, last and atomically,
-and `read_cell_json` reads it. Snakemake rules take their wildcard constraints (`wildcard_constraints`)
+A cell's reduction writes its model and ``reduction.json`` (`write_reduction_json`); the regions stage
+then writes its regions and ``cell.json``. A cell folder is complete once its cell.json exists:
+`write_cell_json` writes it, last and atomically, and `read_cell_json` reads it.
+
+Cells whose methods fit the same scheduling map ψ̂ share its boxes: `map_name` names the map
+(pca-ls keeps PCA's map; every other method has its own), and `CellKey.map_key` is the key of a
+cell's boxes, built once per map in ``results/regions/{map}/{norm}/n{n}/boxes.json``. Snakemake rules take their wildcard constraints (`wildcard_constraints`)
 and cell lists (`sweep_keys`) from here too. This module is light (nothing beyond NumPy): the Snakefile
 and the commands import it.
 """
@@ -31,6 +36,8 @@ from lpvkit.io import atomic_write
 from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS, check_kind
 
 CELL_JSON = "cell.json"
+REDUCTION_JSON = "reduction.json"
+BOXES_JSON = "boxes.json"
 DNN_METHOD = "dnn"
 _METHOD = r"[a-z0-9]+(?:-[a-z0-9]+)*"  # method and normalization names: lower-case words joined by dashes
 _NAME = re.compile(rf"^(?P<method>{_METHOD})/(?P<norm>{_METHOD})/n(?P<n>[0-9]+)$")
@@ -57,6 +64,23 @@ def is_pca(method: str) -> bool:
 def methods() -> tuple[str, ...]:
     """Every method a sweep may hold: the PCA methods, ``dnn`` and ``dnn-{preset}`` for each preset."""
     return (*PCA_METHODS, DNN_METHOD, *(f"{DNN_METHOD}-{preset}" for preset in dnn_presets()))
+
+
+def map_name(method: str) -> str:
+    """The name of the scheduling map a method fits: the method whose map it keeps, else the method itself.
+
+    pca-ls keeps PCA's map (it re-fits only M̂), so "pca-ls" and "pca" both name the map "pca" and share
+    its boxes (`lpvkit.reduction.pca_methods.PCA_REGISTRY`).
+    """
+    from lpvkit.reduction.pca_methods import PCA_REGISTRY
+
+    entry = PCA_REGISTRY.get(method)
+    return entry.shares_map_of or method if entry is not None else method
+
+
+def map_names() -> tuple[str, ...]:
+    """Every scheduling-map name a sweep may hold (the {map} wildcard of the boxes rule)."""
+    return tuple(dict.fromkeys(map_name(m) for m in methods()))
 
 
 def check_method(method: str) -> str:
@@ -87,6 +111,11 @@ class CellKey:
     def folder(self, sweep: Path | str) -> Path:
         """The cell's folder below a sweep folder."""
         return Path(sweep) / self.method / self.normalization / f"n{self.n}"
+
+    @property
+    def map_key(self) -> CellKey:
+        """The key of the cell's scheduling map and boxes: ``pca/{norm}/n{n}`` for pca-ls, else the cell's own."""
+        return CellKey(map_name(self.method), self.normalization, self.n)
 
     def checked(self) -> CellKey:
         """The key itself, once its method, normalization and n are known to be valid (else ValueError)."""
@@ -139,12 +168,21 @@ def wildcard_constraints(methods_: Iterable[str] | None = None) -> dict[str, str
     return {"method": method, "norm": "|".join(NORMALIZATION_KINDS), "n": r"[0-9]+"}
 
 
+def _write_json(path: Path, content: dict[str, Any]) -> Path:
+    """Write a JSON record atomically."""
+    with atomic_write(path, "w") as handle:
+        json.dump(content, handle, indent=2)
+    return path
+
+
+def write_reduction_json(directory: Path | str, summary: dict[str, Any]) -> Path:
+    """Write the reduction's summary of a cell (reduction.json), after its model: what the regions stage reads."""
+    return _write_json(Path(directory) / REDUCTION_JSON, summary)
+
+
 def write_cell_json(directory: Path | str, summary: dict[str, Any]) -> Path:
     """Write a cell's cell.json atomically; write it last: its presence marks a complete cell folder."""
-    path = Path(directory) / CELL_JSON
-    with atomic_write(path, "w") as handle:
-        json.dump(summary, handle, indent=2)
-    return path
+    return _write_json(Path(directory) / CELL_JSON, summary)
 
 
 def read_cell_json(directory: Path | str) -> dict[str, Any]:

@@ -20,6 +20,7 @@ STAGE_MODULES = (
     "lpvkit.data.cli",
     "lpvkit.reduction.cli",
     "lpvkit.reduction.dnn_cli",
+    "lpvkit.regions.cli",
     "lpvkit.evaluation.cli",
     "lpvkit.plots.cli",
     "lpvkit.tracking.cli",

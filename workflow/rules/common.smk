@@ -5,7 +5,7 @@ A cell's name, folder, file stems and wildcard constraints come from lpvkit.cell
 
 from pathlib import Path
 
-from lpvkit.cells import CellKey, is_dnn, is_pca, methods, sweep_keys, wildcard_constraints
+from lpvkit.cells import BOXES_JSON, CellKey, is_dnn, is_pca, map_name, map_names, methods, sweep_keys, wildcard_constraints
 from lpvkit.provenance import code_digest
 from lpvkit.reduction import PCA_METHODS
 
@@ -30,6 +30,7 @@ SWEEP_CELLS = [key.name for key in SWEEP_KEYS]
 CELL_WILDCARDS = wildcard_constraints()
 PCA_WILDCARDS = wildcard_constraints(PCA_METHODS)
 DNN_WILDCARDS = wildcard_constraints(m for m in methods() if is_dnn(m))
+MAP_WILDCARDS = {**wildcard_constraints(), "map": "|".join(map_names())}
 
 
 def cell_file(name):
@@ -50,3 +51,14 @@ def cell_folder(wildcards):
 def sweep_files(name, cells=SWEEP_CELLS):
     """A file of every listed sweep cell."""
     return [results("sweep", cell, name) for cell in cells]
+
+
+def boxes_file(key):
+    """The boxes of a cell's scheduling map, shared by the cells that fit the same map (pca, pca-ls)."""
+    return results("regions", *key.map_key.name.split("/"), BOXES_JSON)
+
+
+def map_model(wildcards):
+    """The model whose scheduling map the boxes of {map}/{norm}/n{n} are built on: the first sweep cell fitting it."""
+    method = next(m for m in SWEEP["methods"] if map_name(m) == wildcards.map)
+    return results("sweep", method, wildcards.norm, f"n{wildcards.n}", "model.npz")

@@ -1,8 +1,9 @@
-"""Scheduling-dimension reduction: one job per sweep cell results/sweep/{method}/{norm}/n{n}/.
+"""Scheduling-dimension reduction: one job per sweep cell results/sweep/{method}/{norm}/n{n}/, writing its
+model and reduction.json (the regions stage, regions.smk, then writes its regions and cell.json).
 
 PCA cells fit in their own job. DNN cells train together in one stacked job (train_dnn_stack, fast), then
 one job per cell takes its result into the sweep; that job trains the cell alone when it is rerun by
-itself (`snakemake -R results/sweep/dnn/minmax/n3/cell.json`), with the same numbers.
+itself (`snakemake -R results/sweep/dnn/minmax/n3/model.npz`), with the same numbers.
 """
 
 PCA_CELLS = [key.name for key in SWEEP_KEYS if is_pca(key.method)]
@@ -15,16 +16,12 @@ rule reduce_pca:
     output:
         model=cell_file("model.npz"),
         mat=cell_file("model.mat"),
-        regions=multiext(cell_file("regions"), ".json", ".npz", ".mat"),
-        cell=cell_file("cell.json"),
+        reduction=cell_file("reduction.json"),
     wildcard_constraints:
         **PCA_WILDCARDS,
     params:
         outdir=cell_folder,
-        regions=" ".join(SWEEP["regions"]),
-        vertices="--vertices" if SWEEP["vertices"] else "",
         route=config["embedding"]["route"],
-        seed=config["seed"],
         code=code_digest("lpvkit.reduction.cli"),
     log:
         results("logs", "sweep", "{method}", "{norm}", "n{n}.log"),
@@ -37,11 +34,7 @@ rule reduce_pca:
     shell:
         "{LPVKIT} reduce-pca --system {SYSTEM} --route {params.route} --pi-train {input.train} "
         "--pi-validation {input.validation} --method {wildcards.method} --normalization {wildcards.norm} "
-        "--n {wildcards.n} --regions {params.regions} {params.vertices} --seed {params.seed} "
-        "--output {params.outdir} > {log} 2>&1"
-
-
-ALL_TARGETS.extend(sweep_files("cell.json", PCA_CELLS))
+        "--n {wildcards.n} --output {params.outdir} > {log} 2>&1"
 
 
 DNN = config["dnn"]
@@ -64,9 +57,8 @@ def dnn_settings():
 
 DNN_ARGS = (
     f"--system {SYSTEM} --route {config['embedding']['route']} --protocol {DNN['protocol']} {dnn_settings()} "
-    f"--seed {config['seed']} --region-seed {config['seed']} --device {DNN['device']} "
-    + ("" if DNN["max_rows"] is None else f"--max-rows {DNN['max_rows']} ")
-    + "--regions " + " ".join(SWEEP["regions"]) + (" --vertices" if SWEEP["vertices"] else "")
+    f"--seed {config['seed']} --device {DNN['device']} "
+    + ("" if DNN["max_rows"] is None else f"--max-rows {DNN['max_rows']}")
 )
 
 
@@ -101,9 +93,8 @@ rule train_dnn:
     output:
         model=cell_file("model.npz"),
         mat=cell_file("model.mat"),
-        regions=multiext(cell_file("regions"), ".json", ".npz", ".mat"),
         training=cell_file("training.json"),
-        cell=cell_file("cell.json"),
+        reduction=cell_file("reduction.json"),
     wildcard_constraints:
         **DNN_WILDCARDS,
     params:
@@ -121,6 +112,3 @@ rule train_dnn:
     shell:
         "{LPVKIT} train-dnn --train {input.train} --validation {input.validation} {params.args} --threads {threads} "
         "--cells {wildcards.method}/{wildcards.norm}/n{wildcards.n} {params.stack} --out {RESULTS}/sweep > {log} 2>&1"
-
-
-ALL_TARGETS.extend(sweep_files("cell.json", DNN_CELLS))

@@ -50,9 +50,20 @@ class PiTable:
     columns: dict[str, np.ndarray]
     metadata: dict[str, Any]
 
+    @property
+    def n_rows(self) -> int:
+        """The number of rows N."""
+        return len(next(iter(self.columns.values())))
+
     def gamma(self) -> np.ndarray:
         """The (N, n_θ) block of scheduling columns."""
         return np.column_stack([self.columns[n] for n in self.metadata["gamma_names"]])
+
+    def signals(self, system: System) -> tuple[np.ndarray, np.ndarray]:
+        """The sampled states x (N, n_x) and inputs u (N, n_u), in the system's order."""
+        x = np.column_stack([self.columns[name] for name in system.state_names])
+        u = np.column_stack([self.columns[name] for name in system.input_names])
+        return x, u
 
 
 def build_pi(system: System, shards: Sequence[Path | str], samples: int, seed: int, split: str, route: str = "physical") -> PiTable:

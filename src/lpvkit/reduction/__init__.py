@@ -8,7 +8,6 @@ from importlib import import_module
 
 # The vocabularies other stages name cells by (lpvkit.cells), defined here so that naming them is cheap.
 NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax")  # normalization of Π (paper Remark 1)
-PCA_METHODS: tuple[str, ...] = ("pca", "pca-ls")  # reductions with a PCA scheduling map: paper §3.1, and its LS re-fit
 
 
 def check_kind(kind: str) -> str:
@@ -19,6 +18,7 @@ def check_kind(kind: str) -> str:
 
 
 _EXPORTS = {
+    "PCA_METHODS": "pca_methods",  # the reductions fitted one job per cell: paper §3.1, and its LS re-fit
     "SCHEDULING_MAPS": "scheduling_map",
     "AffineLPV": "lpv_model",
     "PCASchedulingMap": "scheduling_map",
@@ -42,7 +42,7 @@ _EXPORTS = {
     "PCAReducer": "pca",
 }
 
-__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "PCA_METHODS", "check_kind"])
+__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "check_kind"])
 
 
 def __getattr__(name: str):

@@ -12,10 +12,8 @@ Cell names are ``{method}/{norm}/n{n}``: method ``dnn`` trains with --protocol (
 Each cell folder ``{out}/{method}/{norm}/n{n}/`` receives, in this order, ``request.json`` (what shaped
 the cell), ``training.json`` (per-epoch
 curves, timings, seeds, protocol, data sizes, final losses), ``model.mat`` / ``model.npz``
-(save_model), ``regions.json`` / ``.npz`` / ``.mat`` (lpvkit.regions, on θ̂ of the training and
-validation rows, as reduce-pca writes them) and last ``cell.json`` (the summary evaluate-cell reads;
-its presence marks a complete cell). After a stacked training the cells' regions are built side by side
-in one spawned process per thread (cell_regions) while the next cells' θ̂ are computed.
+(save_model) and last ``reduction.json`` (the summary the regions stage completes into the cell's
+cell.json; its presence marks a trained cell).
 
 Snakemake (workflow/rules/reduce.smk) uses both ways: one stacked job trains every DNN cell of the
 sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one job per cell moves its
@@ -29,23 +27,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
 import platform
 import time
 from collections.abc import Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lpvkit.cells import CELL_JSON, CellKey, is_dnn, sweep_keys, write_cell_json
+from lpvkit.cells import REDUCTION_JSON, CellKey, is_dnn, sweep_keys, write_reduction_json
 from lpvkit.io import atomic_write, jsonable
 from lpvkit.reduction import NORMALIZATION_KINDS
 
-from .cli import REGION_METHODS
 from .dnn_protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
 
 if TYPE_CHECKING:
@@ -158,27 +152,10 @@ def training_record(
     )
 
 
-def cell_regions(
-    folder: Path, theta: np.ndarray, M0: np.ndarray, M: np.ndarray, methods: Sequence[str], seed: int, n_x: int, vertices: bool,
-) -> tuple[dict[str, dict[str, float | None]], str, float]:
-    """Build and write one cell's regions of θ̂; return (volume and conservatism per box, note, seconds).
-
-    A module-level function of plain arrays, so a process pool can build the cells' regions side by side.
-    """
-    from lpvkit.regions.scheduling_regions import scheduling_regions, write_regions
-
-    start = time.perf_counter()
-    report = scheduling_regions(theta, M0, M, methods, seed=seed)
-    write_regions(folder, report, n_x, vertices=vertices)
-    regions = {m: {"volume": float(r.box.volume), "conservatism": r.conservatism} for m, r in report.regions.items()}
-    return regions, report.conservatism_note, time.perf_counter() - start
-
-
 def cell_summary(
     cell: str, system: Any, embedding: Any, reducer: DNNReducer, n_train: int, n_validation: int, final: dict[str, float],
-    regions: dict[str, Any], note: str, region_seconds: float,
 ) -> dict[str, Any]:
-    """The content of a DNN cell's cell.json, with the same fields reduce-pca writes."""
+    """The content of a DNN cell's reduction.json, with the same fields reduce-pca writes."""
     method, norm, n = parse_cell(cell)
     info = reducer.training_info_
     return jsonable(
@@ -199,22 +176,8 @@ def cell_summary(
             "group_fit_seconds": float(info["group_train_time_s"]),
             "group_size": int(info["group_size"]),
             "final_loss": final,
-            "region_seconds": region_seconds,
-            "regions": regions,
-            "conservatism_note": note,
-            "region_data": "θ̂ of the training and validation Π tables",
         }
     )
-
-
-def region_pool(workers: int) -> ProcessPoolExecutor | nullcontext:
-    """A pool of ``workers`` processes for the cells' regions, or a null context (inline) for one worker.
-
-    Spawned, not forked: the parent holds torch's thread pools, which a forked child must not inherit.
-    """
-    if workers < 2:
-        return nullcontext()
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def file_identity(path: str | Path | None) -> list[Any] | None:
@@ -238,9 +201,6 @@ def cell_request(cell: str, protocol: DNNProtocol, args: argparse.Namespace, sys
             "parameter_hash": system.parameter_hash,
             "route": args.route,
             "max_rows": args.max_rows,
-            "regions": sorted(args.regions),
-            "vertices": bool(args.vertices),
-            "region_seed": args.region_seed,
             "train": file_identity(args.train),
             "validation": file_identity(args.validation),
             "lpvkit": __version__,
@@ -252,15 +212,15 @@ def take_from_stack(entry: Path, folder: Path, request: dict[str, Any]) -> bool:
     """Move a complete cell trained in a stack (``entry``) into its sweep folder if it was trained for ``request``.
 
     The entry is used once: its files are moved (os.replace, then touched so they are newer than the
-    stack's manifest), cell.json last; a later run of the same cell finds no entry and trains it alone.
+    stack's manifest), reduction.json last; a later run of the same cell finds no entry and trains it alone.
     """
     request_file = entry / REQUEST_JSON
-    if not (entry / CELL_JSON).is_file() or not request_file.is_file():
+    if not (entry / REDUCTION_JSON).is_file() or not request_file.is_file():
         return False
     if json.loads(request_file.read_text()) != request:
         return False
     folder.mkdir(parents=True, exist_ok=True)
-    names = sorted(p.name for p in entry.iterdir() if p.is_file() and p.name != CELL_JSON) + [CELL_JSON]
+    names = sorted(p.name for p in entry.iterdir() if p.is_file() and p.name != REDUCTION_JSON) + [REDUCTION_JSON]
     for name in names:
         target = folder / name
         os.replace(entry / name, target)
@@ -359,7 +319,6 @@ def train_cells(
                   flush=True)
 
         fit_many(reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers)
-        X_regions = X if X_val is None else np.vstack([X, X_val])
         n_validation = int(X_val.shape[0]) if X_val is not None else 0
         data = {
             "train": str(args.train),
@@ -372,38 +331,26 @@ def train_cells(
             "route": embedding.route,
             "angle_columns": list(angles),
         }
-        # The regions of finished cells are built in worker processes while the next cells' θ̂ are computed.
-        workers = min(len(group), args.threads or os.cpu_count() or 1) if args.regions else 1
-        with region_pool(workers) as pool:
-            pending: list[tuple[str, DNNReducer, dict[str, float], Any]] = []
-            for cell, reducer in zip(group, reducers):
-                final = {"train_loss": reducer.loss(X, Gamma)}
-                if X_val is not None:
-                    final["validation_loss"] = reducer.loss(X_val, Gamma_val)
-                folder = out_root / cell
-                folder.mkdir(parents=True, exist_ok=True)
-                (folder / CELL_JSON).unlink(missing_ok=True)  # the folder is incomplete until cell.json is rewritten
-                with atomic_write(folder / REQUEST_JSON, "w") as handle:
-                    json.dump(requests[cell], handle, indent=1)
-                with atomic_write(folder / "training.json", "w") as handle:
-                    json.dump(training_record(cell, reducer, data, final, arguments), handle, indent=1)
-                model = from_dnn(embedding, reducer, method=cell.split("/")[0])
-                save_model(model, folder, extra={"cell": cell, "seed": reducer.random_state})
-                outcome: Any = ({}, "no regions requested", 0.0)
-                if args.regions:
-                    job = (folder, reducer.transform(X_regions), model.M0, model.M, args.regions, args.region_seed, system.n_x, args.vertices)
-                    outcome = pool.submit(cell_regions, *job) if pool is not None else cell_regions(*job)
-                pending.append((cell, reducer, final, outcome))
-            for cell, reducer, final, outcome in pending:
-                regions, note, seconds = outcome.result() if isinstance(outcome, Future) else outcome
-                summary = cell_summary(cell, system, embedding, reducer, int(X.shape[0]), n_validation, final, regions, note, seconds)
-                write_cell_json(out_root / cell, summary)
-                print(
-                    f"  {cell}: train loss {final['train_loss']:.4g}"
-                    + (f", validation loss {final['validation_loss']:.4g}" if "validation_loss" in final else "")
-                    + f", regions {seconds:.1f} s  -> {out_root / cell}",
-                    flush=True,
-                )
+        for cell, reducer in zip(group, reducers):
+            final = {"train_loss": reducer.loss(X, Gamma)}
+            if X_val is not None:
+                final["validation_loss"] = reducer.loss(X_val, Gamma_val)
+            folder = out_root / cell
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / REDUCTION_JSON).unlink(missing_ok=True)  # the folder is incomplete until reduction.json is rewritten
+            with atomic_write(folder / REQUEST_JSON, "w") as handle:
+                json.dump(requests[cell], handle, indent=1)
+            with atomic_write(folder / "training.json", "w") as handle:
+                json.dump(training_record(cell, reducer, data, final, arguments), handle, indent=1)
+            model = from_dnn(embedding, reducer, method=cell.split("/")[0])
+            save_model(model, folder, extra={"cell": cell, "seed": reducer.random_state})
+            write_reduction_json(folder, cell_summary(cell, system, embedding, reducer, int(X.shape[0]), n_validation, final))
+            print(
+                f"  {cell}: train loss {final['train_loss']:.4g}"
+                + (f", validation loss {final['validation_loss']:.4g}" if "validation_loss" in final else "")
+                + f"  -> {out_root / cell}",
+                flush=True,
+            )
         info = reducers[0].training_info_
         print(
             f"  group: {info['group_train_time_s']:.1f} s training, {info['group_gflop_per_s']:.1f} GFLOP/s, "
@@ -430,10 +377,6 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=None, help="concurrent sub-stacks on CPU (default: one per thread)")
     parser.add_argument("--device", default="auto", help="torch device: auto (CUDA when present), cpu, cuda, cuda:1, ...")
     parser.add_argument("--max-rows", type=int, default=None, help="train on a seeded subsample of this many rows")
-    parser.add_argument("--regions", nargs="*", default=list(REGION_METHODS), choices=REGION_METHODS,
-                        help="box constructions written as regions.* (none: give the option without values)")
-    parser.add_argument("--vertices", action="store_true", help="also export the 2^n vertex systems of every box")
-    parser.add_argument("--region-seed", type=int, default=0, help="seed of the hull subsample of the regions")
     parser.add_argument("--from-stack", default=None, metavar="DIR",
                         help="take each cell from DIR/{cell} if a stacked run trained it with the same settings (moved, used once)")
     parser.add_argument("--manifest", default=None, help="write this JSON (cells, settings) once every cell is done")

@@ -107,7 +107,11 @@ class PCASchedulingMap(SchedulingMap, kind="pca"):
 
     def __call__(self, x: ArrayLike, u: ArrayLike, w: ArrayLike | None = None) -> NDArray[np.float64]:
         """Return θ̂ = ((Γ(x, u) - center) * scale) @ components, shape (N, n)."""
-        return ((_embedding_gamma(self.embedding, x, u, w) - self.center) * self.scale) @ self.components
+        return self.of_gamma(_embedding_gamma(self.embedding, x, u, w))
+
+    def of_gamma(self, gamma: ArrayLike) -> NDArray[np.float64]:
+        """Return θ̂ = ((Γ - center) * scale) @ components for Γ rows (N, n_Π) already evaluated (a Π table's)."""
+        return ((np.asarray(gamma, dtype=np.float64) - self.center) * self.scale) @ self.components
 
     def to_arrays(self) -> dict[str, NDArray]:
         """Return center, scale and components."""

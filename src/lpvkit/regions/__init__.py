@@ -3,31 +3,41 @@
 Follows Sadeghzadeh, Sharif & Tóth (2020, Sec. 4) as used by de Lange et al.: after reduction,
 the scheduling set is over-bounded by a region that a controller synthesis can handle, and the
 region is judged by its conservatism (excess volume relative to the data's convex hull).
+
+Names are imported lazily (PEP 562), so the command line (``lpvkit.regions.cli``) loads no SciPy.
 """
 
-from lpvkit.regions.ball import minimum_enclosing_ball
-from lpvkit.regions.box import Box, aligned_box, transform_affine
-from lpvkit.regions.build import METHODS, build_region
-from lpvkit.regions.conservatism import conservatism
-from lpvkit.regions.ellipsoid import minimum_volume_ellipsoid
-from lpvkit.regions.hull import HullVolume, convex_hull_volume, hull_vertices
-from lpvkit.regions.hypercube import hypercube
-from lpvkit.regions.oriented_box import ellipsoid_axes_box, minimum_volume_box, pca_axes_box
+from importlib import import_module
 
-__all__ = [
-    "METHODS",
-    "Box",
-    "HullVolume",
-    "aligned_box",
-    "build_region",
-    "conservatism",
-    "convex_hull_volume",
-    "ellipsoid_axes_box",
-    "hull_vertices",
-    "hypercube",
-    "minimum_enclosing_ball",
-    "minimum_volume_box",
-    "minimum_volume_ellipsoid",
-    "pca_axes_box",
-    "transform_affine",
-]
+_EXPORTS = {
+    "METHODS": "build",
+    "build_region": "build",
+    "Box": "box",
+    "aligned_box": "box",
+    "transform_affine": "box",
+    "conservatism": "conservatism",
+    "minimum_enclosing_ball": "ball",
+    "minimum_volume_ellipsoid": "ellipsoid",
+    "HullVolume": "hull",
+    "convex_hull_volume": "hull",
+    "hull_vertices": "hull",
+    "hypercube": "hypercube",
+    "ellipsoid_axes_box": "oriented_box",
+    "minimum_volume_box": "oriented_box",
+    "pca_axes_box": "oriented_box",
+    "SchedulingBoxes": "scheduling",
+    "build_boxes": "scheduling",
+    "in_box_coordinates": "scheduling",
+    "read_boxes": "scheduling",
+    "scheduling_regions": "scheduling",
+    "write_boxes": "scheduling",
+    "write_regions": "scheduling",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(f"lpvkit.regions.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'lpvkit.regions' has no attribute {name!r}")

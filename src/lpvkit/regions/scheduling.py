@@ -1,5 +1,9 @@
 """All scheduling regions of one reduced model, with their conservatism and box-coordinate models.
 
+Two steps, so that models sharing a scheduling map share its boxes: `build_boxes` builds the boxes
+around a θ̂ cloud (with the hull, the conservatism and the ball; saved as boxes.json), and
+`in_box_coordinates` rewrites one model in each box's coordinates (its regions.{json,npz,mat}).
+
 For every box construction the reduced model M̂(θ̂) = M̂_0 + Σ θ̂_i M̂_i is rewritten in the box's
 normalized coordinates s ∈ [-1, 1]^n (M'_0 + Σ s_i M'_i), so a synthesis tool sees an axis-aligned
 unit box; on request the 2^n vertex systems M'_0 + Σ ±M'_i are exported too.
@@ -21,7 +25,7 @@ from lpvkit.io import atomic_write
 from lpvkit.regions.ball import minimum_enclosing_ball
 from lpvkit.regions.box import Box, aligned_box, transform_affine
 from lpvkit.regions.build import METHODS, build_region
-from lpvkit.regions.hull import HullVolume, convex_hull_volume
+from lpvkit.regions.hull import convex_hull_volume
 
 CONSERVATISM_MAX_DIM = 6  # Qhull in 7+ dimensions takes minutes to hours on 10^5 points (benchmarks/regions.py)
 HULL_EXACT_MAX_DIM = 4  # up to here Qhull takes every point; above, a seeded subsample
@@ -29,6 +33,24 @@ HULL_SUBSAMPLE = {5: 100_000, 6: 20_000}  # Qhull on real θ̂ data: ~10 s at n 
 SHAPE_SAMPLE = 20_000  # points on which box orientations, the ball and the MVEE are optimized
 MAX_VERTEX_DIM = 10
 REGIONS_NPZ, REGIONS_MAT, REGIONS_JSON = "regions.npz", "regions.mat", "regions.json"
+
+
+@dataclass(frozen=True)
+class SchedulingBoxes:
+    """Every requested box around one θ̂ cloud, with its conservatism, the enclosing ball and the hull.
+
+    This depends on the θ̂ data only, not on the model's matrices: cells that share a scheduling map
+    (pca and pca-ls) share it (`build_boxes` once, `write_boxes` / `read_boxes`).
+    """
+
+    boxes: dict[str, Box]
+    conservatism: dict[str, float | None]
+    seconds: dict[str, float]
+    ball_center: np.ndarray
+    ball_radius: float
+    hull_volume: float | None
+    conservatism_note: str
+    n_points: int
 
 
 @dataclass(frozen=True)
@@ -45,13 +67,15 @@ class Region:
 
 @dataclass(frozen=True)
 class RegionReport:
-    """Every requested region of one model, the minimum enclosing ball and the convex hull used."""
+    """Every region of one model: its boxes and the model rewritten in each box's coordinates."""
 
+    boxes: SchedulingBoxes
     regions: dict[str, Region]
-    ball_center: np.ndarray
-    ball_radius: float
-    hull: HullVolume | None
-    conservatism_note: str
+
+    @property
+    def conservatism_note(self) -> str:
+        """How the conservatism was computed (the hull used), or why it was not."""
+        return self.boxes.conservatism_note
 
 
 def shape_sample(theta: np.ndarray, size: int = SHAPE_SAMPLE, seed: int = 0) -> np.ndarray:
@@ -70,9 +94,8 @@ def shape_sample(theta: np.ndarray, size: int = SHAPE_SAMPLE, seed: int = 0) -> 
     return theta[np.union1d(rng.choice(n_points, size=size, replace=False), extremes)]
 
 
-def scheduling_regions(theta: np.ndarray, M0: np.ndarray, M: np.ndarray, methods: Sequence[str] = METHODS,
-                       *, seed: int = 0) -> RegionReport:
-    """Build each region of ``methods`` around θ̂ rows (N, n) and transform the model (M0, M) into it.
+def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: int = 0) -> SchedulingBoxes:
+    """Build each box of ``methods`` around θ̂ rows (N, n), with its conservatism.
 
     Conservatism = (Vol(box) − Vol(hull)) / Vol(hull) is computed for n ≤ 6: on every point up to
     n = 4, above on the hull of a seeded subsample (HULL_SUBSAMPLE points; a lower bound of the
@@ -91,17 +114,89 @@ def scheduling_regions(theta: np.ndarray, M0: np.ndarray, M: np.ndarray, methods
     else:
         note = f"not computed for n = {n} > {CONSERVATISM_MAX_DIM}: the convex hull is intractable there"
     sample = shape_sample(theta, seed=seed)
-    regions = {}
+    boxes, ratios, seconds = {}, {}, {}
     for method in methods:
         start = time.perf_counter()
         shaped = build_region(sample, method)
         box = aligned_box(theta, shaped.rotation, kind=shaped.kind, info={**shaped.info, "shape_points": len(sample)})
-        ratio = None if hull is None else float((box.volume - hull.volume) / hull.volume)
-        M0_box, M_box = transform_affine(M0, M, box, normalized=True)
-        regions[method] = Region(method, box, ratio, time.perf_counter() - start, M0_box, M_box)
+        boxes[method] = box
+        ratios[method] = None if hull is None else float((box.volume - hull.volume) / hull.volume)
+        seconds[method] = time.perf_counter() - start
     center = np.asarray(minimum_enclosing_ball(sample)[0])
     radius = float(np.sqrt(np.max(np.sum((theta - center) ** 2, axis=1))))  # contains every point
-    return RegionReport(regions, center, radius, hull, note)
+    hull_volume = None if hull is None else float(hull.volume)
+    return SchedulingBoxes(boxes, ratios, seconds, center, radius, hull_volume, note, int(theta.shape[0]))
+
+
+def in_box_coordinates(boxes: SchedulingBoxes, M0: np.ndarray, M: np.ndarray) -> RegionReport:
+    """Rewrite the model (M0, M) in the normalized coordinates of each box: its regions."""
+    regions = {}
+    for method, box in boxes.boxes.items():
+        start = time.perf_counter()
+        M0_box, M_box = transform_affine(M0, M, box, normalized=True)
+        seconds = boxes.seconds[method] + time.perf_counter() - start
+        regions[method] = Region(method, box, boxes.conservatism[method], seconds, M0_box, M_box)
+    return RegionReport(boxes, regions)
+
+
+def scheduling_regions(theta: np.ndarray, M0: np.ndarray, M: np.ndarray, methods: Sequence[str] = METHODS,
+                       *, seed: int = 0) -> RegionReport:
+    """Build each box of ``methods`` around θ̂ rows (N, n) and rewrite the model (M0, M) in it (`build_boxes`)."""
+    return in_box_coordinates(build_boxes(theta, methods, seed=seed), M0, M)
+
+
+def boxes_record(boxes: SchedulingBoxes, source: dict | None = None) -> dict:
+    """JSON-ready boxes (every float exact: JSON keeps a float's shortest round-trip form)."""
+    return {
+        "n_points": boxes.n_points,
+        "conservatism_note": boxes.conservatism_note,
+        "hull_volume": boxes.hull_volume,
+        "ball": {"center": boxes.ball_center.tolist(), "radius": boxes.ball_radius},
+        "boxes": {
+            method: {
+                "kind": box.kind,
+                "volume": float(box.volume),
+                "conservatism": boxes.conservatism[method],
+                "seconds": boxes.seconds[method],
+                "center": box.center.tolist(),
+                "rotation": box.rotation.tolist(),
+                "lower": box.lower.tolist(),
+                "upper": box.upper.tolist(),
+            }
+            for method, box in boxes.boxes.items()
+        },
+        "source": source or {},
+    }
+
+
+def write_boxes(path: Path | str, boxes: SchedulingBoxes, source: dict | None = None) -> Path:
+    """Write boxes.json atomically; ``source`` records what θ̂ they were built on."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path, "w") as handle:
+        json.dump(boxes_record(boxes, source), handle, indent=2)
+    return path
+
+
+def read_boxes(path: Path | str) -> SchedulingBoxes:
+    """Read the boxes `write_boxes` wrote (bit for bit)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no boxes at {path}: run the boxes stage of that scheduling map first")
+    record = json.loads(path.read_text())
+    entries = record["boxes"]
+    boxes = {m: Box(np.array(e["center"]), np.array(e["rotation"]), np.array(e["lower"]), np.array(e["upper"]), kind=e["kind"])
+             for m, e in entries.items()}
+    return SchedulingBoxes(
+        boxes,
+        {m: e["conservatism"] for m, e in entries.items()},
+        {m: e["seconds"] for m, e in entries.items()},
+        np.array(record["ball"]["center"], dtype=np.float64),
+        float(record["ball"]["radius"]),
+        record["hull_volume"],
+        record["conservatism_note"],
+        int(record["n_points"]),
+    )
 
 
 def vertex_systems(M0_box: np.ndarray, M_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +212,8 @@ def region_summary(report: RegionReport) -> dict:
     """JSON-ready summary: per region its volume, conservatism, time and box; the ball; the hull."""
     return {
         "conservatism_note": report.conservatism_note,
-        "hull_volume": None if report.hull is None else float(report.hull.volume),
-        "ball": {"center": report.ball_center.tolist(), "radius": report.ball_radius},
+        "hull_volume": report.boxes.hull_volume,
+        "ball": {"center": report.boxes.ball_center.tolist(), "radius": report.boxes.ball_radius},
         "regions": {
             method: {
                 "kind": r.box.kind,
@@ -138,8 +233,9 @@ def region_summary(report: RegionReport) -> dict:
 def write_regions(directory: Path | str, report: RegionReport, n_x: int, *, vertices: bool = False) -> list[Path]:
     """Write regions.json, regions.npz and regions.mat (box-coordinate models, vertex systems on request)."""
     directory = Path(directory)
-    arrays: dict[str, np.ndarray] = {"ball_center": report.ball_center, "ball_radius": np.array(report.ball_radius)}
-    mat: dict[str, object] = {"ball_center": report.ball_center, "ball_radius": report.ball_radius}
+    ball_center, ball_radius = report.boxes.ball_center, report.boxes.ball_radius
+    arrays: dict[str, np.ndarray] = {"ball_center": ball_center, "ball_radius": np.array(ball_radius)}
+    mat: dict[str, object] = {"ball_center": ball_center, "ball_radius": ball_radius}
     for method, r in report.regions.items():
         key = method.replace("-", "_")
         fields = {"center": r.box.center, "rotation": r.box.rotation, "lower": r.box.lower, "upper": r.box.upper,

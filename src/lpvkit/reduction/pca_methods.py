@@ -1,0 +1,63 @@
+"""The reductions fitted in one job per cell (``lpvkit reduce-pca``): one entry each, the one place to add one.
+
+Each method is a function ``fit(embedding, system, train, n, normalization)`` of the training Π table
+(`lpvkit.data.pi.PiTable`) returning a `Fit`: the reduced model (`AffineLPV` with its scheduling map)
+and the fitted `PCAReducer` whose spectrum the cell reports. `shares_map_of` names the method whose
+scheduling map the method keeps unchanged (pca-ls re-fits only M̂ on PCA's map): such cells share
+that map's boxes (`lpvkit.cells.map_name`). A method that changes the map (e.g. a weighted PCA) leaves
+it None and gets boxes of its own.
+
+This module is light (no NumPy at import): `lpvkit.cells` and the Snakefile read `PCA_METHODS` from here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+if TYPE_CHECKING:
+    from lpvkit.data.pi import PiTable
+    from lpvkit.reduction.lpv_model import AffineLPV
+    from lpvkit.reduction.pca import PCAReducer
+
+
+class Fit(NamedTuple):
+    """A fitted cell: the reduced model and the PCA reducer behind its scheduling map."""
+
+    model: AffineLPV
+    reducer: PCAReducer
+
+
+def fit_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """The paper's PCA (§3.1): θ̂ = U_sᵀ N(Γ), M̂ from the decoder N⁻¹(U_s θ̂)."""
+    from lpvkit.reduction.lpv_model import from_pca
+    from lpvkit.reduction.pca import PCAReducer
+
+    reducer = PCAReducer(n_components=n, normalization=normalization).fit(train.gamma(), names=embedding.names)
+    return Fit(from_pca(embedding, reducer), reducer)
+
+
+def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (ours)."""
+    from lpvkit.reduction.lpv_model import refit_least_squares
+
+    model, reducer = fit_pca(embedding, system, train, n, normalization)
+    gamma = train.gamma()
+    x, u = train.signals(system)
+    return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
+
+
+@dataclass(frozen=True)
+class PCAMethod:
+    """A reduction method fitted by reduce-pca: its fit and, if it keeps another method's map, that method."""
+
+    fit: Callable[..., Fit]
+    shares_map_of: str | None = None
+
+
+PCA_REGISTRY: dict[str, PCAMethod] = {
+    "pca": PCAMethod(fit_pca),
+    "pca-ls": PCAMethod(fit_pca_ls, shares_map_of="pca"),
+}
+PCA_METHODS: tuple[str, ...] = tuple(PCA_REGISTRY)

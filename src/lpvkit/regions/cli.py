@@ -1,0 +1,130 @@
+"""``lpvkit boxes`` and ``lpvkit regions``: the regions stage, after a cell's reduction.
+
+``boxes`` builds the boxes around θ̂ = ψ̂(x, u) of every row of the training and validation Π tables
+for one scheduling map (`results/regions/{map}/{norm}/n{n}/boxes.json`); cells whose methods fit the
+same map (pca and pca-ls) share them. ``regions`` rewrites one cell's model in each box's coordinates
+(regions.{json,npz,mat}) and writes the cell's cell.json: its reduction.json with the regions added.
+So a change of the box constructions reruns this stage and what follows it, not the reductions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lpvkit.cells import REDUCTION_JSON, CellKey, write_cell_json
+from lpvkit.embedding import ROUTES
+from lpvkit.systems import REGISTRY
+
+if TYPE_CHECKING:
+    from lpvkit.data.pi import PiTable
+    from lpvkit.reduction.lpv_model import AffineLPV
+    from lpvkit.systems.base import System
+
+REGION_DATA = "θ̂ of the training and validation Π tables"
+
+
+def scheduling_data(model: AffineLPV, tables: list[PiTable], system: System) -> np.ndarray:
+    """θ̂ (N, n) of every row of the Π tables, in table order.
+
+    A PCA map reads each table's Γ columns (exactly what its reduction transformed); any other map
+    evaluates ψ̂(x, u) on the stacked rows of every table.
+    """
+    from lpvkit.reduction.scheduling_map import PCASchedulingMap
+
+    smap = model.scheduling_map
+    if smap is None:
+        raise ValueError("the model has no scheduling map ψ̂: its θ̂ cannot be computed from the Π tables")
+    if isinstance(smap, PCASchedulingMap):
+        return np.vstack([smap.of_gamma(table.gamma()) for table in tables])
+    x, u = (np.vstack(parts) for parts in zip(*(table.signals(system) for table in tables)))
+    return smap(x, u)
+
+
+def check_box_methods(methods: list[str]) -> list[str]:
+    """The box constructions, if each is one of `lpvkit.regions.build.METHODS` (else ValueError naming them)."""
+    from lpvkit.regions.build import METHODS
+
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown box construction(s) {', '.join(unknown)}; allowed: {', '.join(METHODS)}")
+    return methods
+
+
+def boxes(args: argparse.Namespace) -> int:
+    """Build and write the boxes of one scheduling map from a model that has it."""
+    from lpvkit.data.pi import read_pi
+    from lpvkit.reduction import load_model
+    from lpvkit.regions.scheduling import build_boxes, write_boxes
+    from lpvkit.systems import get_system
+
+    methods = check_box_methods(args.regions)
+    system = get_system(args.system)
+    embedding = system.embedding(args.route)
+    model = load_model(args.model, embedding)
+    tables = [read_pi(path, system, embedding.names) for path in (args.pi_train, args.pi_validation)]
+    theta = scheduling_data(model, tables, system)
+    start = time.perf_counter()
+    built = build_boxes(theta, methods, seed=args.seed)
+    seconds = time.perf_counter() - start
+    source = {"model": str(args.model), "map_kind": model.scheduling_map.kind, "data": REGION_DATA,
+              "rows": [t.n_rows for t in tables], "seed": args.seed, "seconds": seconds}
+    write_boxes(args.output, built, source)
+    print(f"boxes of {args.model} on {theta.shape[0]} θ̂ rows in {seconds:.2f} s: "
+          + ", ".join(f"{m} conservatism {c}" for m, c in built.conservatism.items()) + f" -> {args.output}")
+    return 0
+
+
+def regions(args: argparse.Namespace) -> int:
+    """Rewrite a cell's model in the coordinates of its map's boxes; write its regions and its cell.json."""
+    from lpvkit.reduction import load_model
+    from lpvkit.regions.scheduling import in_box_coordinates, read_boxes, write_regions
+
+    folder = Path(args.cell)
+    reduction_file = folder / REDUCTION_JSON
+    if not reduction_file.is_file():
+        key = CellKey.from_folder(folder)
+        raise FileNotFoundError(f"no {REDUCTION_JSON} in {folder}: the cell {key.name} has not been reduced; "
+                                f"rerun it with snakemake --cores 2 -R {folder / 'model.npz'}")
+    reduction = json.loads(reduction_file.read_text())
+    model = load_model(folder)
+    shared = read_boxes(args.boxes)
+    report = in_box_coordinates(shared, model.M0, model.M)
+    write_regions(folder, report, model.n_x, vertices=args.vertices)
+    summary = {
+        **reduction,
+        "region_seconds": float(sum(shared.seconds.values())),
+        "regions": {m: {"volume": float(r.box.volume), "conservatism": r.conservatism} for m, r in report.regions.items()},
+        "conservatism_note": report.conservatism_note,
+        "region_data": REGION_DATA,
+        "boxes": str(args.boxes),
+    }
+    write_cell_json(folder, summary)
+    print(f"{reduction.get('name', folder)}: regions " + ", ".join(report.regions) + f" from {args.boxes}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``boxes`` and ``regions`` to the lpvkit command line."""
+    parser = subparsers.add_parser("boxes", help="build the scheduling boxes of one map (shared by the cells that fit it)")
+    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY))
+    parser.add_argument("--route", default="physical", choices=ROUTES)
+    parser.add_argument("--model", required=True, help="a cell folder whose model has the map, e.g. results/sweep/pca/minmax/n3")
+    parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
+    parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
+    parser.add_argument("--regions", nargs="+", required=True, metavar="BOX",
+                        help="box constructions (lpvkit.regions.build.METHODS: hypercube, min-volume, mvee-axes)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the hull subsample and the shape sample")
+    parser.add_argument("--output", required=True, help="boxes file, e.g. results/regions/pca/minmax/n3/boxes.json")
+    parser.set_defaults(handler=boxes)
+
+    parser = subparsers.add_parser("regions", help="write a cell's regions (its model in each box) and its cell.json")
+    parser.add_argument("--cell", required=True, help="cell folder, e.g. results/sweep/pca-ls/minmax/n3")
+    parser.add_argument("--boxes", required=True, help="the boxes of the cell's scheduling map (lpvkit boxes)")
+    parser.add_argument("--vertices", action="store_true", help="also export the 2^n vertex systems of every box")
+    parser.set_defaults(handler=regions)
