@@ -137,9 +137,11 @@ def test_normalizer_constant_column_names_entry() -> None:
 
 def test_normalizer_rejects_bad_kind_and_nonfinite() -> None:
     """Unknown kind names the allowed values; nan/inf entries are named."""
-    with pytest.raises(ValueError, match=r"'std'.*'minmax'"):
-        Normalizer("zscore")
     Pi = np.column_stack([np.linspace(0, 1, 5), [0.0, 1.0, np.inf, 2.0, 3.0]])
+    bad = Normalizer("zscore")  # stored unchanged (scikit-learn convention), refused by fit
+    assert bad.kind == "zscore"
+    with pytest.raises(ValueError, match=r"'zscore' \(parameter kind\); allowed: 'std', 'minmax'"):
+        bad.fit(Pi)
     with pytest.raises(ValueError, match=r"non-finite.*B\[9,1\]"):
         Normalizer().fit(Pi, names=["A[6,7]", "B[9,1]"])
 
@@ -183,8 +185,8 @@ def test_numerical_rank_on_exact_low_rank() -> None:
         assert red.singular_values_.shape == (20,) and np.all(np.diff(red.singular_values_) <= 0)
     with pytest.raises(ValueError, match="gram"):
         PCAReducer("rank", solver="gram").fit(Pi)
-    with pytest.raises(ValueError, match="allowed values"):
-        PCAReducer(3, solver="lu")
+    with pytest.raises(ValueError, match="allowed values are 'qr', 'svd', 'gram'"):
+        PCAReducer(3, solver="lu").fit(Pi)
     with pytest.raises(ValueError, match="n_components"):
         PCAReducer(21).fit(Pi)
 
@@ -207,7 +209,7 @@ def fake_fit() -> tuple[FakeEmbedding, PCAReducer, np.ndarray, np.ndarray, np.nd
     emb = FakeSystem().embedding()
     x, u = fake_points(np.random.default_rng(4), 4000)
     Gamma = emb.gamma(x, u)
-    return emb, PCAReducer("rank").fit(Gamma, emb.names), x, u, Gamma
+    return emb, PCAReducer("rank").fit(Gamma, names=emb.names), x, u, Gamma
 
 
 def test_rank_model_reproduces_gamma_and_derivative(fake_fit) -> None:
@@ -279,14 +281,14 @@ def test_least_squares_refit_never_worse(fake_fit, normalization: str, n: int) -
     re-fitted on more data than a 200-sample PCA fit saw, it is strictly better in total.
     """
     emb, _, x, u, Gamma = fake_fit
-    model = from_pca(emb, PCAReducer(n, normalization=normalization).fit(Gamma, emb.names))
+    model = from_pca(emb, PCAReducer(n, normalization=normalization).fit(Gamma, names=emb.names))
     theta = model.schedule(x, u)
     ls = refit_least_squares(model, Gamma, theta)
     assert ls.method == "pca-ls" and ls.scheduling_map is model.scheduling_map
     res_pca, res_ls = _sq_residual(model.gamma_hat(theta), Gamma), _sq_residual(ls.gamma_hat(theta), Gamma)
     assert np.all(res_ls <= res_pca * (1 + 1e-12))
     np.testing.assert_allclose(res_ls, res_pca, rtol=1e-9)
-    small = from_pca(emb, PCAReducer(n, normalization=normalization).fit(Gamma[:200], emb.names))
+    small = from_pca(emb, PCAReducer(n, normalization=normalization).fit(Gamma[:200], names=emb.names))
     theta = small.schedule(x, u)
     ls = refit_least_squares(small, Gamma, theta)
     res_pca, res_ls = _sq_residual(small.gamma_hat(theta), Gamma), _sq_residual(ls.gamma_hat(theta), Gamma)
@@ -297,7 +299,7 @@ def test_least_squares_refit_never_worse(fake_fit, normalization: str, n: int) -
 def test_least_squares_derivative_target(fake_fit, n: int) -> None:
     """pca-ls (ẋ target): training ẋ residual ≤ PCA's per state (rtol 1e-12) and smaller in total."""
     emb, _, x, u, Gamma = fake_fit
-    model = from_pca(emb, PCAReducer(n).fit(Gamma, emb.names))
+    model = from_pca(emb, PCAReducer(n).fit(Gamma, names=emb.names))
     theta = model.schedule(x, u)
     ls = refit_least_squares(model, Gamma, theta, target="derivative", x=x, u=u, block_rows=1000)
     f_ref = model_derivative(emb, x, u)
@@ -452,7 +454,7 @@ def gprv_fit(gprv):
     """PCA (min-max, n = numerical rank) of GPRV Γ on 20000 random points near the trim."""
     x, u = gprv_points(np.random.default_rng(10), 20000)
     Gamma = gprv.gamma(x, u)
-    return PCAReducer("rank", normalization="minmax").fit(Gamma, gprv.names), x, u, Gamma
+    return PCAReducer("rank", normalization="minmax").fit(Gamma, names=gprv.names), x, u, Gamma
 
 
 def test_gprv_rank_model_is_exact(gprv, gprv_fit) -> None:
@@ -469,7 +471,7 @@ def test_gprv_rank_model_is_exact(gprv, gprv_fit) -> None:
 def test_gprv_save_load_and_derivative_refit(gprv, gprv_fit, tmp_path) -> None:
     """GPRV, n = 5: the model file reloads through get_system('gprv') with an identical schedule; pca-ls (ẋ) lowers the ẋ residual."""
     _, x, u, Gamma = gprv_fit
-    model = from_pca(gprv, PCAReducer(5).fit(Gamma, gprv.names))
+    model = from_pca(gprv, PCAReducer(5).fit(Gamma, names=gprv.names))
     assert (model.system_name, model.embedding_route) == (gprv.system.name, gprv.route)
     loaded = load_model(save_model(model, tmp_path / "pca" / "minmax" / "n5").parent)
     xv, uv = gprv_points(np.random.default_rng(12), 500)

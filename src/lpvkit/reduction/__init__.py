@@ -11,10 +11,29 @@ NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax")  # normalization of Π 
 PCA_METHODS: tuple[str, ...] = ("pca", "pca-ls")  # reductions with a PCA scheduling map: paper §3.1, and its LS re-fit
 
 
-def check_kind(kind: str) -> str:
-    """Return `kind` if it is a known normalization, else raise ValueError naming the allowed ones."""
+def check_kind(kind: str, parameter: str | None = None) -> str:
+    """Return `kind` if it is a known normalization, else raise ValueError naming the allowed ones.
+
+    Parameters
+    ----------
+    kind : str
+        The normalization to check, one of `NORMALIZATION_KINDS`.
+    parameter : str, optional
+        The name of the parameter that holds `kind`, named in the error message.
+
+    Returns
+    -------
+    str
+        `kind`, unchanged.
+
+    Raises
+    ------
+    ValueError
+        If `kind` is not in `NORMALIZATION_KINDS`.
+    """
     if kind not in NORMALIZATION_KINDS:
-        raise ValueError(f"unknown normalization {kind!r}; allowed: {', '.join(map(repr, NORMALIZATION_KINDS))}")
+        where = f" (parameter {parameter})" if parameter else ""
+        raise ValueError(f"unknown normalization {kind!r}{where}; allowed: {', '.join(map(repr, NORMALIZATION_KINDS))}")
     return kind
 
 

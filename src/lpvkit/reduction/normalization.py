@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
+from numbers import Real
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from sklearn.base import BaseEstimator
+from scipy.sparse import issparse
+from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from lpvkit.reduction import NORMALIZATION_KINDS, check_kind
@@ -18,11 +21,47 @@ NormalizationKind = Literal["std", "minmax"]
 
 
 def as_samples(Pi: ArrayLike, name: str = "Pi") -> NDArray[np.float64]:
-    """Return `Pi` as a 2-D float64 array (samples in rows) so every routine sees one layout."""
-    arr = np.asarray(Pi, dtype=np.float64)
+    """Return `Pi` as a 2-D float64 array (samples in rows) so every routine sees one layout.
+
+    Parameters
+    ----------
+    Pi : array_like, shape (N, n)
+        The data, one sample per row.
+    name : str
+        The name the error messages give the data.
+
+    Returns
+    -------
+    ndarray of float64, shape (N, n)
+        `Pi` itself when it is already a float64 array, else a converted copy.
+
+    Raises
+    ------
+    TypeError
+        If `Pi` is a scipy sparse matrix or array (Π tables are dense).
+    ValueError
+        If `Pi` is complex or not 2-D.
+    """
+    if issparse(Pi):
+        raise TypeError(f"{name}: sparse input is not supported, pass a dense array")
+    arr = np.asarray(Pi)
+    if np.iscomplexobj(arr):
+        raise ValueError(f"Complex data not supported ({name} has dtype {arr.dtype})")
+    arr = arr.astype(np.float64, copy=False)
     if arr.ndim != 2:
-        raise ValueError(f"{name} must be 2-D with samples in rows and one column per entry, got shape {arr.shape}")
+        raise ValueError(
+            f"{name} must be 2-D with samples in rows and one column per entry, got shape {arr.shape}. "
+            "Reshape your data: one sample per row."
+        )
     return arr
+
+
+def fit_samples(Pi: ArrayLike) -> NDArray[np.float64]:
+    """Return the data of a `fit` as `as_samples` does, refusing a Π with no entries."""
+    Pi = as_samples(Pi)
+    if Pi.shape[1] == 0:
+        raise ValueError(f"Pi has 0 feature(s) (shape={Pi.shape}) while a minimum of 1 is required.")
+    return Pi
 
 
 def entry_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
@@ -35,6 +74,24 @@ def entry_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
     return names
 
 
+def _names_argument(y: object, names: Sequence[str] | None) -> Sequence[str] | None:
+    """Return the entry names of a `fit(Pi, y, names)` call; `y` is ignored unless it holds the names.
+
+    Before the scikit-learn signature `fit(Pi, y=None, names=None)`, `names` was the second positional
+    argument: a sequence of str there is still taken as the names (DeprecationWarning), anything else
+    is ignored as scikit-learn's `y` is.
+    """
+    if names is None and y is not None and not isinstance(y, str):
+        try:
+            values = list(y)  # type: ignore[call-overload]
+        except TypeError:
+            return None
+        if values and all(isinstance(v, str) for v in values):
+            warnings.warn("pass the entry names by keyword: fit(Pi, names=...)", DeprecationWarning, stacklevel=3)
+            return values
+    return names
+
+
 def _list_entries(names: tuple[str, ...], mask: NDArray[np.bool_], limit: int = 20) -> str:
     """Format the names selected by `mask` for an error message, truncated after `limit`."""
     picked = [names[j] for j in np.flatnonzero(mask)]
@@ -42,7 +99,7 @@ def _list_entries(names: tuple[str, ...], mask: NDArray[np.bool_], limit: int = 
     return shown + (f", ... ({len(picked) - limit} more)" if len(picked) > limit else "")
 
 
-class Normalizer(BaseEstimator):
+class Normalizer(TransformerMixin, BaseEstimator):
     """Affine map N(Γ) = S (Γ - Π_c) of paper Remark 1, so PCA sees entries of comparable size.
 
     The centre Π_c is the per-entry sample mean for both kinds. The scale S = diag(scale_) is
@@ -52,21 +109,69 @@ class Normalizer(BaseEstimator):
 
     An entry that does not vary over the data (max - min <= constant_rtol * max|value|) belongs to
     the constant part A_0 of the embedding, not to Γ: fitting on it is an error that names it.
+
+    Following scikit-learn, `__init__` stores the parameters unchanged and `fit` validates them.
+
+    Parameters
+    ----------
+    kind : {"minmax", "std"}
+        The scaling: 1/(max - min) or 1/(sample standard deviation) per entry.
+    constant_rtol : float
+        Relative spread (of max|value|, ≥ 0) at or below which an entry counts as constant.
+
+    Attributes
+    ----------
+    center_ : ndarray, shape (n_Π,)
+        The per-entry sample mean Π_c.
+    scale_ : ndarray, shape (n_Π,)
+        The diagonal of S.
+    names_ : tuple of str
+        The entry names given to `fit` (default "column j").
+    n_features_in_ : int
+        The number of entries n_Π seen by `fit`.
     """
 
     def __init__(self, kind: NormalizationKind = "minmax", constant_rtol: float = 1e-12) -> None:
-        """Store the settings (validated here so a typo fails at once, and again in fit)."""
-        self.kind = check_kind(kind)
+        self.kind = kind
         self.constant_rtol = constant_rtol
 
-    def fit(self, Pi: ArrayLike, names: Sequence[str] | None = None) -> Normalizer:
-        """Estimate center_ and scale_ from Π of shape (N, n_Π); `names` label the entries in errors."""
-        check_kind(self.kind)
-        Pi = as_samples(Pi)
+    def _validate_params(self) -> None:
+        """Raise ValueError naming the parameter and its allowed values if a setting is invalid."""
+        check_kind(self.kind, "kind")
+        rtol = self.constant_rtol
+        if isinstance(rtol, bool) or not isinstance(rtol, Real) or not rtol >= 0:
+            raise ValueError(f"constant_rtol must be a real number >= 0, got {rtol!r}")
+
+    def fit(self, Pi: ArrayLike, y: None = None, names: Sequence[str] | None = None) -> Normalizer:
+        """Estimate `center_` and `scale_` from Π.
+
+        Parameters
+        ----------
+        Pi : array_like, shape (N, n_Π)
+            The variation data, one sample per row, at least 2 samples, every entry finite and varying.
+        y : None
+            Ignored; present for the scikit-learn API. (A sequence of str here is taken as `names`,
+            with a DeprecationWarning: pass `names` by keyword.)
+        names : sequence of str, optional
+            The n_Π entry names the error messages use (default "column j").
+
+        Returns
+        -------
+        Normalizer
+            This estimator, fitted.
+
+        Raises
+        ------
+        ValueError
+            If a parameter is invalid, or Π has fewer than 2 samples, a non-finite or a constant entry.
+        """
+        self._validate_params()
+        names = _names_argument(y, names)
+        Pi = fit_samples(Pi)
         n_samples, n_entries = Pi.shape
         names_t = entry_names(names, n_entries)
         if n_samples < 2:
-            raise ValueError(f"need at least 2 samples to normalize, got {n_samples}")
+            raise ValueError(f"need at least 2 samples to normalize, got n_samples = {n_samples}")
         lo = Pi.min(axis=0)
         hi = Pi.max(axis=0)
         finite = np.isfinite(lo) & np.isfinite(hi)
@@ -94,15 +199,33 @@ class Normalizer(BaseEstimator):
         return X
 
     def transform(self, Gamma: ArrayLike) -> NDArray[np.float64]:
-        """Return N(Γ) = (Γ - center_) * scale_ row-wise, shape (N, n_Π)."""
+        """Return N(Γ) = (Γ - center_) * scale_ row-wise.
+
+        Parameters
+        ----------
+        Gamma : array_like, shape (N, n_Π)
+            Scheduling values, one sample per row.
+
+        Returns
+        -------
+        ndarray, shape (N, n_Π)
+            The normalized values Γ̄.
+        """
         Gamma = self._checked(Gamma, "Gamma")
         return (Gamma - self.center_) * self.scale_
 
     def inverse_transform(self, Gamma_bar: ArrayLike) -> NDArray[np.float64]:
-        """Return N⁻¹(Γ̄) = Γ̄ / scale_ + center_ row-wise, shape (N, n_Π)."""
+        """Return N⁻¹(Γ̄) = Γ̄ / scale_ + center_ row-wise.
+
+        Parameters
+        ----------
+        Gamma_bar : array_like, shape (N, n_Π)
+            Normalized values, one sample per row.
+
+        Returns
+        -------
+        ndarray, shape (N, n_Π)
+            The values Γ in the entries' own units.
+        """
         Gamma_bar = self._checked(Gamma_bar, "Gamma_bar")
         return Gamma_bar / self.scale_ + self.center_
-
-    def fit_transform(self, Pi: ArrayLike, names: Sequence[str] | None = None) -> NDArray[np.float64]:
-        """Fit on Π and return N(Π)."""
-        return self.fit(Pi, names).transform(Pi)

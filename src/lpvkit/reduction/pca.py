@@ -33,11 +33,11 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import blas, lapack
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
-from .normalization import NormalizationKind, Normalizer, as_samples, check_kind
+from .normalization import NormalizationKind, Normalizer, _names_argument, as_samples, check_kind, fit_samples
 
 Solver = Literal["qr", "svd", "gram"]
 SOLVERS: tuple[str, ...] = ("qr", "svd", "gram")
@@ -98,18 +98,47 @@ def spectrum(Z_blocks, n: int, n_samples: int, solver: str, Z_full=None) -> tupl
     return np.concatenate([s, np.zeros(n - s.size)]), _fix_signs(V)
 
 
-class PCAReducer(BaseEstimator):
+class PCAReducer(TransformerMixin, BaseEstimator):
     """Reduce the scheduling Γ (n_Π entries) to θ̂ = U_sᵀ N(Γ) with n principal components (paper §3.1).
 
-    Parameters: `n_components` an int in 1..n_Π or "rank" (use `numerical_rank_`); `normalization`
-    "minmax" or "std" (see `Normalizer`); `solver` "qr", "svd" or "gram" (see the module docstring);
-    `block_rows` the row-block size of the "qr" and "gram" routes.
+    Following scikit-learn, `__init__` stores the parameters unchanged and `fit` validates them.
 
-    Fitted attributes: `normalizer_`, `components_` (U_s, (n_Π, n)), `singular_values_` (all n_Π,
-    descending), `explained_variance_ratio_` (all n_Π: σ_i² / Σσ²), `rank_tol_`
-    (σ_1·max(n_Π, N)·eps), `numerical_rank_` (count of σ_i ≥ rank_tol_), `n_components_`,
-    `all_components_` ((n_Π, n_Π), every right singular vector), `names_`, `n_features_in_`,
-    `n_samples_`.
+    Parameters
+    ----------
+    n_components : int or "rank"
+        The number n of components kept: an int in 1..n_Π, or "rank" for `numerical_rank_` (not with
+        solver "gram").
+    normalization : {"minmax", "std"}
+        The normalization of Π before the decomposition (see `Normalizer`).
+    solver : {"qr", "svd", "gram"}
+        The decomposition route (see the module docstring).
+    block_rows : int
+        The row-block size (≥ 1) of the "qr" and "gram" routes.
+
+    Attributes
+    ----------
+    normalizer_ : Normalizer
+        The normalization N fitted on Π.
+    components_ : ndarray, shape (n_Π, n)
+        U_s, the kept right singular vectors of N(Π) as columns.
+    singular_values_ : ndarray, shape (n_Π,)
+        All singular values of N(Π), descending (zero-padded when N < n_Π).
+    explained_variance_ratio_ : ndarray, shape (n_Π,)
+        σ_i² / Σσ², for all n_Π values.
+    rank_tol_ : float
+        σ_1·max(n_Π, N)·eps, the numerical-rank threshold.
+    numerical_rank_ : int
+        The count of σ_i ≥ `rank_tol_`.
+    n_components_ : int
+        n, the number of components kept.
+    all_components_ : ndarray, shape (n_Π, n_Π)
+        Every right singular vector, as columns.
+    names_ : tuple of str
+        The entry names given to `fit`.
+    n_features_in_ : int
+        n_Π, the number of entries seen by `fit`.
+    n_samples_ : int
+        N, the number of samples seen by `fit`.
     """
 
     def __init__(
@@ -119,39 +148,56 @@ class PCAReducer(BaseEstimator):
         solver: Solver = "qr",
         block_rows: int = BLOCK_ROWS,
     ) -> None:
-        """Store the settings (checked here so a typo fails at once, and again in fit)."""
         self.n_components = n_components
-        self.normalization = check_kind(normalization)
-        self.solver = self._check_solver(solver)
+        self.normalization = normalization
+        self.solver = solver
         self.block_rows = block_rows
 
-    @staticmethod
-    def _check_solver(solver: str) -> str:
-        """Return `solver` if known, else raise ValueError naming the allowed values."""
-        if solver not in SOLVERS:
-            raise ValueError(f"unknown solver {solver!r}: allowed values are {', '.join(map(repr, SOLVERS))}")
-        return solver
-
-    def _resolve_n(self, n_entries: int) -> int:
-        """Return the number of components to keep from `n_components`."""
-        if self.n_components == "rank":
+    def _validate_params(self, n_entries: int) -> None:
+        """Raise ValueError naming the parameter and its allowed values if a setting is invalid."""
+        check_kind(self.normalization, "normalization")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"unknown solver {self.solver!r}: allowed values are {', '.join(map(repr, SOLVERS))}")
+        rows = self.block_rows
+        if isinstance(rows, bool) or not isinstance(rows, (int, np.integer)) or rows < 1:
+            raise ValueError(f"block_rows must be an int >= 1, got {rows!r}")
+        n = self.n_components
+        if isinstance(n, str) and n == "rank":
             if self.solver == "gram":
                 raise ValueError(
                     'n_components="rank" needs accurate small singular values, which the "gram" solver '
                     'does not give (it squares the condition number): use solver="qr" or "svd"'
                 )
-            return self.numerical_rank_
-        n = self.n_components
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= n_entries:
+        elif isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= n_entries:
             raise ValueError(f'n_components must be an int in 1..{n_entries} or "rank", got {n!r}')
-        return int(n)
 
-    def fit(self, Pi: ArrayLike, names: Sequence[str] | None = None) -> PCAReducer:
-        """Normalize Π (N, n_Π) and compute its principal components; `names` label entries in errors."""
-        self._check_solver(self.solver)
-        Pi = as_samples(Pi)
+    def fit(self, Pi: ArrayLike, y: None = None, names: Sequence[str] | None = None) -> PCAReducer:
+        """Normalize Π and compute its principal components.
+
+        Parameters
+        ----------
+        Pi : array_like, shape (N, n_Π)
+            The variation data, one sample per row (at least 2; every entry finite and varying).
+        y : None
+            Ignored, as in `Normalizer.fit`.
+        names : sequence of str, optional
+            The n_Π entry names, kept as `names_` and used in error messages (default "column j").
+
+        Returns
+        -------
+        PCAReducer
+            This estimator, fitted.
+
+        Raises
+        ------
+        ValueError
+            If a parameter is invalid for Π, or `Normalizer.fit` refuses Π.
+        """
+        names = _names_argument(y, names)
+        Pi = fit_samples(Pi)
         n_samples, n_entries = Pi.shape
-        self.normalizer_ = Normalizer(self.normalization).fit(Pi, names)
+        self._validate_params(n_entries)
+        self.normalizer_ = Normalizer(self.normalization).fit(Pi, names=names)
         blocks = _normalized_blocks(Pi, self.normalizer_, int(self.block_rows))
         full = self.normalizer_.transform(Pi) if self.solver == "svd" else None
         s, V = spectrum(blocks, n_entries, n_samples, self.solver, full)
@@ -160,7 +206,7 @@ class PCAReducer(BaseEstimator):
         self.rank_tol_ = float(s[0] * max(n_entries, n_samples) * np.finfo(np.float64).eps)
         self.numerical_rank_ = int(np.count_nonzero(s >= self.rank_tol_))
         self.all_components_ = V
-        self.n_components_ = self._resolve_n(n_entries)
+        self.n_components_ = self.numerical_rank_ if self.n_components == "rank" else int(self.n_components)
         self.components_ = V[:, : self.n_components_].copy()
         self.names_ = self.normalizer_.names_
         self.n_features_in_ = n_entries
@@ -168,18 +214,36 @@ class PCAReducer(BaseEstimator):
         return self
 
     def transform(self, Gamma: ArrayLike) -> NDArray[np.float64]:
-        """Return θ̂ = U_sᵀ N(Γ) for Γ of shape (N, n_Π), as (N, n)."""
+        """Return θ̂ = U_sᵀ N(Γ).
+
+        Parameters
+        ----------
+        Gamma : array_like, shape (N, n_Π)
+            Scheduling values, one sample per row.
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+            The reduced scheduling θ̂.
+        """
         check_is_fitted(self, "components_")
         return self.normalizer_.transform(Gamma) @ self.components_
 
     def inverse_transform(self, theta_hat: ArrayLike) -> NDArray[np.float64]:
-        """Return Γ̂ = N⁻¹(U_s θ̂) for θ̂ of shape (N, n), as (N, n_Π)."""
+        """Return Γ̂ = N⁻¹(U_s θ̂).
+
+        Parameters
+        ----------
+        theta_hat : array_like, shape (N, n)
+            Reduced scheduling values, one sample per row.
+
+        Returns
+        -------
+        ndarray, shape (N, n_Π)
+            The reconstructed scheduling Γ̂.
+        """
         check_is_fitted(self, "components_")
         theta_hat = as_samples(theta_hat, "theta_hat")
         if theta_hat.shape[1] != self.n_components_:
             raise ValueError(f"theta_hat has {theta_hat.shape[1]} columns, the reducer keeps {self.n_components_}")
         return self.normalizer_.inverse_transform(theta_hat @ self.components_.T)
-
-    def fit_transform(self, Pi: ArrayLike, names: Sequence[str] | None = None) -> NDArray[np.float64]:
-        """Fit on Π and return its θ̂."""
-        return self.fit(Pi, names).transform(Pi)
