@@ -26,7 +26,17 @@ _MATRIX_PREFIX = {"A": "A", "B_u": "B", "B_w": "Bw"}
 
 @dataclass(frozen=True)
 class Entry:
-    """One matrix entry: ``matrix`` is "A", "B_u" or "B_w"; indices are 0-based."""
+    """One matrix entry: ``matrix`` is "A", "B_u" or "B_w"; indices are 0-based.
+
+    Parameters
+    ----------
+    matrix : {"A", "B_u", "B_w"}
+        The matrix the entry belongs to.
+    row : int
+        Its 0-based row.
+    col : int
+        Its 0-based column.
+    """
 
     matrix: str
     row: int
@@ -44,6 +54,23 @@ class ThetaBounds:
     ``lower``/``upper`` are the bounds reported (data min/max, or over a region the sampled extremes,
     set to ±inf for unbounded entries); over a region ``outer_lower``/``outer_upper`` hold the interval
     enclosure and ``unbounded`` flags entries whose enclosure is infinite (a pole inside the region).
+
+    Parameters
+    ----------
+    names : tuple of str
+        The n_θ entry names, in Γ order.
+    lower : ndarray, shape (n_θ,)
+        The reported lower bounds, in each entry's unit.
+    upper : ndarray, shape (n_θ,)
+        The reported upper bounds.
+    source : str
+        Where the bounds come from (data, or the operating region).
+    outer_lower : ndarray, shape (n_θ,), optional
+        The interval enclosure's lower bounds (over a region only).
+    outer_upper : ndarray, shape (n_θ,), optional
+        The interval enclosure's upper bounds (over a region only).
+    unbounded : ndarray of bool, shape (n_θ,), optional
+        True where the enclosure is infinite (over a region only).
     """
 
     names: tuple[str, ...]
@@ -55,7 +82,13 @@ class ThetaBounds:
     unbounded: np.ndarray | None = None
 
     def rows(self) -> list[dict]:
-        """One dict per entry, for tables, CSV and JSON."""
+        """Return one dict per entry, for tables, CSV and JSON.
+
+        Returns
+        -------
+        list of dict
+            Keys "entry", "lower", "upper", and over a region "outer_lower", "outer_upper", "unbounded".
+        """
         rows = []
         for k, name in enumerate(self.names):
             row = {"entry": name, "lower": float(self.lower[k]), "upper": float(self.upper[k])}
@@ -70,7 +103,25 @@ class ThetaBounds:
 
 
 class Embedding:
-    """The exact LPV embedding of a system, by its physical factorization or by the FTC route."""
+    """The exact LPV embedding of a system, by its physical factorization or by the FTC route.
+
+    Parameters
+    ----------
+    system : System
+        The nonlinear system ẋ = f(x, u, w).
+    route : {"physical", "ftc"}
+        "physical": the system's own factorization; "ftc": A = ∫₀¹ ∂f/∂x(λx, λu, λw) dλ from the
+        fundamental theorem of calculus (needs f(0, 0, 0) = 0).
+    wind : bool
+        Whether the varying B_w entries join the scheduling vector Γ.
+    quadrature_nodes : int
+        The Gauss-Legendre nodes of the "ftc" route's integral over λ ∈ [0, 1].
+
+    Raises
+    ------
+    ValueError
+        If `route` is unknown, or "physical" for a system without a factorization.
+    """
 
     def __init__(self, system: System, route: str = "physical", *, wind: bool = False, quadrature_nodes: int = 48):
         if route not in ROUTES:
@@ -150,11 +201,23 @@ class Embedding:
         return self.system.n_w
 
     def constant_part(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(A_0, B_u0, B_w0): the constant entries, zeros where an entry varies."""
+        """Return (A_0, B_u0, B_w0): the constant entries, zeros where an entry varies.
+
+        Returns
+        -------
+        tuple of ndarray
+            A_0 (n_x, n_x), B_u0 (n_x, n_u), B_w0 (n_x, n_w), copies.
+        """
         return tuple(self._constants[k].copy() for k in ("A", "B_u", "B_w"))
 
     def expressions(self) -> dict[str, sp.Expr]:
-        """Symbolic expression of every scheduling entry (in x, u, w and the system's auxiliaries)."""
+        """Return the symbolic expression of every scheduling entry (in x, u, w and the system's auxiliaries).
+
+        Returns
+        -------
+        dict of str to sympy.Expr
+            The expressions by entry name, in Γ order.
+        """
         scheduled = self._scheduled + (self._wind_scheduled if self.wind else [])
         return {e.name: expr for e, expr in scheduled}
 
@@ -180,7 +243,22 @@ class Embedding:
         return total
 
     def gamma(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
-        """Γ(x, u, w): the scheduling entries for rows of (x, u, w); (N, n_θ)."""
+        """Return Γ(x, u, w): the scheduling entries for rows of (x, u, w).
+
+        Parameters
+        ----------
+        x : ndarray, shape (N, n_x) or (n_x,)
+            States, in the states' units (m, m/s, rad, rad/s).
+        u : ndarray, shape (N, n_u) or (n_u,)
+            Inputs, in the inputs' units.
+        w : ndarray, shape (N, n_w) or (n_w,), optional
+            Disturbances (wind, m/s); None for zero.
+
+        Returns
+        -------
+        ndarray, shape (N, n_θ) or (n_θ,)
+            Γ, one row per sample (1-D for a single sample).
+        """
         X, U, W, single = as_batch(self.system, x, u, w)
         out = self._evaluate("schedule", X, U, W)
         if self.wind:
@@ -188,7 +266,18 @@ class Embedding:
         return out[0] if single else out
 
     def matrices(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A (N, n_x, n_x), B_u (N, n_x, n_u), B_w (N, n_x, n_w) at rows of (x, u, w)."""
+        """Return A, B_u and B_w at rows of (x, u, w).
+
+        Parameters
+        ----------
+        x, u, w : ndarray
+            States, inputs and disturbances (w optional), as for `gamma`.
+
+        Returns
+        -------
+        tuple of ndarray
+            A (N, n_x, n_x), B_u (N, n_x, n_u), B_w (N, n_x, n_w); without the N axis for a single sample.
+        """
         X, U, W, single = as_batch(self.system, x, u, w)
         values = np.hstack([self._evaluate("schedule", X, U, W), self._evaluate("wind", X, U, W)])
         out = {k: np.broadcast_to(c, (X.shape[0], *c.shape)).copy() for k, c in self._constants.items()}
@@ -198,26 +287,86 @@ class Embedding:
         return tuple(m[0] for m in result) if single else result
 
     def A(self, x, u, w=None) -> np.ndarray:
-        """A(x, u, w), (N, n_x, n_x)."""
+        """Return A(x, u, w) at rows of (x, u, w).
+
+        Parameters
+        ----------
+        x, u, w : ndarray
+            States, inputs and disturbances (w optional), as for `gamma`.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x, n_x)
+            A, one matrix per sample.
+        """
         return self.matrices(x, u, w)[0]
 
     def B_u(self, x, u, w=None) -> np.ndarray:
-        """B_u(x, u, w), (N, n_x, n_u)."""
+        """Return B_u(x, u, w) at rows of (x, u, w).
+
+        Parameters
+        ----------
+        x, u, w : ndarray
+            States, inputs and disturbances (w optional), as for `gamma`.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x, n_u)
+            B_u, one matrix per sample.
+        """
         return self.matrices(x, u, w)[1]
 
     def B_w(self, x, u, w=None) -> np.ndarray:
-        """B_w(x, u, w), (N, n_x, n_w)."""
+        """Return B_w(x, u, w) at rows of (x, u, w).
+
+        Parameters
+        ----------
+        x, u, w : ndarray
+            States, inputs and disturbances (w optional), as for `gamma`.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x, n_w)
+            B_w, one matrix per sample.
+        """
         return self.matrices(x, u, w)[2]
 
     def derivative(self, x, u, w=None) -> np.ndarray:
-        """A x + B_u u + B_w w: equals f(x, u, w) up to round-off (the embedding is exact)."""
+        """Return A x + B_u u + B_w w: equals f(x, u, w) up to round-off (the embedding is exact).
+
+        Parameters
+        ----------
+        x, u, w : ndarray
+            States, inputs and disturbances (w optional), as for `gamma`.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x) or (n_x,)
+            ẋ from the embedding, one row per sample.
+        """
         X, U, W, single = as_batch(self.system, x, u, w)
         A, B_u, B_w = self.matrices(X, U, W)
         out = np.einsum("nij,nj->ni", A, X) + np.einsum("nij,nj->ni", B_u, U) + np.einsum("nij,nj->ni", B_w, W)
         return out[0] if single else out
 
     def assemble(self, gamma: np.ndarray) -> np.ndarray:
-        """[A B_u (B_w)] from Γ rows (N, n_θ) and the constant part; (N, n_x, n_x + n_u [+ n_w])."""
+        """Return [A B_u (B_w)] from Γ rows and the constant part.
+
+        Parameters
+        ----------
+        gamma : array_like, shape (N, n_θ) or (n_θ,)
+            Scheduling values Γ, one row per sample.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x, n_x + n_u) or (N, n_x, n_x + n_u + n_w)
+            The stacked matrices (with B_w when the embedding schedules wind).
+
+        Raises
+        ------
+        ValueError
+            If `gamma` does not have n_θ columns.
+        """
         gamma = np.atleast_2d(np.asarray(gamma, dtype=float))
         if gamma.shape[1] != self.n_theta:
             raise ValueError(f"gamma must have {self.n_theta} columns, got {gamma.shape[1]}")
@@ -231,7 +380,18 @@ class Embedding:
 
     # --- the hypercube Θ ----------------------------------------------------------------------
     def hypercube(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> ThetaBounds:
-        """Θ over data: the per-entry min/max of Γ on the given rows."""
+        """Return Θ over data: the per-entry min/max of Γ on the given rows.
+
+        Parameters
+        ----------
+        x, u, w : ndarray
+            States, inputs and disturbances (w optional), as for `gamma`.
+
+        Returns
+        -------
+        ThetaBounds
+            The bounds, with source "data (N samples)".
+        """
         gamma = np.atleast_2d(self.gamma(x, u, w))
         return ThetaBounds(self.names, gamma.min(axis=0), gamma.max(axis=0), source=f"data ({gamma.shape[0]} samples)")
 
@@ -241,6 +401,20 @@ class Embedding:
         Reports the sampled extremes over ``samples`` uniform points as the bounds (an inner estimate),
         the interval enclosure as the outer bounds, and flags entries whose enclosure is infinite: those
         get ±inf as bounds, since a pole of the factorization lies inside the box.
+
+        Parameters
+        ----------
+        region : OperatingRegion, optional
+            The box in (x, u, w); None for the system's own `operating_region`.
+        samples : int
+            The number of uniform sample points in the box.
+        seed : int
+            The seed of the sample points.
+
+        Returns
+        -------
+        ThetaBounds
+            Sampled bounds, outer (interval) bounds and the unbounded flags.
         """
         region = region or self.system.operating_region
         intervals = region.intervals()

@@ -32,7 +32,27 @@ def as_entry(entry: Any) -> Entry:
 
 
 def entry_positions(entries: Sequence[Any], n_x: int, n_u: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Return (rows, cols) of the Γ entries inside M = [A B_u] (B columns offset by n_x)."""
+    """Return (rows, cols) of the Γ entries inside M = [A B_u] (B columns offset by n_x).
+
+    Parameters
+    ----------
+    entries : sequence of Entry or tuple
+        The Γ entries, as `Entry` objects or ("A" | "B" | "B_u", row, col) tuples (0-based).
+    n_x : int
+        The number of states.
+    n_u : int
+        The number of inputs.
+
+    Returns
+    -------
+    tuple of ndarray of intp
+        The rows and the columns of the entries in M, in Γ order.
+
+    Raises
+    ------
+    ValueError
+        If an entry lies outside its matrix or two entries coincide.
+    """
     rows, cols = [], []
     for matrix, row, col in map(as_entry, entries):
         width = n_x if matrix == "A" else n_u
@@ -51,6 +71,32 @@ class AffineLPV:
     Attributes: `M0` (n_x, n_x + n_u), `M` (n, n_x, n_x + n_u), `n_x`, `n_u`, `n_theta_hat`,
     `names` and `entries` (the Γ entries in Γ order, as ("A" | "B", row, col), B meaning B_u), `scheduling_map`, `method` ("pca", "pca-ls", ...),
     `system_name`, `embedding_route` and `extra` (free-form metadata saved with the model).
+
+    Parameters
+    ----------
+    M0 : array_like, shape (n_x, n_x + n_u)
+        M̂_0 = [Â_0 B̂_u0].
+    M : array_like, shape (n, n_x, n_x + n_u)
+        M̂_1 .. M̂_n.
+    names : sequence of str
+        The n_Π Γ entry names, in Γ order.
+    entries : sequence of Entry or tuple
+        The n_Π Γ entries, as for `entry_positions`.
+    scheduling_map : SchedulingMap, optional
+        ψ̂(x, u) -> θ̂ with n outputs; None for a model evaluated on given θ̂ only.
+    method : str
+        The reduction that built the model: "pca", "pca-ls", "dnn", ...
+    system_name : str, optional
+        The registered system the model reduces (to rebuild its embedding on load).
+    embedding_route : str, optional
+        The embedding's factorization route, "physical" or "ftc".
+    extra : Mapping of str to Any, optional
+        Free-form metadata saved with the model.
+
+    Raises
+    ------
+    ValueError
+        If the shapes of M0, M, names, entries and the map's output do not agree.
     """
 
     def __init__(
@@ -65,7 +111,6 @@ class AffineLPV:
         embedding_route: str | None = None,
         extra: Mapping[str, Any] | None = None,
     ) -> None:
-        """Check shapes and keep the matrices, the Γ layout and the scheduling map."""
         self.M0 = np.array(M0, dtype=np.float64)
         self.M = np.array(M, dtype=np.float64)
         if self.M0.ndim != 2 or self.M0.shape[1] < self.M0.shape[0]:
@@ -100,7 +145,22 @@ class AffineLPV:
         )
 
     def replace(self, M0: ArrayLike, M: ArrayLike, method: str) -> AffineLPV:
-        """Return a copy with new matrices (same layout, map and provenance)."""
+        """Return a copy with new matrices (same layout, map and provenance).
+
+        Parameters
+        ----------
+        M0 : array_like, shape (n_x, n_x + n_u)
+            The new M̂_0.
+        M : array_like, shape (n, n_x, n_x + n_u)
+            The new M̂_1 .. M̂_n.
+        method : str
+            The method name of the copy, e.g. "pca-ls".
+
+        Returns
+        -------
+        AffineLPV
+            The new model.
+        """
         return AffineLPV(
             M0, M, self.names, self.entries, self.scheduling_map, method, self.system_name, self.embedding_route, self.extra
         )
@@ -120,7 +180,18 @@ class AffineLPV:
         return x, u
 
     def matrices(self, theta_hat: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Return (Â (N, n_x, n_x), B̂_u (N, n_x, n_u)) at each row of θ̂ (one sample: θ̂ (n,) gives 2-D matrices)."""
+        """Return (Â, B̂_u) at each row of θ̂.
+
+        Parameters
+        ----------
+        theta_hat : array_like, shape (N, n) or (n,)
+            Reduced scheduling values.
+
+        Returns
+        -------
+        tuple of ndarray
+            Â (N, n_x, n_x) and B̂_u (N, n_x, n_u); 2-D matrices for one sample θ̂ (n,).
+        """
         single = np.ndim(theta_hat) == 1
         theta = self._theta(np.atleast_2d(theta_hat))
         Mh = (theta @ self.M.reshape(self.n_theta_hat, -1)).reshape(-1, *self.M0.shape) + self.M0
@@ -128,14 +199,45 @@ class AffineLPV:
         return (A[0], B[0]) if single else (A, B)
 
     def gamma_hat(self, theta_hat: ArrayLike) -> NDArray[np.float64]:
-        """Return the reconstructed Γ̂ (N, n_Π) in Γ order (one sample: θ̂ (n,) gives (n_Π,))."""
+        """Return the reconstructed Γ̂ in Γ order.
+
+        Parameters
+        ----------
+        theta_hat : array_like, shape (N, n) or (n,)
+            Reduced scheduling values.
+
+        Returns
+        -------
+        ndarray, shape (N, n_Π) or (n_Π,)
+            Γ̂, one row per sample.
+        """
         single = np.ndim(theta_hat) == 1
         theta = self._theta(np.atleast_2d(theta_hat))
         out = self.M0[self._rows, self._cols] + theta @ self.M[:, self._rows, self._cols]
         return out[0] if single else out
 
     def schedule(self, x: ArrayLike, u: ArrayLike, w: ArrayLike | None = None) -> NDArray[np.float64]:
-        """Return θ̂ = ψ̂(x, u) (N, n) through the scheduling map (one sample: x (n_x,), u (n_u,) give (n,))."""
+        """Return θ̂ = ψ̂(x, u) through the scheduling map.
+
+        Parameters
+        ----------
+        x : array_like, shape (N, n_x) or (n_x,)
+            States, in the states' units.
+        u : array_like, shape (N, n_u) or (n_u,)
+            Inputs, in the inputs' units.
+        w : array_like, shape (N, n_w) or (n_w,), optional
+            Disturbances (wind, m/s), for maps that use them; None otherwise.
+
+        Returns
+        -------
+        ndarray, shape (N, n) or (n,)
+            θ̂, one row per sample (1-D for one sample).
+
+        Raises
+        ------
+        ValueError
+            If the model has no scheduling map, or x and u have the wrong shapes.
+        """
         if self.scheduling_map is None:
             raise ValueError("this model has no scheduling map: pass theta_hat explicitly")
         single = np.ndim(x) == 1
@@ -146,7 +248,20 @@ class AffineLPV:
     def derivative(
         self, x: ArrayLike, u: ArrayLike, w: ArrayLike | None = None, theta_hat: ArrayLike | None = None
     ) -> NDArray[np.float64]:
-        """Return Â(θ̂)x + B̂_u(θ̂)u (N, n_x) with θ̂ = ψ̂(x, u) unless given (one sample: 1-D in, 1-D out)."""
+        """Return Â(θ̂)x + B̂_u(θ̂)u with θ̂ = ψ̂(x, u) unless given.
+
+        Parameters
+        ----------
+        x, u, w : array_like
+            States, inputs and disturbances (w optional), as for `schedule`.
+        theta_hat : array_like, shape (N, n), optional
+            θ̂ to use instead of ψ̂(x, u).
+
+        Returns
+        -------
+        ndarray, shape (N, n_x) or (n_x,)
+            The model's ẋ, one row per sample (1-D in, 1-D out).
+        """
         single = np.ndim(x) == 1
         x, u = self._xu(np.atleast_2d(x), np.atleast_2d(u))
         theta = self._theta(np.atleast_2d(self.schedule(x, u, w) if theta_hat is None else theta_hat))
@@ -158,7 +273,27 @@ class AffineLPV:
 
 
 def from_pca(embedding: Any, reducer: Any, method: str = "pca") -> AffineLPV:
-    """Build the PCA model: M̂_0 = [A_0 B_0] + vec⁻¹(Π_c), M̂_i = vec⁻¹(S⁻¹ U_{s,i}) (paper eq. 12)."""
+    """Build the PCA model: M̂_0 = [A_0 B_0] + vec⁻¹(Π_c), M̂_i = vec⁻¹(S⁻¹ U_{s,i}) (paper eq. 12).
+
+    Parameters
+    ----------
+    embedding : Embedding
+        The embedding whose Γ the reducer was fitted on.
+    reducer : PCAReducer
+        A reducer fitted on that Γ, with the embedding's entry names.
+    method : str
+        The model's method name.
+
+    Returns
+    -------
+    AffineLPV
+        The reduced model, scheduled by the `PCASchedulingMap`.
+
+    Raises
+    ------
+    ValueError
+        If the reducer was fitted on other entries (count or names) than the embedding's.
+    """
     names = tuple(embedding.names)
     if reducer.n_features_in_ != len(names):
         raise ValueError(f"the reducer was fitted on {reducer.n_features_in_} entries, the embedding has {len(names)}")
@@ -273,6 +408,33 @@ def refit_least_squares(
     Either way the model's own coefficients are one candidate of the problem, and an entry (gamma) or
     state row (derivative) where the solution is not better keeps them, so the training residual of
     the chosen target never grows.
+
+    Parameters
+    ----------
+    model : AffineLPV
+        The model to re-fit (its scheduling map stays).
+    Gamma : array_like, shape (N, n_Π)
+        The true Γ of the fitting samples.
+    theta_hat : array_like, shape (N, n)
+        θ̂ = ψ̂(x, u) of the same samples.
+    target : {"gamma", "derivative"}
+        The residual minimized: Γ - Γ̂, or ẋ - ẋ̂.
+    x : array_like, shape (N, n_x), optional
+        The states of the samples (target "derivative" only).
+    u : array_like, shape (N, n_u), optional
+        The inputs of the samples (target "derivative" only).
+    block_rows : int
+        The sample-block size of the "derivative" least squares.
+
+    Returns
+    -------
+    AffineLPV
+        The re-fitted model, method "<method>-ls".
+
+    Raises
+    ------
+    ValueError
+        If `target` is unknown, the shapes disagree, or "derivative" lacks x or u.
     """
     if target not in LS_TARGETS:
         raise ValueError(f"unknown target {target!r}: allowed values are {', '.join(map(repr, LS_TARGETS))}")

@@ -135,6 +135,20 @@ def save_model(model: AffineLPV, directory: str | os.PathLike, extra: Mapping[st
 
     `extra` (merged over `model.extra`) holds further metadata such as the region box: nested
     mappings of arrays, numbers or strings.
+
+    Parameters
+    ----------
+    model : AffineLPV
+        The reduced model to save.
+    directory : str or os.PathLike
+        The model folder.
+    extra : Mapping of str to Any, optional
+        Further metadata, merged over `model.extra`.
+
+    Returns
+    -------
+    pathlib.Path
+        The path of `model.npz`.
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -155,7 +169,27 @@ def build_embedding(system_name: str, route: str | None = None) -> Any:
 
 
 def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV:
-    """Load the model saved in `directory`, with a working `schedule` (the embedding is rebuilt by system name unless given)."""
+    """Load the model saved in `directory`, with a working `schedule`.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        A folder written by `save_model`.
+    embedding : Embedding, optional
+        The embedding the scheduling map needs; None to rebuild it from the saved system name and route.
+
+    Returns
+    -------
+    AffineLPV
+        The model, its scheduling map included.
+
+    Raises
+    ------
+    FileNotFoundError
+        If `directory` has no `model.npz`.
+    ModelFormatError
+        If the file has another format version, or the embedding no longer has the saved Γ layout.
+    """
     directory = Path(directory)
     path = directory / MODEL_NPZ
     if not path.is_file():

@@ -21,6 +21,8 @@ class SchedulingMap(ABC):
     Subclasses register themselves by kind: `class DNNSchedulingMap(SchedulingMap, kind="dnn")`.
     `load_model` then rebuilds them with `from_arrays`; `needs_embedding` says whether that needs
     the system's embedding (the PCA map evaluates Γ(x, u) through it, an MLP map does not).
+
+    The base class takes no parameters; see the subclasses for theirs.
     """
 
     kind: ClassVar[str]
@@ -47,12 +49,31 @@ class SchedulingMap(ABC):
 
     @abstractmethod
     def to_arrays(self) -> dict[str, NDArray]:
-        """Return the map's parameters as named arrays (what `save_model` writes)."""
+        """Return the map's parameters as named arrays (what `save_model` writes).
+
+        Returns
+        -------
+        dict of str to ndarray
+            The arrays `from_arrays` rebuilds the map from.
+        """
 
     @classmethod
     @abstractmethod
     def from_arrays(cls, arrays: Mapping[str, NDArray], embedding: Any = None) -> SchedulingMap:
-        """Rebuild the map from `to_arrays` output (and the embedding where `needs_embedding`)."""
+        """Rebuild the map from `to_arrays` output (and the embedding where `needs_embedding`).
+
+        Parameters
+        ----------
+        arrays : Mapping of str to ndarray
+            The output of `to_arrays`.
+        embedding : Embedding, optional
+            The system's embedding, required where `needs_embedding`.
+
+        Returns
+        -------
+        SchedulingMap
+            The rebuilt map.
+        """
 
 
 # Kinds defined outside this module, imported on first use so loading a saved model needs no extra import.
@@ -60,7 +81,27 @@ MAP_MODULES: dict[str, str] = {"dnn": "lpvkit.reduction.dnn"}
 
 
 def scheduling_map_from_arrays(kind: str, arrays: Mapping[str, NDArray], embedding: Any = None) -> SchedulingMap:
-    """Rebuild a registered scheduling map of `kind` from its arrays (importing its module if known)."""
+    """Rebuild a registered scheduling map of `kind` from its arrays (importing its module if known).
+
+    Parameters
+    ----------
+    kind : str
+        The registered kind, e.g. "pca" or "dnn".
+    arrays : Mapping of str to ndarray
+        The map's arrays, as its `to_arrays` returned them.
+    embedding : Embedding, optional
+        The system's embedding, for the maps that need it.
+
+    Returns
+    -------
+    SchedulingMap
+        The rebuilt map.
+
+    Raises
+    ------
+    ValueError
+        If `kind` is not registered.
+    """
     if kind not in SCHEDULING_MAPS and kind in MAP_MODULES:
         import_module(MAP_MODULES[kind])
     if kind not in SCHEDULING_MAPS:
@@ -78,12 +119,28 @@ def _embedding_gamma(embedding: Any, x: ArrayLike, u: ArrayLike, w: ArrayLike | 
 
 
 class PCASchedulingMap(SchedulingMap, kind="pca"):
-    """ψ̂(x, u) = U_sᵀ S (Γ(x, u) - Π_c): the PCA map, evaluated through the full embedding's Γ."""
+    """ψ̂(x, u) = U_sᵀ S (Γ(x, u) - Π_c): the PCA map, evaluated through the full embedding's Γ.
+
+    Parameters
+    ----------
+    embedding : Embedding
+        The embedding that evaluates Γ(x, u[, w]) (n_Π entries).
+    center : array_like, shape (n_Π,)
+        The normalizer's centre Π_c.
+    scale : array_like, shape (n_Π,)
+        The normalizer's scale, the diagonal of S.
+    components : array_like, shape (n_Π, n)
+        U_s, the principal components as columns.
+
+    Raises
+    ------
+    ValueError
+        If the array shapes do not match the embedding's n_Π entries.
+    """
 
     needs_embedding = True
 
     def __init__(self, embedding: Any, center: ArrayLike, scale: ArrayLike, components: ArrayLike) -> None:
-        """Keep the embedding and the normalizer/PCA arrays (center, scale: (n_Π,), components: (n_Π, n))."""
         self.embedding = embedding
         self.center = np.asarray(center, dtype=np.float64).copy()
         self.scale = np.asarray(scale, dtype=np.float64).copy()
@@ -97,7 +154,20 @@ class PCASchedulingMap(SchedulingMap, kind="pca"):
 
     @classmethod
     def from_reducer(cls, embedding: Any, reducer: Any) -> PCASchedulingMap:
-        """Build the map from a fitted `PCAReducer`."""
+        """Build the map from a fitted `PCAReducer`.
+
+        Parameters
+        ----------
+        embedding : Embedding
+            The embedding the reducer's Γ came from.
+        reducer : PCAReducer
+            A fitted reducer.
+
+        Returns
+        -------
+        PCASchedulingMap
+            The map θ̂ = U_sᵀ N(Γ(x, u)).
+        """
         return cls(embedding, reducer.normalizer_.center_, reducer.normalizer_.scale_, reducer.components_)
 
     @property
@@ -110,12 +180,36 @@ class PCASchedulingMap(SchedulingMap, kind="pca"):
         return ((_embedding_gamma(self.embedding, x, u, w) - self.center) * self.scale) @ self.components
 
     def to_arrays(self) -> dict[str, NDArray]:
-        """Return center, scale and components."""
+        """Return center, scale and components.
+
+        Returns
+        -------
+        dict of str to ndarray
+            "center" (n_Π,), "scale" (n_Π,) and "components" (n_Π, n).
+        """
         return {"center": self.center, "scale": self.scale, "components": self.components}
 
     @classmethod
     def from_arrays(cls, arrays: Mapping[str, NDArray], embedding: Any = None) -> PCASchedulingMap:
-        """Rebuild from `to_arrays` output; the embedding is required (the map evaluates Γ)."""
+        """Rebuild from `to_arrays` output; the embedding is required (the map evaluates Γ).
+
+        Parameters
+        ----------
+        arrays : Mapping of str to ndarray
+            "center", "scale" and "components", as `to_arrays` returns them.
+        embedding : Embedding
+            The system's embedding (required despite the default None, which raises).
+
+        Returns
+        -------
+        PCASchedulingMap
+            The rebuilt map.
+
+        Raises
+        ------
+        ValueError
+            If `embedding` is None.
+        """
         if embedding is None:
             raise ValueError("the PCA scheduling map needs the system's embedding to evaluate Γ(x, u)")
         return cls(embedding, arrays["center"], arrays["scale"], arrays["components"])

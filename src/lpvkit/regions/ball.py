@@ -72,6 +72,20 @@ def minimum_enclosing_ball(
     taken as the largest distance from the center to any input point, so every point is inside.
     Exact to rounding (about 1e-12 relative) in any dimension; Welzl's inner step costs up to
     2^(n+2) tiny solves, which stays cheap for n <= 10.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    use_hull : bool, optional
+        Whether to solve on the hull vertices; None for the measured default.
+    max_iter : int
+        The most support-set iterations.
+
+    Returns
+    -------
+    tuple of (ndarray, float)
+        The center (n,) and the radius, in θ̂ units.
     """
     points = as_point_cloud(theta)
     n_samples, n = points.shape

@@ -25,7 +25,28 @@ _ORTHONORMAL_TOL = 1e-8
 
 @dataclass(frozen=True, eq=False)
 class Box:
-    """Oriented box ``{center + rotation @ t : lower <= t <= upper}`` enclosing a scheduling cloud."""
+    """Oriented box ``{center + rotation @ t : lower <= t <= upper}`` enclosing a scheduling cloud.
+
+    Parameters
+    ----------
+    center : ndarray, shape (n,)
+        The box origin in θ̂ coordinates.
+    rotation : ndarray, shape (n, n)
+        The box axes as orthonormal columns.
+    lower : ndarray, shape (n,)
+        The lower bounds of t along each axis (θ̂ units).
+    upper : ndarray, shape (n,)
+        The upper bounds of t, ``upper >= lower``.
+    kind : str
+        How the box was built, e.g. "hypercube", "rotated", "min-volume".
+    info : dict
+        Free-form notes on the construction (not compared).
+
+    Raises
+    ------
+    ValueError
+        If the shapes disagree, a value is not finite, the rotation is not orthonormal or lower > upper.
+    """
 
     center: NDArray[np.float64]
     rotation: NDArray[np.float64]
@@ -75,7 +96,20 @@ class Box:
         return float(np.prod(self.widths))
 
     def to_box_coordinates(self, theta: ArrayLike, normalized: bool = False) -> NDArray[np.float64]:
-        """Map θ̂ samples (N, n) or (n,) to box coordinates t (or to s ∈ [-1, 1]^n when `normalized`)."""
+        """Map θ̂ samples to box coordinates t (or to s ∈ [-1, 1]^n when `normalized`).
+
+        Parameters
+        ----------
+        theta : array_like, shape (N, n) or (n,)
+            θ̂ samples.
+        normalized : bool
+            Whether to return the normalized s instead of t.
+
+        Returns
+        -------
+        ndarray, shape (N, n) or (n,)
+            The box coordinates.
+        """
         points, single = self._points(theta)
         t = (points - self.center) @ self.rotation
         if normalized:
@@ -84,7 +118,20 @@ class Box:
         return t[0] if single else t
 
     def from_box_coordinates(self, theta_prime: ArrayLike, normalized: bool = False) -> NDArray[np.float64]:
-        """Map box coordinates t (or normalized s when `normalized`) back to θ̂, inverting to_box_coordinates."""
+        """Map box coordinates t (or normalized s when `normalized`) back to θ̂, inverting to_box_coordinates.
+
+        Parameters
+        ----------
+        theta_prime : array_like, shape (N, n) or (n,)
+            Box coordinates t, or s when `normalized`.
+        normalized : bool
+            Whether `theta_prime` holds the normalized s.
+
+        Returns
+        -------
+        ndarray, shape (N, n) or (n,)
+            The θ̂ coordinates.
+        """
         points, single = self._points(theta_prime, name="theta_prime")
         if normalized:
             q_eff, c_eff = self.affine_map(normalized=True)
@@ -94,7 +141,20 @@ class Box:
         return theta[0] if single else theta
 
     def contains(self, theta: ArrayLike, tol: float | None = None) -> NDArray[np.bool_] | bool:
-        """Tell which θ̂ samples lie in the box, with slack `tol` in box units (default 1e-9 × largest edge)."""
+        """Tell which θ̂ samples lie in the box, with slack `tol` in box units.
+
+        Parameters
+        ----------
+        theta : array_like, shape (N, n) or (n,)
+            θ̂ samples.
+        tol : float, optional
+            The slack in box units; None for 1e-9 × max(largest edge, 1).
+
+        Returns
+        -------
+        ndarray of bool, shape (N,), or bool
+            Whether each sample (or the single sample) lies in the box.
+        """
         if tol is None:
             tol = 1e-9 * max(float(np.max(self.widths)), 1.0)
         t = self.to_box_coordinates(theta)
@@ -102,7 +162,18 @@ class Box:
         return bool(inside) if np.ndim(inside) == 0 else inside
 
     def vertices(self) -> NDArray[np.float64]:
-        """Return the 2^n box corners in θ̂ coordinates (row k has bit i of k choosing upper along axis i)."""
+        """Return the 2^n box corners in θ̂ coordinates (row k has bit i of k choosing upper along axis i).
+
+        Returns
+        -------
+        ndarray, shape (2^n, n)
+            The corners.
+
+        Raises
+        ------
+        ValueError
+            If n > MAX_VERTEX_DIM (16).
+        """
         n = self.dim
         if n > MAX_VERTEX_DIM:
             raise ValueError(
@@ -114,7 +185,18 @@ class Box:
         return t @ self.rotation.T + self.center
 
     def affine_map(self, normalized: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Return (Q_eff, c_eff) with θ̂ = Q_eff @ s + c_eff, s ∈ [-1, 1]^n (or s = t when not normalized)."""
+        """Return (Q_eff, c_eff) with θ̂ = Q_eff @ s + c_eff, s ∈ [-1, 1]^n (or s = t when not normalized).
+
+        Parameters
+        ----------
+        normalized : bool
+            Whether s is the normalized coordinate in [-1, 1]^n (else s = t).
+
+        Returns
+        -------
+        tuple of ndarray
+            Q_eff (n, n) and c_eff (n,).
+        """
         if not normalized:
             return self.rotation.copy(), self.center.copy()
         half = self.widths / 2.0
@@ -142,7 +224,29 @@ class Box:
 
 
 def aligned_box(theta: ArrayLike, axes: ArrayLike, kind: str = "rotated", info: dict | None = None) -> Box:
-    """Return the tightest box with the given orthonormal axes (columns) that contains every θ̂ sample."""
+    """Return the tightest box with the given orthonormal axes (columns) that contains every θ̂ sample.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud.
+    axes : array_like, shape (n, n)
+        Orthonormal box axes as columns (the last is flipped if needed to make a rotation).
+    kind : str
+        The `Box.kind` of the result.
+    info : dict, optional
+        The `Box.info` of the result.
+
+    Returns
+    -------
+    Box
+        The min/max box along `axes`.
+
+    Raises
+    ------
+    ValueError
+        If `axes` is not (n, n).
+    """
     points = as_point_cloud(theta, require_full=False)
     rotation = np.array(axes, dtype=np.float64)
     n = points.shape[1]
@@ -161,7 +265,29 @@ def aligned_box(theta: ArrayLike, axes: ArrayLike, kind: str = "rotated", info: 
 def transform_affine(
     m0: ArrayLike, m: ArrayLike, box: Box, normalized: bool = True
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Rewrite M(θ̂) = M0 + Σ θ̂_i M_i as M0' + Σ s_i M'_i in the box's (normalized) coordinates s."""
+    """Rewrite M(θ̂) = M0 + Σ θ̂_i M_i as M0' + Σ s_i M'_i in the box's (normalized) coordinates s.
+
+    Parameters
+    ----------
+    m0 : array_like
+        M0, any shape.
+    m : array_like, shape (n, *m0.shape)
+        M_1 .. M_n.
+    box : Box
+        The box in n dimensions whose coordinates s replace θ̂.
+    normalized : bool
+        Whether s ∈ [-1, 1]^n (else s = t, the unscaled box coordinates).
+
+    Returns
+    -------
+    tuple of ndarray
+        M0' (shape of m0) and M' (shape of m).
+
+    Raises
+    ------
+    ValueError
+        If `m` does not have shape (n, *m0.shape).
+    """
     m0_arr = np.asarray(m0, dtype=np.float64)
     m_arr = np.asarray(m, dtype=np.float64)
     n = box.dim

@@ -19,7 +19,25 @@ METHODS: dict[str, Callable[[ArrayLike], Box]] = {
 
 
 def build_region(theta: ArrayLike, method: str = "min-volume") -> Box:
-    """Return the box region of θ̂ built by `method` ("hypercube", "min-volume" or "mvee-axes")."""
+    """Return the box region of θ̂ built by `method` ("hypercube", "min-volume" or "mvee-axes").
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    method : {"hypercube", "min-volume", "mvee-axes"}
+        The construction, a key of `METHODS`.
+
+    Returns
+    -------
+    Box
+        The region enclosing every sample.
+
+    Raises
+    ------
+    ValueError
+        If `method` is unknown.
+    """
     if method not in METHODS:
         allowed = ", ".join(repr(name) for name in METHODS)
         raise ValueError(f"unknown region method {method!r}; allowed: {allowed}")

@@ -20,6 +20,29 @@ def conservatism(
 
     The hull volume comes from :func:`convex_hull_volume` (pass `hull` to reuse one); for n > 6 it
     is the hull of a seeded subsample, a lower bound, so the value returned is then an upper bound.
+
+    Parameters
+    ----------
+    box : Box
+        The region, in n dimensions.
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    subsample : int, optional
+        The subsample size of the hull for n > 6; None for every point.
+    seed : int
+        The seed of the subsample.
+    hull : HullVolume, optional
+        A hull volume of `theta` computed before, used instead of computing it again.
+
+    Returns
+    -------
+    float
+        The relative excess volume (dimensionless, ≥ 0 for an enclosing box).
+
+    Raises
+    ------
+    ValueError
+        If the box and the cloud differ in dimension.
     """
     points = as_point_cloud(theta)
     if points.shape[1] != box.dim:

@@ -125,6 +125,24 @@ def minimum_volume_ellipsoid(
     active set (solve on a working set, add the points left outside, repeat; vectorized). `tol`
     is Khachiyan's relative optimality gap. Since the stopping rule does not guarantee containment,
     E is finally rescaled so the farthest input point lies exactly on the boundary.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    tol : float
+        Khachiyan's relative optimality gap.
+    use_hull : bool, optional
+        Whether to run on the hull vertices; None for the measured default.
+    max_iter : int
+        The most Khachiyan iterations.
+    seed : int
+        The seed of the random probe directions of the active set.
+
+    Returns
+    -------
+    tuple of ndarray
+        The center c (n,) and the shape matrix E (n, n), symmetric positive definite.
     """
     points = as_point_cloud(theta)
     n_samples, n = points.shape

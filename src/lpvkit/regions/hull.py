@@ -17,7 +17,23 @@ DEFAULT_SUBSAMPLE = 20000
 
 @dataclass(frozen=True)
 class HullVolume:
-    """Convex-hull volume of a cloud and how it was obtained (all points or a seeded subsample)."""
+    """Convex-hull volume of a cloud and how it was obtained (all points or a seeded subsample).
+
+    Parameters
+    ----------
+    volume : float
+        The hull volume, in θ̂ units to the power n.
+    n_points : int
+        The number of points in the cloud.
+    n_used : int
+        The number of points the hull was computed on.
+    n_vertices : int
+        The number of hull vertices.
+    subsampled : bool
+        Whether a subsample was used (then `volume` is a lower bound).
+    seed : int or None
+        The subsample's seed; None without subsampling.
+    """
 
     volume: float
     n_points: int
@@ -32,7 +48,18 @@ class HullVolume:
 
 
 def hull_vertices(theta: ArrayLike) -> NDArray[np.float64]:
-    """Return the convex-hull vertices of the cloud (all points when it is flat), so fits run on a small set."""
+    """Return the convex-hull vertices of the cloud (all points when it is flat), so fits run on a small set.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+
+    Returns
+    -------
+    ndarray, shape (V, n)
+        The hull vertices (for n = 1 the min and the max).
+    """
     points = as_point_cloud(theta, require_full=False)
     if points.shape[1] == 1:
         return np.array([[points.min()], [points.max()]])
@@ -56,6 +83,27 @@ def convex_hull_volume(
     steeply with n; that volume is a lower bound of the true hull volume, so the conservatism
     computed from it is an upper bound. ``subsample=None`` uses every point. The returned
     :class:`HullVolume` records what was done. Raises ValueError for n > 8 or a flat cloud.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    subsample : int, optional
+        The subsample size for n > `subsample_above_dim`; None for every point.
+    seed : int
+        The subsample's seed.
+    subsample_above_dim : int
+        The dimension above which the hull is computed on a subsample.
+
+    Returns
+    -------
+    HullVolume
+        The volume and how it was obtained.
+
+    Raises
+    ------
+    ValueError
+        If n > 8 or the cloud is flat.
     """
     points = as_point_cloud(theta)
     n_points, n = points.shape

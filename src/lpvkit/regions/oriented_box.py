@@ -38,13 +38,37 @@ def _frame_volume(points: NDArray[np.float64], frame: NDArray[np.float64]) -> fl
 
 
 def pca_axes_box(theta: ArrayLike) -> Box:
-    """Return the min/max box along the principal axes of θ̂, a cheap rotated region and a baseline."""
+    """Return the min/max box along the principal axes of θ̂, a cheap rotated region and a baseline.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+
+    Returns
+    -------
+    Box
+        The box of kind "pca-axes".
+    """
     points = as_point_cloud(theta)
     return aligned_box(points, _pca_axes(points), kind="pca-axes")
 
 
 def ellipsoid_axes_box(theta: ArrayLike, tol: float = 1e-7) -> Box:
-    """Return the min/max box along the axes of the minimum-volume enclosing ellipsoid, for any n."""
+    """Return the min/max box along the axes of the minimum-volume enclosing ellipsoid, for any n.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    tol : float
+        The ellipsoid's relative optimality gap (see `minimum_volume_ellipsoid`).
+
+    Returns
+    -------
+    Box
+        The box of kind "mvee-axes".
+    """
     points = as_point_cloud(theta)
     _, shape = minimum_volume_ellipsoid(points, tol=tol)
     _, vecs = np.linalg.eigh(shape)
@@ -161,6 +185,20 @@ def minimum_volume_box(
     approximate).
     n > 3: the MVEE-axis box (or the PCA-axis or axis-aligned one if smaller). A flat cloud gets
     its PCA-axis box, which has the minimum volume 0. ``box.info["frame"]`` names the winner.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    max_candidates : int
+        The most candidate axis directions searched for n = 3.
+    max_vertices : int
+        The most hull vertices searched directly for n = 3 (above: extreme points along that many directions).
+
+    Returns
+    -------
+    Box
+        The smallest box found, of kind "min-volume".
     """
     points = as_point_cloud(theta)
     n = points.shape[1]

@@ -33,7 +33,23 @@ REGISTRY: dict[str, Callable[[], System]] = {"gprv": _gprv, "robot-arm": _robot_
 
 
 def get_system(name: str) -> System:
-    """The system registered under ``name`` (default parameters)."""
+    """Return the system registered under ``name`` (default parameters).
+
+    Parameters
+    ----------
+    name : str
+        A key of `REGISTRY`, e.g. "gprv" or "robot-arm".
+
+    Returns
+    -------
+    System
+        A new system object with its default parameters.
+
+    Raises
+    ------
+    ValueError
+        If `name` is not registered; the message lists the available names.
+    """
     try:
         return REGISTRY[name]()
     except KeyError:

@@ -25,7 +25,17 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Signal:
-    """One state, input or disturbance channel, with its SI unit."""
+    """One state, input or disturbance channel, with its SI unit.
+
+    Parameters
+    ----------
+    name : str
+        The channel's name (also its sympy symbol's name).
+    unit : str
+        Its SI unit, e.g. "m", "m/s", "rad".
+    description : str
+        What the channel is.
+    """
 
     name: str
     unit: str
@@ -34,7 +44,17 @@ class Signal:
 
 @dataclass(frozen=True)
 class Parameter:
-    """A model constant with its unit and where the value comes from."""
+    """A model constant with its unit and where the value comes from.
+
+    Parameters
+    ----------
+    value : float or tuple of float
+        The value (a tuple for a vector constant), in `unit`.
+    unit : str
+        Its SI unit, e.g. "kg", "m^2", "1/rad", or "1" for a dimensionless one.
+    source : str
+        Where the value comes from (paper, table, measurement).
+    """
 
     value: float | tuple[float, ...]
     unit: str
@@ -47,6 +67,15 @@ class Auxiliary:
 
     ``bounds`` are the quantity's known range (e.g. cos α ∈ [-1, 1]); interval bounds of the
     embedding intersect with it, which keeps the enclosure from blowing up on removable issues.
+
+    Parameters
+    ----------
+    symbol : sympy.Symbol
+        The symbol f and the factorization use for the quantity.
+    expression : sympy.Expr
+        Its definition in terms of (x, u, w) and earlier auxiliaries.
+    bounds : tuple of (float, float), optional
+        Its known range (lower, upper), in the quantity's unit; None if unknown.
     """
 
     symbol: sp.Symbol
@@ -56,7 +85,19 @@ class Auxiliary:
 
 @dataclass(frozen=True)
 class Factorization:
-    """ẋ = A x + B_u u + B_w w with matrix entries that may depend on (x, u, w) and auxiliaries."""
+    """ẋ = A x + B_u u + B_w w with matrix entries that may depend on (x, u, w) and auxiliaries.
+
+    Parameters
+    ----------
+    A : sympy.Matrix, shape (n_x, n_x)
+        The state matrix.
+    B_u : sympy.Matrix, shape (n_x, n_u)
+        The input matrix.
+    B_w : sympy.Matrix, shape (n_x, n_w)
+        The disturbance matrix.
+    description : str
+        How the factorization was chosen.
+    """
 
     A: sp.Matrix
     B_u: sp.Matrix
@@ -66,7 +107,17 @@ class Factorization:
 
 @dataclass(frozen=True)
 class SymbolicModel:
-    """What a system's ``build`` function returns: f, the auxiliaries it uses, and its factorization."""
+    """What a system's ``build`` function returns: f, the auxiliaries it uses, and its factorization.
+
+    Parameters
+    ----------
+    f : sympy.Matrix, shape (n_x, 1)
+        The right-hand side ẋ = f(x, u, w).
+    auxiliaries : tuple of Auxiliary
+        The intermediate quantities f uses, in definition order.
+    factorization : Factorization, optional
+        The physical factorization of f; None if the system has none (then only the "ftc" route).
+    """
 
     f: sp.Matrix
     auxiliaries: tuple[Auxiliary, ...] = ()
@@ -75,7 +126,19 @@ class SymbolicModel:
 
 @dataclass(frozen=True)
 class OperatingRegion:
-    """A box in (x, u, w): the operating region over which the scheduling hypercube Θ is bounded."""
+    """A box in (x, u, w): the operating region over which the scheduling hypercube Θ is bounded.
+
+    Parameters
+    ----------
+    x : tuple of (float, float)
+        The (lower, upper) bounds of each state, in the states' units.
+    u : tuple of (float, float)
+        The bounds of each input, in the inputs' units.
+    w : tuple of (float, float)
+        The bounds of each disturbance, in the disturbances' units.
+    description : str
+        Where the bounds come from.
+    """
 
     x: tuple[tuple[float, float], ...]
     u: tuple[tuple[float, float], ...]
@@ -83,7 +146,13 @@ class OperatingRegion:
     description: str
 
     def intervals(self) -> list[tuple[float, float]]:
-        """The bounds of every variable in (x, u, w) order."""
+        """The bounds of every variable in (x, u, w) order.
+
+        Returns
+        -------
+        list of (float, float)
+            The (lower, upper) bounds of the n_x + n_u + n_w variables.
+        """
         return [*self.x, *self.u, *self.w]
 
 
@@ -92,7 +161,33 @@ BuildFunction = Callable[[Sequence[sp.Symbol], Sequence[sp.Symbol], Sequence[sp.
 
 @dataclass(frozen=True, eq=False)
 class System:
-    """A nonlinear system ẋ = f(x, u, w), declared by its signals, parameters and a symbolic ``build``."""
+    """A nonlinear system ẋ = f(x, u, w), declared by its signals, parameters and a symbolic ``build``.
+
+    Parameters
+    ----------
+    name : str
+        The registry name, e.g. "gprv".
+    description : str
+        What the system is.
+    states : tuple of Signal
+        The n_x states x, in order.
+    inputs : tuple of Signal
+        The n_u inputs u, in order.
+    disturbances : tuple of Signal
+        The n_w disturbances w, in order.
+    parameters : Mapping of str to Parameter
+        The model constants by name.
+    build : callable
+        ``build(x, u, w, parameters)`` returns the `SymbolicModel` for the symbols of x, u, w.
+    operating_region : OperatingRegion
+        The box in (x, u, w) over which Θ is bounded.
+    input_bounds : tuple of (float, float), optional
+        The actuator limits of each input, in the inputs' units; None if unlimited.
+    variant : str
+        The name of the parameter set (e.g. "default").
+    reference_point : callable, optional
+        ``reference_point(system)`` describes the reference operating point; None if there is none.
+    """
 
     name: str
     description: str
@@ -172,17 +267,46 @@ class System:
         return self._kernels.point("f")
 
     def f(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
-        """ẋ = f(x, u, w) for rows of x (N, n_x), u (N, n_u), w (N, n_w); returns (N, n_x)."""
+        """Return ẋ = f(x, u, w) for rows of x, u and w.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N, n_x) or (n_x,)
+            States, in the states' units.
+        u : ndarray, shape (N, n_u) or (n_u,)
+            Inputs, in the inputs' units.
+        w : ndarray, shape (N, n_w) or (n_w,), optional
+            Disturbances (e.g. wind, m/s); None for zero.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x) or (n_x,)
+            ẋ, one row per sample (1-D for a single sample).
+        """
         xb, ub, wb, single = as_batch(self, x, u, w)
         out = self._kernels.evaluate("f", xb, ub, wb)
         return out[0] if single else out
 
     def embedding(self, route: str = "physical", *, wind: bool = False, quadrature_nodes: int = 48) -> Embedding:
-        """The exact LPV embedding of this system.
+        """Return the exact LPV embedding of this system.
 
         ``route="physical"`` uses the system's own factorization; ``route="ftc"`` the automatic one from
         the fundamental theorem of calculus, A = ∫₀¹ ∂f/∂x(λx, λu, λw) dλ (needs f(0, 0, 0) = 0).
         ``wind=True`` adds the B_w entries to the scheduling vector.
+
+        Parameters
+        ----------
+        route : {"physical", "ftc"}
+            The factorization route.
+        wind : bool
+            Whether the B_w entries join the scheduling vector Γ.
+        quadrature_nodes : int
+            The Gauss-Legendre nodes of the "ftc" route's integral over λ.
+
+        Returns
+        -------
+        Embedding
+            The embedding (see `lpvkit.embedding.Embedding`).
         """
         from lpvkit.embedding import Embedding
 
