@@ -180,7 +180,18 @@ class PCASchedulingMap(SchedulingMap, kind="pca"):
         return self.of_gamma(_embedding_gamma(self.embedding, x, u, w))
 
     def of_gamma(self, gamma: ArrayLike) -> NDArray[np.float64]:
-        """Return θ̂ = ((Γ - center) * scale) @ components for Γ rows (N, n_Π) already evaluated (a Π table's)."""
+        """Return θ̂ = ((Γ - center) * scale) @ components for Γ already evaluated (a Π table's columns).
+
+        Parameters
+        ----------
+        gamma : array_like, shape (N, n_Π)
+            The scheduling entries Γ(x, u), one sample per row, in the embedding's order.
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+            θ̂ of every row, computed as the reduction computed it.
+        """
         return ((np.asarray(gamma, dtype=np.float64) - self.center) * self.scale) @ self.components
 
     def to_arrays(self) -> dict[str, NDArray]:

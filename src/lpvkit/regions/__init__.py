@@ -4,7 +4,8 @@ Follows Sadeghzadeh, Sharif & Tóth (2020, Sec. 4) as used by de Lange et al.: a
 the scheduling set is over-bounded by a region that a controller synthesis can handle, and the
 region is judged by its conservatism (excess volume relative to the data's convex hull).
 
-Names are imported lazily (PEP 562), so the command line (``lpvkit.regions.cli``) loads no SciPy.
+Names are imported lazily (PEP 562), so the command line (``lpvkit.regions.cli``) loads no SciPy. No
+module here is named like a name it exports: importing a submodule sets it as the package's attribute.
 """
 
 from importlib import import_module
@@ -15,13 +16,13 @@ _EXPORTS = {
     "Box": "box",
     "aligned_box": "box",
     "transform_affine": "box",
-    "conservatism": "conservatism",
+    "conservatism": "excess_volume",
     "minimum_enclosing_ball": "ball",
     "minimum_volume_ellipsoid": "ellipsoid",
     "HullVolume": "hull",
     "convex_hull_volume": "hull",
     "hull_vertices": "hull",
-    "hypercube": "hypercube",
+    "hypercube": "axis_aligned",
     "ellipsoid_axes_box": "oriented_box",
     "minimum_volume_box": "oriented_box",
     "pca_axes_box": "oriented_box",

@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 
 from lpvkit.regions.point_clouds import as_point_cloud
 from lpvkit.regions.box import Box
-from lpvkit.regions.hypercube import hypercube
+from lpvkit.regions.axis_aligned import hypercube
 from lpvkit.regions.oriented_box import ellipsoid_axes_box, minimum_volume_box
 
 METHODS: dict[str, Callable[[ArrayLike], Box]] = {

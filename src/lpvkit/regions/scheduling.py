@@ -41,6 +41,25 @@ class SchedulingBoxes:
 
     This depends on the θ̂ data only, not on the model's matrices: cells that share a scheduling map
     (pca and pca-ls) share it (`build_boxes` once, `write_boxes` / `read_boxes`).
+
+    Parameters
+    ----------
+    boxes : dict of str to Box
+        The box of each construction, by its name in `METHODS`.
+    conservatism : dict of str to float or None
+        (Vol(box) − Vol(hull)) / Vol(hull) of each box; None where the hull was not computed (n > 6).
+    seconds : dict of str to float
+        Wall time of each construction [s].
+    ball_center : ndarray, shape (n,)
+        Center of the enclosing ball.
+    ball_radius : float
+        Radius of the enclosing ball (it contains every θ̂ row).
+    hull_volume : float or None
+        Volume of the convex hull used for the conservatism, or None.
+    conservatism_note : str
+        How the hull was computed (every point or a seeded subsample), or why not.
+    n_points : int
+        Number of θ̂ rows the boxes enclose.
     """
 
     boxes: dict[str, Box]
@@ -95,12 +114,31 @@ def shape_sample(theta: np.ndarray, size: int = SHAPE_SAMPLE, seed: int = 0) -> 
 
 
 def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: int = 0) -> SchedulingBoxes:
-    """Build each box of ``methods`` around θ̂ rows (N, n), with its conservatism.
+    """Build each box of ``methods`` around the θ̂ rows, with its conservatism.
 
     Conservatism = (Vol(box) − Vol(hull)) / Vol(hull) is computed for n ≤ 6: on every point up to
     n = 4, above on the hull of a seeded subsample (HULL_SUBSAMPLE points; a lower bound of the
     hull volume, so the ratio is then an upper bound); above n = 6 it is not computed, and the note
     says which was done.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    methods : sequence of str
+        Box constructions, names of `METHODS`.
+    seed : int
+        Seed of the shape sample and of the hull subsample.
+
+    Returns
+    -------
+    SchedulingBoxes
+        The boxes (each contains every row), their conservatism, the ball and the hull volume.
+
+    Raises
+    ------
+    ValueError
+        If a construction is not in `METHODS`.
     """
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
@@ -129,7 +167,22 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
 
 
 def in_box_coordinates(boxes: SchedulingBoxes, M0: np.ndarray, M: np.ndarray) -> RegionReport:
-    """Rewrite the model (M0, M) in the normalized coordinates of each box: its regions."""
+    """Rewrite the model M̂(θ̂) = M0 + Σ θ̂_i M_i in the normalized coordinates s ∈ [-1, 1]^n of each box.
+
+    Parameters
+    ----------
+    boxes : SchedulingBoxes
+        The boxes of the model's scheduling map.
+    M0 : ndarray, shape (n_x, n_x + n_u)
+        The constant part [Â_0 B̂_0].
+    M : ndarray, shape (n, n_x, n_x + n_u)
+        The parts scheduled by θ̂_1 .. θ̂_n.
+
+    Returns
+    -------
+    RegionReport
+        The boxes and, per box, the model M'_0 + Σ s_i M'_i in its coordinates.
+    """
     regions = {}
     for method, box in boxes.boxes.items():
         start = time.perf_counter()
@@ -141,7 +194,26 @@ def in_box_coordinates(boxes: SchedulingBoxes, M0: np.ndarray, M: np.ndarray) ->
 
 def scheduling_regions(theta: np.ndarray, M0: np.ndarray, M: np.ndarray, methods: Sequence[str] = METHODS,
                        *, seed: int = 0) -> RegionReport:
-    """Build each box of ``methods`` around θ̂ rows (N, n) and rewrite the model (M0, M) in it (`build_boxes`)."""
+    """Build each box of ``methods`` around the θ̂ rows and rewrite the model in it, in one step.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (N, n)
+        The θ̂ cloud, one sample per row.
+    M0 : ndarray, shape (n_x, n_x + n_u)
+        The constant part [Â_0 B̂_0].
+    M : ndarray, shape (n, n_x, n_x + n_u)
+        The parts scheduled by θ̂_1 .. θ̂_n.
+    methods : sequence of str
+        Box constructions, names of `METHODS`.
+    seed : int
+        Seed of the shape sample and of the hull subsample.
+
+    Returns
+    -------
+    RegionReport
+        ``in_box_coordinates(build_boxes(theta, methods, seed=seed), M0, M)``.
+    """
     return in_box_coordinates(build_boxes(theta, methods, seed=seed), M0, M)
 
 
@@ -170,7 +242,22 @@ def boxes_record(boxes: SchedulingBoxes, source: dict | None = None) -> dict:
 
 
 def write_boxes(path: Path | str, boxes: SchedulingBoxes, source: dict | None = None) -> Path:
-    """Write boxes.json atomically; ``source`` records what θ̂ they were built on."""
+    """Write boxes.json atomically (every float exact), for `read_boxes`.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write; its folder is created.
+    boxes : SchedulingBoxes
+        The boxes.
+    source : dict, optional
+        What θ̂ the boxes were built on (model, data, seed), recorded as it is.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(path, "w") as handle:
@@ -179,7 +266,23 @@ def write_boxes(path: Path | str, boxes: SchedulingBoxes, source: dict | None = 
 
 
 def read_boxes(path: Path | str) -> SchedulingBoxes:
-    """Read the boxes `write_boxes` wrote (bit for bit)."""
+    """Read the boxes `write_boxes` wrote, bit for bit.
+
+    Parameters
+    ----------
+    path : path-like
+        A boxes.json.
+
+    Returns
+    -------
+    SchedulingBoxes
+        The boxes as they were written.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no boxes at {path}: run the boxes stage of that scheduling map first")
@@ -231,7 +334,24 @@ def region_summary(report: RegionReport) -> dict:
 
 
 def write_regions(directory: Path | str, report: RegionReport, n_x: int, *, vertices: bool = False) -> list[Path]:
-    """Write regions.json, regions.npz and regions.mat (box-coordinate models, vertex systems on request)."""
+    """Write regions.json, regions.npz and regions.mat: the boxes and the model in each box's coordinates.
+
+    Parameters
+    ----------
+    directory : path-like
+        The cell folder.
+    report : RegionReport
+        The model's regions (`in_box_coordinates`).
+    n_x : int
+        Number of states: the first n_x columns of M̂ are Â, the others B̂ (split in regions.mat).
+    vertices : bool
+        Also write the 2^n vertex systems M'_0 + Σ ±M'_i of every box (n ≤ 10).
+
+    Returns
+    -------
+    list of Path
+        The three files written.
+    """
     directory = Path(directory)
     ball_center, ball_radius = report.boxes.ball_center, report.boxes.ball_radius
     arrays: dict[str, np.ndarray] = {"ball_center": ball_center, "ball_radius": np.array(ball_radius)}
