@@ -19,7 +19,7 @@ import numpy as np
 from lpvkit.data.pi import read_pi
 from lpvkit.evaluation.metrics import table_signals
 from lpvkit.reduction.cli import REGION_METHODS
-from lpvkit.reduction.dnn_cli import cell_regions, region_pool
+from lpvkit.reduction.dnn.cli import cell_regions, region_pool
 from lpvkit.reduction.model_io import load_model
 from lpvkit.systems import get_system
 

@@ -31,8 +31,8 @@ import numpy as np
 import torch
 
 from lpvkit.reduction import PCAReducer
-from lpvkit.reduction.dnn import DNNReducer, cell_seed, features, fit_input_normalizer, fit_many, resolve_protocol
-from lpvkit.reduction.dnn_train import ModelSpec, resolve_threads, train_flop_per_sample, train_stack
+from lpvkit.reduction.dnn.estimator import DNNReducer, cell_seed, features, fit_input_normalizer, fit_many, resolve_protocol
+from lpvkit.reduction.dnn.engine import ModelSpec, resolve_threads, train_flop_per_sample, train_stack
 from lpvkit.reduction.normalization import Normalizer
 from lpvkit.systems import gprv
 
@@ -81,7 +81,7 @@ def load_data(args, system, embedding):
     """Return (X, Γ, descent, X_val, Γ_val, source) from the Π tables or a fresh simulation."""
     train, validation = PI_DIR / "pi_train.parquet", PI_DIR / "pi_validation.parquet"
     if train.is_file() and validation.is_file():
-        from lpvkit.reduction.dnn_cli import load_split
+        from lpvkit.reduction.dnn.cli import load_split
 
         X, G, d = load_split(train, system, embedding.names, True)
         Xv, Gv, _ = load_split(validation, system, embedding.names, False)

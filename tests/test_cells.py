@@ -19,7 +19,7 @@ from lpvkit.cells import (
     write_cell_json,
 )
 from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS
-from lpvkit.reduction.dnn_protocol import PROTOCOLS
+from lpvkit.reduction.dnn.protocol import PROTOCOLS
 
 
 def test_a_key_has_one_name_folder_and_stem(tmp_path):

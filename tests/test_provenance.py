@@ -33,7 +33,7 @@ def test_the_closure_follows_module_level_function_level_and_relative_imports():
     closure = provenance.import_closure("lpvkit.reduction.cli")
     # module level, function level, lazy exports (lpvkit.reduction.PCAReducer) and module names in strings
     assert {"lpvkit.reduction.cli", "lpvkit.reduction.pca", "lpvkit.regions.scheduling_regions", "lpvkit.data.pi"} <= closure
-    assert "lpvkit.reduction.dnn" in closure  # affine.MAP_MODULES: a saved DNN map is loaded by name
+    assert "lpvkit.reduction.dnn.estimator" in closure  # scheduling_map.MAP_MODULES: a saved DNN map is loaded by name
     assert {"lpvkit", "lpvkit.reduction", "lpvkit.regions"} <= closure  # the packages' __init__ run too
     assert not any(m.startswith(("lpvkit.plots", "lpvkit.tracking")) for m in closure)
     tracking = provenance.import_closure("lpvkit.tracking.cli")
@@ -71,7 +71,7 @@ def test_every_rule_passes_the_digest_of_the_code_it_runs():
 
 
 STAGE_MODULES = ("lpvkit.embedding.cli", "lpvkit.simulation.cli", "lpvkit.data.cli", "lpvkit.reduction.cli",
-                 "lpvkit.reduction.dnn_cli", "lpvkit.evaluation.cli", "lpvkit.plots.cli", "lpvkit.tracking.cli")
+                 "lpvkit.reduction.dnn.cli", "lpvkit.evaluation.cli", "lpvkit.plots.cli", "lpvkit.tracking.cli")
 
 
 @pytest.mark.parametrize("stage", STAGE_MODULES)

@@ -16,7 +16,7 @@ import scipy.io
 import torch
 
 from lpvkit.reduction import PCAReducer, load_model, save_model
-from lpvkit.reduction.dnn import (
+from lpvkit.reduction.dnn.estimator import (
     PROTOCOLS,
     DNNReducer,
     DNNSchedulingMap,
@@ -26,8 +26,8 @@ from lpvkit.reduction.dnn import (
     from_dnn,
     resolve_protocol,
 )
-from lpvkit.reduction.dnn_cli import parse_cell, register
-from lpvkit.reduction.dnn_train import (
+from lpvkit.reduction.dnn.cli import parse_cell, register
+from lpvkit.reduction.dnn.engine import (
     ModelSpec,
     ReferenceNetwork,
     holdout_split,
@@ -126,7 +126,7 @@ def test_protocol_presets_overrides_and_schedule() -> None:
 
 def test_cli_module_is_light() -> None:
     """Importing the CLI module (every `lpvkit` command does) loads neither torch nor scikit-learn nor scipy."""
-    code = "import sys, lpvkit.reduction.dnn_cli; print(sorted(m for m in ('torch', 'sklearn', 'scipy') if m in sys.modules))"
+    code = "import sys, lpvkit.reduction.dnn.cli; print(sorted(m for m in ('torch', 'sklearn', 'scipy') if m in sys.modules))"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "[]"
 
 
@@ -307,7 +307,7 @@ def test_saved_model_schedules_without_torch(gprv_embedding, gprv_data, tmp_path
 
         sys.meta_path.insert(0, NoTorch())
         import numpy as np
-        import lpvkit.reduction.dnn
+        import lpvkit.reduction.dnn.estimator
         from lpvkit.reduction import load_model
         X = np.load({str(tmp_path / "X.npy")!r})
         theta = load_model({str(tmp_path)!r}).schedule(X[:, :12], X[:, 12:])

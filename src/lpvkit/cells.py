@@ -8,7 +8,7 @@ them, so a new one is added there and only there:
 
 - normalizations: `lpvkit.reduction.NORMALIZATION_KINDS`;
 - methods: `lpvkit.reduction.PCA_METHODS` (a PCA scheduling map; one job per cell), and the DNN methods
-  ``dnn`` and ``dnn-{preset}`` for every preset of `lpvkit.reduction.dnn_protocol.PROTOCOLS` (trained
+  ``dnn`` and ``dnn-{preset}`` for every preset of `lpvkit.reduction.dnn.protocol.PROTOCOLS` (trained
   together in one stacked job).
 
 A cell folder is complete once its cell.json exists: `write_cell_json` writes it, last and atomically,
@@ -38,8 +38,8 @@ _FOLDER = re.compile(r"^n(?P<n>[0-9]+)$")
 
 
 def dnn_presets() -> tuple[str, ...]:
-    """The DNN protocol presets (``dnn-{preset}`` methods), from `lpvkit.reduction.dnn_protocol`."""
-    from lpvkit.reduction.dnn_protocol import PROTOCOLS
+    """The DNN protocol presets (``dnn-{preset}`` methods), from `lpvkit.reduction.dnn.protocol`."""
+    from lpvkit.reduction.dnn.protocol import PROTOCOLS
 
     return tuple(PROTOCOLS)
 

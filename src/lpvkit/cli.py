@@ -19,7 +19,7 @@ STAGE_MODULES = (
     "lpvkit.simulation.cli",
     "lpvkit.data.cli",
     "lpvkit.reduction.cli",
-    "lpvkit.reduction.dnn_cli",
+    "lpvkit.reduction.dnn.cli",
     "lpvkit.evaluation.cli",
     "lpvkit.plots.cli",
     "lpvkit.tracking.cli",

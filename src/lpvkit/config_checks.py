@@ -31,7 +31,7 @@ from typing import Any
 from lpvkit.cells import is_dnn, methods
 from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
 from lpvkit.reduction import NORMALIZATION_KINDS
-from lpvkit.reduction.dnn_protocol import PROTOCOLS, resolve_protocol
+from lpvkit.reduction.dnn.protocol import PROTOCOLS, resolve_protocol
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.systems import get_system
 from lpvkit.systems.base import System

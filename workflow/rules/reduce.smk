@@ -79,7 +79,7 @@ rule train_dnn_stack:
     params:
         args=DNN_ARGS,
         cells=" ".join(DNN_CELLS),
-        code=code_digest("lpvkit.reduction.dnn_cli"),
+        code=code_digest("lpvkit.reduction.dnn.cli"),
     log:
         results("logs", "sweep", "dnn-stack.log"),
     benchmark:
@@ -109,7 +109,7 @@ rule train_dnn:
     params:
         args=DNN_ARGS,
         stack=f"--from-stack {DNN_STACK}" if DNN["train_together"] else "",
-        code=code_digest("lpvkit.reduction.dnn_cli"),
+        code=code_digest("lpvkit.reduction.dnn.cli"),
     log:
         results("logs", "sweep", "{method}", "{norm}", "n{n}.log"),
     benchmark:

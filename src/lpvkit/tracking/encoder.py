@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from lpvkit.reduction.dnn import DNNSchedulingMap
+from lpvkit.reduction.dnn.estimator import DNNSchedulingMap
 
 TOLERANCE = 1e-6
 

@@ -36,7 +36,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 
-from .dnn_protocol import DNNProtocol
+from .protocol import DNNProtocol
 
 _tanh_backward = torch.ops.aten.tanh_backward.grad_input
 

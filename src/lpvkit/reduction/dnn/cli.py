@@ -45,11 +45,11 @@ from lpvkit.cells import CELL_JSON, CellKey, is_dnn, sweep_keys, write_cell_json
 from lpvkit.io import atomic_write, jsonable
 from lpvkit.reduction import NORMALIZATION_KINDS
 
-from .cli import REGION_METHODS
-from .dnn_protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
+from ..cli import REGION_METHODS
+from .protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
 
 if TYPE_CHECKING:
-    from .dnn import DNNReducer
+    from .estimator import DNNReducer
 
 
 DESCENT_COLUMNS = ("descent_id", "descent")
@@ -309,9 +309,8 @@ def train_cells(
     requests: dict[str, dict[str, Any]], system: Any, embedding: Any,
 ) -> None:
     """Train `cells` (stacked per protocol) and write each cell's folder under args.out."""
-    from .dnn import DNNReducer, from_dnn
-    from .dnn import fit_many
-    from .model_io import save_model
+    from ..model_io import save_model
+    from .estimator import DNNReducer, fit_many, from_dnn
 
     names = tuple(embedding.names)
     need_descent = any(protocols[c].early_stopping for c in cells)

@@ -31,13 +31,13 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from .lpv_model import AffineLPV, entry_positions
-from .scheduling_map import SchedulingMap
-from .dnn_protocol import INITS, PROTOCOLS, SCHEDULES, DNNProtocol, cell_seed, resolve_protocol
-from .normalization import NormalizationKind, Normalizer, as_samples, check_kind
+from ..lpv_model import AffineLPV, entry_positions
+from ..normalization import NormalizationKind, Normalizer, as_samples, check_kind
+from ..scheduling_map import SchedulingMap
+from .protocol import INITS, PROTOCOLS, SCHEDULES, DNNProtocol, cell_seed, resolve_protocol
 
 if TYPE_CHECKING:
-    from .dnn_train import TrainedWeights
+    from .engine import TrainedWeights
 
 __all__ = [
     "GPRV_ANGLE_COLUMNS",
@@ -353,7 +353,7 @@ def fit_many(
     shares); n_components, normalization and random_state may differ. `max_steps`, `progress` and
     `workers` are passed to `train_stack`.
     """
-    from .dnn_train import ModelSpec, holdout_split, monitor_rows, pca_init, train_stack  # torch: only to train
+    from .engine import ModelSpec, holdout_split, monitor_rows, pca_init, train_stack  # torch: only to train
 
     if not reducers:
         return []
