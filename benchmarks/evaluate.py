@@ -29,7 +29,8 @@ from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
 from lpvkit.evaluation.flight import FlightInputs, earth_radius, fly, inputs_from_shard
 from lpvkit.evaluation.flight_metrics import compare_flights
 from lpvkit.reduction.lpv_model import AffineLPV
-from lpvkit.reduction.dnn import DNNSchedulingMap, features
+from lpvkit.reduction.dnn.forward import features
+from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
 from lpvkit.systems import gprv
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -31,8 +31,12 @@ import numpy as np
 import torch
 
 from lpvkit.reduction import PCAReducer
-from lpvkit.reduction.dnn.estimator import DNNReducer, cell_seed, features, fit_input_normalizer, fit_many, resolve_protocol
-from lpvkit.reduction.dnn.engine import ModelSpec, resolve_threads, train_flop_per_sample, train_stack
+from lpvkit.reduction.dnn.engine import resolve_threads, train_flop_per_sample, train_stack
+from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many
+from lpvkit.reduction.dnn.forward import features
+from lpvkit.reduction.dnn.protocol import cell_seed, resolve_protocol
+from lpvkit.reduction.dnn.training_data import fit_input_normalizer
+from lpvkit.reduction.dnn.weights import ModelSpec
 from lpvkit.reduction.normalization import Normalizer
 from lpvkit.systems import gprv
 

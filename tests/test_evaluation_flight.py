@@ -17,7 +17,8 @@ from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
 from lpvkit.evaluation.flight import earth_radius, fly, inputs_from_shard, save_reference
 from lpvkit.evaluation.flight_metrics import compare_flights
 from lpvkit.reduction.lpv_model import AffineLPV
-from lpvkit.reduction.dnn import DNNSchedulingMap, features
+from lpvkit.reduction.dnn.forward import features
+from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.simulation.runner import run_descent
 from lpvkit.systems import gprv

@@ -33,7 +33,7 @@ def test_the_closure_follows_module_level_function_level_and_relative_imports():
     closure = provenance.import_closure("lpvkit.reduction.cli")
     # module level, function level, lazy exports (lpvkit.reduction.PCAReducer) and module names in strings
     assert {"lpvkit.reduction.cli", "lpvkit.reduction.pca", "lpvkit.regions.scheduling_regions", "lpvkit.data.pi"} <= closure
-    assert "lpvkit.reduction.dnn.estimator" in closure  # scheduling_map.MAP_MODULES: a saved DNN map is loaded by name
+    assert "lpvkit.reduction.dnn.scheduling_map" in closure  # scheduling_map.MAP_MODULES: a saved DNN map is loaded by name
     assert {"lpvkit", "lpvkit.reduction", "lpvkit.regions"} <= closure  # the packages' __init__ run too
     assert not any(m.startswith(("lpvkit.plots", "lpvkit.tracking")) for m in closure)
     tracking = provenance.import_closure("lpvkit.tracking.cli")
@@ -113,5 +113,5 @@ ALLOWED_CYCLE_MODULES = {"lpvkit.systems.base", "lpvkit.embedding.embedding", "l
 
 
 def test_no_import_cycle_in_src_but_the_embedding_entry_point():
-    """dnn ↔ dnn_train, systems.base ↔ codegen, systems.base ↔ validation and systems ↔ gprv were cycles once."""
+    """dnn ↔ dnn_train (now dnn.estimator and dnn.engine), systems.base ↔ codegen, systems.base ↔ validation and systems ↔ gprv were cycles once."""
     assert [c for c in import_cycles() if not set(c) <= ALLOWED_CYCLE_MODULES] == []

@@ -15,25 +15,16 @@ import pytest
 import scipy.io
 import torch
 
+from dnn_reference import ReferenceNetwork, train_reference
 from lpvkit.reduction import PCAReducer, load_model, save_model
-from lpvkit.reduction.dnn.estimator import (
-    PROTOCOLS,
-    DNNReducer,
-    DNNSchedulingMap,
-    cell_seed,
-    features,
-    fit_many,
-    from_dnn,
-    resolve_protocol,
-)
 from lpvkit.reduction.dnn.cli import parse_cell, register
-from lpvkit.reduction.dnn.engine import (
-    ModelSpec,
-    ReferenceNetwork,
-    holdout_split,
-    train_reference,
-    train_stack,
-)
+from lpvkit.reduction.dnn.engine import train_stack
+from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many, from_dnn
+from lpvkit.reduction.dnn.forward import features
+from lpvkit.reduction.dnn.protocol import PROTOCOLS, cell_seed, resolve_protocol
+from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
+from lpvkit.reduction.dnn.training_data import holdout_split
+from lpvkit.reduction.dnn.weights import ModelSpec
 from lpvkit.systems import gprv
 
 TINY = {"hidden": (16, 16), "batch_size": 64, "lr": 3e-3}
@@ -307,7 +298,7 @@ def test_saved_model_schedules_without_torch(gprv_embedding, gprv_data, tmp_path
 
         sys.meta_path.insert(0, NoTorch())
         import numpy as np
-        import lpvkit.reduction.dnn.estimator
+        import lpvkit.reduction.dnn.scheduling_map
         from lpvkit.reduction import load_model
         X = np.load({str(tmp_path / "X.npy")!r})
         theta = load_model({str(tmp_path)!r}).schedule(X[:, :12], X[:, 12:])

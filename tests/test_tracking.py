@@ -23,7 +23,7 @@ import lpvkit
 from lpvkit.reduction import load_model
 from lpvkit.io import read_json
 from lpvkit.evaluation.summary import cell_row, summary_rows, to_csv
-from lpvkit.reduction.dnn import DNNSchedulingMap
+from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
 from lpvkit.tracking.cell import active_cell_runs, log_cell
 from lpvkit.tracking.compare import INTEGER_COLUMNS, comparison
 from lpvkit.tracking.dataset import dataset_record
@@ -334,6 +334,6 @@ def test_torch_encoder_equals_dnn_scheduling_map(angles):
     module = SchedulingEncoder(smap)
     assert check_encoder(module, smap, rows) < 1e-12
     with torch.no_grad():
-        module.out.bias += 1e-3
+        module.out_bias += 1e-3
     with pytest.raises(ValueError, match="differs from the NumPy DNN map"):
         check_encoder(module, smap, rows)

@@ -216,7 +216,7 @@ properties:
     properties:
       protocol:
         type: string
-        description: "protocol preset of the plain dnn cells (paper: the paper's; the others, lpvkit.reduction.dnn_protocol.PROTOCOLS, are measured against it)"
+        description: "protocol preset of the plain dnn cells (paper: the paper's; the others, lpvkit.reduction.dnn.protocol.PROTOCOLS, are measured against it)"
         default: "paper"
       settings:
         type: object

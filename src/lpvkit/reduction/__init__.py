@@ -28,7 +28,7 @@ _EXPORTS = {
     "refit_least_squares": "lpv_model",
     "scheduling_map_from_arrays": "scheduling_map",
     "DNNReducer": "dnn.estimator",
-    "DNNSchedulingMap": "dnn.estimator",
+    "DNNSchedulingMap": "dnn.scheduling_map",
     "from_dnn": "dnn.estimator",
     "DNNProtocol": "dnn.protocol",
     "PROTOCOLS": "dnn.protocol",

@@ -1,10 +1,10 @@
 """The DNN scheduling map ψ̂ as a torch module, rebuilt from the NumPy weights a cell's model.npz holds.
 
-`DNNSchedulingMap` (lpvkit.reduction.dnn) evaluates the encoder in NumPy so that evaluating a model
-needs no torch. MLflow's pytorch flavour wants a `torch.nn.Module`: `SchedulingEncoder` is the same
-computation in float64 torch, from raw rows [x u] (system state order, then inputs) to θ̂:
-features φ (angle columns replaced by their sines, then cosines), N_in, tanh hidden layers, output
-layer plus linear bypass. `check_encoder` verifies it against the NumPy map before it is logged.
+`DNNSchedulingMap` (lpvkit.reduction.dnn.scheduling_map) evaluates the encoder in NumPy so that
+evaluating a model needs no torch. MLflow's pytorch flavour wants a `torch.nn.Module`:
+`SchedulingEncoder` is the same computation in float64 torch, from raw rows [x u] (system state order,
+then inputs) to θ̂, built on the torch forward pass of `lpvkit.reduction.dnn.forward` (one network as
+a stack of one). `check_encoder` verifies it against the NumPy map before it is logged.
 """
 
 from __future__ import annotations
@@ -13,55 +13,56 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from lpvkit.reduction.dnn.estimator import DNNSchedulingMap
+from lpvkit.reduction.dnn.forward import feature_columns, normalize, readout_weight, torch_encode, torch_features
+from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
 
 TOLERANCE = 1e-6
 
 
-def _tensor(values: NDArray) -> torch.Tensor:
-    """A float64 tensor copy of an array."""
-    return torch.tensor(np.asarray(values, dtype=np.float64), dtype=torch.float64)
-
-
-def _linear(weight: NDArray, bias: NDArray | None) -> torch.nn.Linear:
-    """A float64 Linear layer computing h @ weight + bias (lpvkit stores weights as (in, out))."""
-    layer = torch.nn.Linear(weight.shape[0], weight.shape[1], bias=bias is not None, dtype=torch.float64)
-    with torch.no_grad():
-        layer.weight.copy_(_tensor(weight).T)
-        if bias is not None:
-            layer.bias.copy_(_tensor(bias))
-    return layer
+def _stacked(values: NDArray, rows: bool = True) -> torch.nn.Parameter:
+    """A float64 parameter of one network in the stacked layout: a matrix as (1, a, b), a bias as (1, 1, b)."""
+    array = np.asarray(values, dtype=np.float64)
+    shape = (1, *array.shape) if rows else (1, 1, array.size)
+    return torch.nn.Parameter(torch.tensor(array.reshape(shape), dtype=torch.float64), requires_grad=False)
 
 
 class SchedulingEncoder(torch.nn.Module):
-    """θ̂ = ψ̂([x u]) (N, n) from rows [x u] (N, n_x + n_u), float64, equal to `DNNSchedulingMap`."""
+    """θ̂ = ψ̂([x u]) (N, n) from rows [x u] (N, n_x + n_u), float64, equal to `DNNSchedulingMap`.
+
+    Parameters
+    ----------
+    scheduling_map : DNNSchedulingMap
+        The map whose arrays the module copies.
+    """
 
     def __init__(self, scheduling_map: DNNSchedulingMap) -> None:
-        """Copy the map's arrays into buffers and layers."""
+        """Copy the map's arrays into buffers and parameters."""
         super().__init__()
-        angles = np.asarray(scheduling_map.angle_columns, dtype=np.int64)
-        rest = np.setdiff1d(np.arange(scheduling_map.n_inputs), angles)
-        first = angles.min() if angles.size else scheduling_map.n_inputs
-        self.register_buffer("angles", torch.from_numpy(angles))
-        self.register_buffer("head", torch.from_numpy(rest[rest < first].astype(np.int64)))
-        self.register_buffer("tail", torch.from_numpy(rest[rest > first].astype(np.int64)))
-        self.register_buffer("center", _tensor(scheduling_map.input_center))
-        self.register_buffer("scale", _tensor(scheduling_map.input_scale))
-        self.hidden = torch.nn.ModuleList(
-            _linear(W, b) for W, b in zip(scheduling_map.hidden_weights, scheduling_map.hidden_biases)
-        )
-        self.out = _linear(scheduling_map.out_weight, scheduling_map.out_bias)
-        self.bypass = _linear(scheduling_map.bypass_weight, None)
+        head, angles, tail = feature_columns(scheduling_map.n_inputs, scheduling_map.angle_columns)
+        for name, columns in (("head", head), ("angles", angles), ("tail", tail)):
+            self.register_buffer(name, torch.from_numpy(columns.astype(np.int64)))
+        self.register_buffer("center", torch.tensor(scheduling_map.input_center, dtype=torch.float64))
+        self.register_buffer("scale", torch.tensor(scheduling_map.input_scale, dtype=torch.float64))
+        self.hidden_weights = torch.nn.ParameterList(_stacked(W) for W in scheduling_map.hidden_weights)
+        self.hidden_biases = torch.nn.ParameterList(_stacked(b, rows=False) for b in scheduling_map.hidden_biases)
+        self.readout = _stacked(readout_weight(scheduling_map.out_weight, scheduling_map.bypass_weight))
+        self.out_bias = _stacked(scheduling_map.out_bias, rows=False)
 
     def forward(self, rows: torch.Tensor) -> torch.Tensor:
-        """θ̂ for rows [x u]."""
-        angles = rows[:, self.angles]
-        z = torch.cat([rows[:, self.head], torch.sin(angles), torch.cos(angles), rows[:, self.tail]], dim=1)
-        z = (z - self.center) * self.scale
-        h = z
-        for layer in self.hidden:
-            h = torch.tanh(layer(h))
-        return self.out(h) + self.bypass(z)
+        """Return θ̂ for rows [x u].
+
+        Parameters
+        ----------
+        rows : torch.Tensor, shape (N, n_x + n_u)
+            Rows [x u], float64, in the system's units.
+
+        Returns
+        -------
+        torch.Tensor, shape (N, n)
+            θ̂.
+        """
+        z = normalize(torch_features(rows, self.head, self.angles, self.tail), self.center, self.scale)
+        return torch_encode(z.unsqueeze(0), list(self.hidden_weights), list(self.hidden_biases), self.readout, self.out_bias)[0]
 
 
 def encoder_output(module: torch.nn.Module, rows: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -4,10 +4,10 @@ One invocation trains any set of cells; cells that share a protocol train togeth
 network (one process, `--threads` cores), and each cell's result does not depend on its companions:
 its seed comes from (--seed, normalization, n) and the held-out descents from --seed, so
 ``--cells dnn/minmax/n3`` alone rebuilds that cell (equal to float32 round-off; bitwise on the same
-machine and thread split, see dnn_train).
+machine and thread split, see `engine`).
 
 Cell names are ``{method}/{norm}/n{n}``: method ``dnn`` trains with --protocol (default: the paper's),
-``dnn-{preset}`` with that preset of lpvkit.reduction.dnn.PROTOCOLS (``dnn-fast``, ``dnn-paper-pca``,
+``dnn-{preset}`` with that preset of `protocol.PROTOCOLS` (``dnn-fast``, ``dnn-paper-pca``,
 ``dnn-paper-es``, ``dnn-fast-pca``, ``dnn-fast-es``), so protocol variants live beside the paper cells.
 Each cell folder ``{out}/{method}/{norm}/n{n}/`` receives, in this order, ``request.json`` (what shaped
 the cell), ``training.json`` (per-epoch
@@ -22,7 +22,7 @@ sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one
 result into the sweep (``--cells dnn/minmax/n3 --from-stack results/dnn-stack``), which trains the cell
 alone when the stack holds no matching result for it, as when the cell is rerun on its own. Each
 stacked result carries ``request.json`` (protocol, seeds, data files, code version) and is taken only
-if it matches; the numbers agree either way, only the wall time differs.
+if it matches (`stack`); the numbers agree either way, only the wall time differs.
 """
 
 from __future__ import annotations
@@ -47,13 +47,13 @@ from lpvkit.reduction import NORMALIZATION_KINDS
 
 from ..cli import REGION_METHODS
 from .protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
+from .stack import REQUEST_JSON, cell_request, take_from_stack, write_manifest
 
 if TYPE_CHECKING:
     from .estimator import DNNReducer
 
 
 DESCENT_COLUMNS = ("descent_id", "descent")
-REQUEST_JSON = "request.json"
 PROGRESS_SECONDS = 30.0  # between progress lines of a long training
 DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], NORMALIZATION_KINDS, range(1, 11)))
 
@@ -217,62 +217,6 @@ def region_pool(workers: int) -> ProcessPoolExecutor | nullcontext:
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-def file_identity(path: str | Path | None) -> list[Any] | None:
-    """(absolute path, size, mtime in ns) of an input file: changes whenever the file is rewritten."""
-    if path is None:
-        return None
-    stat = os.stat(path)
-    return [str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns]
-
-
-def cell_request(cell: str, protocol: DNNProtocol, args: argparse.Namespace, system: Any) -> dict[str, Any]:
-    """Everything that shapes a trained cell: a stacked result is reused for a cell only if this matches."""
-    from lpvkit import __version__
-
-    return jsonable(
-        {
-            "cell": cell,
-            "protocol": protocol.to_dict(),
-            "seed": args.seed,
-            "system": system.name,
-            "parameter_hash": system.parameter_hash,
-            "route": args.route,
-            "max_rows": args.max_rows,
-            "regions": sorted(args.regions),
-            "vertices": bool(args.vertices),
-            "region_seed": args.region_seed,
-            "train": file_identity(args.train),
-            "validation": file_identity(args.validation),
-            "lpvkit": __version__,
-        }
-    )
-
-
-def take_from_stack(entry: Path, folder: Path, request: dict[str, Any]) -> bool:
-    """Move a complete cell trained in a stack (``entry``) into its sweep folder if it was trained for ``request``.
-
-    The entry is used once: its files are moved (os.replace, then touched so they are newer than the
-    stack's manifest), cell.json last; a later run of the same cell finds no entry and trains it alone.
-    """
-    request_file = entry / REQUEST_JSON
-    if not (entry / CELL_JSON).is_file() or not request_file.is_file():
-        return False
-    if json.loads(request_file.read_text()) != request:
-        return False
-    folder.mkdir(parents=True, exist_ok=True)
-    names = sorted(p.name for p in entry.iterdir() if p.is_file() and p.name != CELL_JSON) + [CELL_JSON]
-    for name in names:
-        target = folder / name
-        os.replace(entry / name, target)
-        os.utime(target)
-    for emptied in (entry, entry.parent, entry.parent.parent):  # {method}/{norm}/n{n}: drop emptied folders
-        try:
-            emptied.rmdir()
-        except OSError:
-            break
-    return True
-
-
 def train_dnn(args: argparse.Namespace) -> int:
     """Train the requested cells (stacked per protocol) and write their folders."""
     from lpvkit.systems import get_system
@@ -299,8 +243,7 @@ def train_dnn(args: argparse.Namespace) -> int:
     if cells:
         train_cells(args, cells, parsed, protocols, requests, system, embedding)
     if args.manifest:
-        with atomic_write(Path(args.manifest), "w") as handle:
-            json.dump({"cells": list(requests), "out": str(out_root), "requests": requests}, handle, indent=1)
+        write_manifest(Path(args.manifest), out_root, requests)
     return 0
 
 

@@ -1,4 +1,10 @@
-"""Batched training of DNN scheduling reducers: several cells in one process as one stacked network.
+"""The DNN training engine (torch): several networks trained in one process as one stacked network.
+
+What it holds: the torch thread and device setup (`resolve_threads`, `resolve_device`,
+`resolve_workers`), the stacked network (`StackedNetwork`) with its hand-written training step
+(`Workspace`, `train_step`), Adam (`FlatAdam`), the CUDA-graph step (`CudaGraphStep`) and the training
+loop (`train_stack`). Initial weights and shuffles come from `weights`, the forward pass of the
+monitor losses from `forward`; it imports nothing of the estimator.
 
 M networks (cells) train together on the same rows, each with its own weights, its own seeded
 shuffling (so its own batches) and its own Adam state. Parameters are stacked along a leading model
@@ -8,16 +14,15 @@ bias) and zero decoder rows. Those stay exactly zero: their gradients are zero (
 on both sides) and the ℓ2 term 2λW of a zero weight is zero, so a padded cell computes the same
 function as the cell trained alone.
 
-The forward and backward passes are written out by hand (no autograd graph): each step is about 40
-kernels writing into preallocated buffers, which keeps the host overhead small. On CPU the models are
-dealt to one sub-stack per thread, trained concurrently in Python threads (see `train_stack`). On CUDA
-the whole full-batch step, Adam included, is captured once as a CUDA graph and replayed (`CudaGraphStep`;
-untested here, as no GPU was at hand: it falls back to eager steps if the capture raises).
-`train_reference` is the textbook alternative (one torch.nn model, autograd, torch.optim.Adam, the ℓ2
-penalty added to the loss), used as the baseline of the benchmark and to check the hand-written
-gradients in the tests. Adam is PyTorch's fused kernel (`FlatAdam`) on four flat tensors (encoder
-weights, encoder biases, decoder weight, decoder bias) with weight_decay = 2λ on the weight groups,
-which is exactly the gradient of λ·Σ‖W‖² added to the loss (classic L2, not AdamW).
+The training step's forward and backward passes are written out by hand (no autograd graph): each step
+is about 40 kernels writing into preallocated buffers, which keeps the host overhead small. On CPU the
+models are dealt to one sub-stack per thread, trained concurrently in Python threads (see
+`train_stack`). On CUDA the whole full-batch step, Adam included, is captured once as a CUDA graph and
+replayed (`CudaGraphStep`; it falls back to eager steps if the capture raises). The tests check the
+hand-written gradients against a textbook autograd trainer (tests/dnn_reference.py). Adam is
+PyTorch's fused kernel (`FlatAdam`) on four flat tensors (encoder weights, encoder biases, decoder
+weight, decoder bias) with weight_decay = 2λ on the weight groups, which is exactly the gradient of
+λ·Σ‖W‖² added to the loss (classic L2, not AdamW).
 
 Deterministic on CPU for a fixed thread count: initial weights and shuffles come from NumPy generators
 seeded per model, and no reduction depends on timing.
@@ -29,14 +34,15 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
+from .forward import torch_decode, torch_encode
 from .protocol import DNNProtocol
+from .weights import ModelSpec, TrainedWeights, initial_weights, shuffle_generator
 
 _tanh_backward = torch.ops.aten.tanh_backward.grad_input
 
@@ -67,60 +73,6 @@ def train_flop_per_sample(n_features: int, hidden: Sequence[int], n: int, n_out:
     widths = [n_features, *hidden]
     macs = sum(a * b for a, b in zip(widths[:-1], widths[1:])) + (widths[-1] + n_features) * n + n * n_out
     return 6 * macs
-
-
-@dataclass
-class TrainedWeights:
-    """One trained network in normalized coordinates, float64 (what the trainer hands back per model)."""
-
-    hidden_weights: list[NDArray[np.float64]]
-    hidden_biases: list[NDArray[np.float64]]
-    out_weight: NDArray[np.float64]
-    out_bias: NDArray[np.float64]
-    bypass_weight: NDArray[np.float64]
-    decoder_weight: NDArray[np.float64]
-    decoder_bias: NDArray[np.float64]
-    history: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    info: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass
-class ModelSpec:
-    """One network of a stack: its n_θ̂, which data table (normalization) it reads, its seed and init."""
-
-    n: int
-    table: int
-    seed: int
-    init: dict[str, NDArray[np.float64]] | None = None
-
-
-def glorot(rng: np.random.Generator, fan_in: int, fan_out: int) -> NDArray[np.float64]:
-    """Return a Glorot-uniform (fan_in, fan_out) weight matrix."""
-    limit = np.sqrt(6.0 / (fan_in + fan_out))
-    return rng.uniform(-limit, limit, (fan_in, fan_out))
-
-
-def initial_weights(
-    spec: ModelSpec, n_features: int, hidden: Sequence[int], n_out: int
-) -> dict[str, NDArray[np.float64]]:
-    """Return one network's initial weights (unpadded): Glorot weights, zero biases, or spec.init's overrides."""
-    rng = np.random.default_rng(np.random.SeedSequence(spec.seed).spawn(2)[0])
-    widths = [n_features, *hidden]
-    weights: dict[str, NDArray[np.float64]] = {}
-    for k, (a, b) in enumerate(zip(widths[:-1], widths[1:])):
-        weights[f"W{k}"], weights[f"b{k}"] = glorot(rng, a, b), np.zeros(b)
-    weights["W_out"] = glorot(rng, widths[-1], spec.n)
-    weights["W_bypass"] = glorot(rng, n_features, spec.n)
-    weights["b_out"] = np.zeros(spec.n)
-    weights["W_dec"] = glorot(rng, spec.n, n_out)
-    weights["b_dec"] = np.zeros(n_out)
-    weights.update(spec.init or {})
-    return weights
-
-
-def shuffle_generator(seed: int) -> np.random.Generator:
-    """Return the generator of a model's per-epoch shuffles (independent of its initial weights)."""
-    return np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
 
 
 class StackedNetwork:
@@ -202,11 +154,9 @@ class StackedNetwork:
     @torch.no_grad()
     def forward(self, Z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Return (θ̂ (M, b, n_max), Γ̄̂ (M, b, P)) for normalized features Z (M, b, F), allocating freely."""
-        h = Z
-        for k in range(self.L):
-            h = torch.tanh(torch.baddbmm(self.p[f"b{k}"], h, self.p[f"W{k}"]))
-        theta = torch.baddbmm(self.p["b_out"], torch.cat([h, Z], dim=2), self.p["W_aug"])
-        return theta, torch.baddbmm(self.p["b_dec"], theta, self.p["W_dec"])
+        p = self.p
+        theta = torch_encode(Z, [p[f"W{k}"] for k in range(self.L)], [p[f"b{k}"] for k in range(self.L)], p["W_aug"], p["b_out"])
+        return theta, torch_decode(theta, p["W_dec"], p["b_dec"])
 
     @torch.no_grad()
     def losses(self, Z: torch.Tensor, Y: torch.Tensor, chunk: int) -> torch.Tensor:
@@ -603,120 +553,3 @@ def _train_stack(
             )
         )
     return results
-
-
-def holdout_split(groups: ArrayLike, fraction: float, seed: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray]:
-    """Return (fit rows, held-out rows, held-out group ids): whole descents, round(fraction·#descents) ≥ 1 held out."""
-    groups = np.asarray(groups)
-    ids = np.unique(groups)
-    if ids.size < 2:
-        raise ValueError(f"early stopping holds out whole descents: need at least 2 descent ids, got {ids.size}")
-    count = min(max(int(round(fraction * ids.size)), 1), ids.size - 1)
-    held = np.sort(np.random.default_rng(np.random.SeedSequence([int(seed), 1])).choice(ids, count, replace=False))
-    mask = np.isin(groups, held)
-    return np.flatnonzero(~mask), np.flatnonzero(mask), held
-
-
-def monitor_rows(n_rows: int, cap: int, seed: int, stream: int) -> NDArray[np.int64]:
-    """Return a sorted seeded subsample of at most `cap` row indices (all rows when fewer)."""
-    if n_rows <= cap:
-        return np.arange(n_rows)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 2, int(stream)]))
-    return np.sort(rng.choice(n_rows, cap, replace=False))
-
-
-def pca_init(Z: NDArray[np.float64], Y: NDArray[np.float64], n: int, hidden_last: int) -> dict[str, NDArray[np.float64]]:
-    """Return PCA-start weights: decoder = U_sᵀ and mean of Γ̄, bypass = least squares of the scores on Z, W_out = 0."""
-    mean = Y.mean(axis=0)
-    centered = Y - mean
-    _, vecs = np.linalg.eigh(centered.T @ centered)
-    U = vecs[:, ::-1][:, :n]
-    U = U * np.where(U[np.argmax(np.abs(U), axis=0), np.arange(n)] < 0, -1.0, 1.0)
-    scores = centered @ U
-    Z1 = np.hstack([Z, np.ones((Z.shape[0], 1))])
-    coef, *_ = np.linalg.lstsq(Z1, scores, rcond=None)
-    return {
-        "W_out": np.zeros((hidden_last, n)),
-        "W_bypass": coef[:-1],
-        "b_out": coef[-1],
-        "W_dec": U.T.copy(),
-        "b_dec": mean,
-    }
-
-
-class ReferenceNetwork(torch.nn.Module):
-    """The textbook single network (torch.nn layers, autograd): the baseline the stacked trainer must match."""
-
-    def __init__(self, weights: dict[str, NDArray[np.float64]], hidden: Sequence[int], dtype: torch.dtype = torch.float32) -> None:
-        """Build the layers from unpadded weights (as `initial_weights` returns them)."""
-        super().__init__()
-        as_param = lambda a: torch.nn.Parameter(torch.as_tensor(np.asarray(a), dtype=dtype).clone())  # noqa: E731
-        self.weights = torch.nn.ParameterList([as_param(weights[f"W{k}"]) for k in range(len(hidden))])
-        self.biases = torch.nn.ParameterList([as_param(weights[f"b{k}"]) for k in range(len(hidden))])
-        self.W_out, self.b_out, self.W_bypass = as_param(weights["W_out"]), as_param(weights["b_out"]), as_param(weights["W_bypass"])
-        self.W_dec, self.b_dec = as_param(weights["W_dec"]), as_param(weights["b_dec"])
-
-    def encode(self, Z: torch.Tensor) -> torch.Tensor:
-        """Return θ̂ for normalized features Z."""
-        h = Z
-        for W, b in zip(self.weights, self.biases):
-            h = torch.tanh(h @ W + b)
-        return h @ self.W_out + self.b_out + Z @ self.W_bypass
-
-    def forward(self, Z: torch.Tensor) -> torch.Tensor:
-        """Return the normalized Γ̄̂."""
-        return self.encode(Z) @ self.W_dec + self.b_dec
-
-    def penalty(self) -> torch.Tensor:
-        """Return Σ‖W‖_F² over every weight matrix (not the biases)."""
-        return sum(W.square().sum() for W in [*self.weights, self.W_out, self.W_bypass, self.W_dec])
-
-    def export(self) -> dict[str, NDArray[np.float64]]:
-        """Return the weights as float64 arrays keyed as `initial_weights`."""
-        get = lambda t: t.detach().to(torch.float64).numpy().copy()  # noqa: E731
-        out = {f"W{k}": get(W) for k, W in enumerate(self.weights)}
-        out.update({f"b{k}": get(b) for k, b in enumerate(self.biases)})
-        out.update(W_out=get(self.W_out), b_out=get(self.b_out), W_bypass=get(self.W_bypass), W_dec=get(self.W_dec), b_dec=get(self.b_dec))
-        return out
-
-
-def train_reference(
-    spec: ModelSpec,
-    Z: NDArray[np.float64],
-    Y: NDArray[np.float64],
-    protocol: DNNProtocol,
-    threads: int | None = None,
-    max_steps: int | None = None,
-) -> tuple[dict[str, NDArray[np.float64]], float, int]:
-    """Train one network the textbook way on all rows of (Z, Γ̄); return (weights, seconds, steps).
-
-    Same initial weights and the same per-epoch shuffles as `train_stack` gives the spec; the loss is
-    eq. 11 plus λ·Σ‖W‖² built with autograd, torch.optim.Adam (PyTorch's default implementation) on the
-    module's parameters. Supports the constant and scheduled learning rates; no early stopping.
-    """
-    previous = torch.get_num_threads()
-    torch.set_num_threads(resolve_threads(threads))
-    try:
-        model = ReferenceNetwork(initial_weights(spec, Z.shape[1], protocol.hidden, Y.shape[1]), protocol.hidden)
-        opt = torch.optim.Adam(model.parameters(), lr=protocol.lr, betas=protocol.betas, eps=protocol.eps)
-        Zt, Yt = torch.as_tensor(Z, dtype=torch.float32), torch.as_tensor(Y, dtype=torch.float32)
-        rng = shuffle_generator(spec.seed)
-        N, B = Z.shape[0], protocol.batch_size
-        total = protocol.epochs * -(-N // B)
-        step, start = 0, time.perf_counter()
-        for _ in range(protocol.epochs):
-            perm = torch.from_numpy(rng.permutation(N))
-            for a in range(0, N, B):
-                if max_steps is not None and step >= max_steps:
-                    break
-                for group in opt.param_groups:
-                    group["lr"] = protocol.lr_at(step, total)
-                idx = perm[a : a + B]
-                loss = (model(Zt[idx]) - Yt[idx]).square().sum(dim=1).mean() + protocol.l2 * model.penalty()
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                step += 1
-        return model.export(), time.perf_counter() - start, step
-    finally:
-        torch.set_num_threads(previous)
