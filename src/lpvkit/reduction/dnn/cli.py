@@ -59,7 +59,18 @@ DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], NORMALIZATION_KIND
 
 
 def parse_cell(cell: str) -> tuple[str, str, int]:
-    """Return (method, normalization, n) of a DNN cell name such as "dnn/minmax/n3", or raise ValueError."""
+    """Return (method, normalization, n) of a DNN cell name such as "dnn/minmax/n3", or raise ValueError.
+
+    Parameters
+    ----------
+    cell : str
+        The cell name ``{method}/{norm}/n{n}``, method dnn or dnn-{preset}.
+
+    Returns
+    -------
+    tuple of (str, str, int)
+        The method, the normalization kind and n.
+    """
     key = CellKey.parse(cell)
     if not is_dnn(key.method):
         raise ValueError(f"cell {cell!r} is not a DNN cell: its method must be dnn or dnn-{{preset}}")
@@ -67,7 +78,18 @@ def parse_cell(cell: str) -> tuple[str, str, int]:
 
 
 def parse_settings(items: Sequence[str]) -> dict[str, str]:
-    """Return the --set KEY=VALUE protocol overrides as a dict."""
+    """Return the --set KEY=VALUE protocol overrides as a dict.
+
+    Parameters
+    ----------
+    items : sequence of str
+        The KEY=VALUE strings.
+
+    Returns
+    -------
+    dict of str to str
+        Setting to (unconverted) value.
+    """
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -80,7 +102,19 @@ def parse_settings(items: Sequence[str]) -> dict[str, str]:
 def read_pi_table(path: str | Path, columns: Sequence[str], optional: Sequence[Sequence[str]] = ()) -> dict[str, np.ndarray]:
     """Read the named columns of a Π Parquet table, naming any that are missing.
 
-    Each entry of `optional` lists alternative names of one more column; the first present is read.
+    Parameters
+    ----------
+    path : str or Path
+        The Parquet file.
+    columns : sequence of str
+        Columns that must be present.
+    optional : sequence of sequence of str, default ()
+        Each entry lists alternative names of one more column; the first present is read.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Column name to values.
     """
     import pyarrow.parquet as pq
 
@@ -104,7 +138,28 @@ def read_pi_table(path: str | Path, columns: Sequence[str], optional: Sequence[S
 
 
 def load_split(path: str | Path, system: Any, names: Sequence[str], need_descent: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Return ([x u] rows, Γ rows, descent ids or None) of one Π table (descent column `descent_id` or `descent`)."""
+    """Return the [x u] rows, Γ rows and descent ids of one Π table (descent column `descent_id` or `descent`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The Π table.
+    system : System
+        The system (its state and input names).
+    names : sequence of str
+        The Γ entries to read.
+    need_descent : bool
+        Whether to read the descent ids.
+
+    Returns
+    -------
+    X : ndarray, shape (N, n_x + n_u)
+        Rows [x u] in the system's units.
+    Gamma : ndarray, shape (N, n_Π)
+        Γ.
+    descent : ndarray or None
+        Descent id of every row, if asked for.
+    """
     signals = [*system.state_names, *system.input_names]
     data = read_pi_table(path, signals + list(names), [DESCENT_COLUMNS] if need_descent else [])
     X = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in signals])
@@ -114,12 +169,38 @@ def load_split(path: str | Path, system: Any, names: Sequence[str], need_descent
 
 
 def angle_columns(system: Any) -> tuple[int, ...]:
-    """Return the state columns given to the network as sin/cos: the states measured in rad (not rad/s)."""
+    """Return the state columns given to the network as sin/cos: the states measured in rad (not rad/s).
+
+    Parameters
+    ----------
+    system : System
+        The system (its states and their units).
+
+    Returns
+    -------
+    tuple of int
+        The columns.
+    """
     return tuple(i for i, s in enumerate(system.states) if s.unit == "rad")
 
 
 def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
-    """Return all row indices, or a sorted seeded subsample of `cap` of them."""
+    """Return all row indices, or a sorted seeded subsample of `cap` of them.
+
+    Parameters
+    ----------
+    n_rows : int
+        Number of rows.
+    cap : int or None
+        Largest subsample (None: all rows).
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    ndarray of int
+        Row indices, sorted.
+    """
     if cap is None or cap >= n_rows:
         return np.arange(n_rows)
     return np.sort(np.random.default_rng(np.random.SeedSequence([int(seed), 3])).choice(n_rows, cap, replace=False))
@@ -128,7 +209,26 @@ def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
 def training_record(
     cell: str, reducer: DNNReducer, data: dict[str, Any], final: dict[str, float], arguments: dict[str, Any]
 ) -> dict[str, Any]:
-    """Return the content of a cell's training.json."""
+    """Return the content of a cell's training.json.
+
+    Parameters
+    ----------
+    cell : str
+        The cell name.
+    reducer : DNNReducer
+        The fitted reducer.
+    data : dict
+        Data files, row counts and read time (s).
+    final : dict of str to float
+        Final train and validation losses.
+    arguments : dict
+        The command's arguments.
+
+    Returns
+    -------
+    dict
+        JSON-ready record.
+    """
     import torch
 
     from lpvkit import __version__
@@ -178,7 +278,36 @@ def cell_summary(
     cell: str, system: Any, embedding: Any, reducer: DNNReducer, n_train: int, n_validation: int, final: dict[str, float],
     regions: dict[str, Any], note: str, region_seconds: float,
 ) -> dict[str, Any]:
-    """The content of a DNN cell's cell.json, with the same fields reduce-pca writes."""
+    """The content of a DNN cell's cell.json, with the same fields reduce-pca writes.
+
+    Parameters
+    ----------
+    cell : str
+        The cell name.
+    system : System
+        The system.
+    embedding : Embedding
+        Its embedding.
+    reducer : DNNReducer
+        The fitted reducer.
+    n_train : int
+        Training rows.
+    n_validation : int
+        Validation rows.
+    final : dict of str to float
+        Final losses.
+    regions : dict
+        Volume and conservatism per box.
+    note : str
+        Conservatism note of the regions.
+    region_seconds : float
+        Time spent on the regions (s).
+
+    Returns
+    -------
+    dict
+        JSON-ready summary.
+    """
     method, norm, n = parse_cell(cell)
     info = reducer.training_info_
     return jsonable(
@@ -218,7 +347,18 @@ def region_pool(workers: int) -> ProcessPoolExecutor | nullcontext:
 
 
 def train_dnn(args: argparse.Namespace) -> int:
-    """Train the requested cells (stacked per protocol) and write their folders."""
+    """Train the requested cells (stacked per protocol) and write their folders.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``train-dnn`` arguments (see `register`).
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     from lpvkit.systems import get_system
 
     cells = list(dict.fromkeys(args.cells or DEFAULT_CELLS))
@@ -355,7 +495,13 @@ def train_cells(
 
 
 def register(subparsers) -> None:
-    """Add ``train-dnn`` to the lpvkit command line."""
+    """Add ``train-dnn`` to the lpvkit command line.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``lpvkit`` subcommand registry.
+    """
     parser = subparsers.add_parser("train-dnn", help="train DNN scheduling-reduction cells and write their model folders")
     parser.add_argument("--train", "--pi-train", dest="train", default="results/data/pi_train.parquet", help="training Π table (Parquet)")
     parser.add_argument(

@@ -48,7 +48,18 @@ _tanh_backward = torch.ops.aten.tanh_backward.grad_input
 
 
 def resolve_threads(threads: int | None = None) -> int:
-    """Return the torch thread count: `threads`, else $OMP_NUM_THREADS, else torch's current setting."""
+    """Return the torch thread count: `threads`, else $OMP_NUM_THREADS, else torch's current setting.
+
+    Parameters
+    ----------
+    threads : int, optional
+        Threads asked for (>= 1).
+
+    Returns
+    -------
+    int
+        The thread count.
+    """
     if threads is None:
         env = os.environ.get("OMP_NUM_THREADS", "").strip()
         threads = int(env) if env.isdigit() and int(env) > 0 else torch.get_num_threads()
@@ -58,7 +69,18 @@ def resolve_threads(threads: int | None = None) -> int:
 
 
 def resolve_device(device: str | torch.device = "auto") -> torch.device:
-    """Return the torch device: "auto" picks CUDA when present, else the CPU."""
+    """Return the torch device: "auto" picks CUDA when present, else the CPU.
+
+    Parameters
+    ----------
+    device : str or torch.device, default "auto"
+        "auto", "cpu", "cuda", "cuda:1", ...
+
+    Returns
+    -------
+    torch.device
+        The device.
+    """
     if str(device) == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(device)
@@ -69,6 +91,22 @@ def train_flop_per_sample(n_features: int, hidden: Sequence[int], n: int, n_out:
 
     2 FLOP per multiply-add forward and twice that backward (input and weight gradients), the usual
     3× rule; biases, tanh and Adam are not counted (they are what separates a run from the roofline).
+
+    Parameters
+    ----------
+    n_features : int
+        Input features.
+    hidden : sequence of int
+        Hidden layer widths.
+    n : int
+        n_θ̂.
+    n_out : int
+        Decoded entries n_Π.
+
+    Returns
+    -------
+    int
+        FLOP per training sample.
     """
     widths = [n_features, *hidden]
     macs = sum(a * b for a, b in zip(widths[:-1], widths[1:])) + (widths[-1] + n_features) * n + n * n_out
@@ -76,7 +114,23 @@ def train_flop_per_sample(n_features: int, hidden: Sequence[int], n: int, n_out:
 
 
 class StackedNetwork:
-    """M networks with parameters stacked on a model axis, views into four flat tensors (Adam's groups)."""
+    """M networks with parameters stacked on a model axis, views into four flat tensors (Adam's groups).
+
+    Parameters
+    ----------
+    specs : sequence of ModelSpec
+        The M networks (their n, seeds and initial-weight overrides).
+    n_features : int
+        Input features F.
+    hidden : sequence of int
+        Hidden layer widths (shared by the stack).
+    n_out : int
+        Decoded entries P = n_Π.
+    device : torch.device
+        Where the parameters live.
+    dtype : torch.dtype, default torch.float32
+        Parameter dtype.
+    """
 
     def __init__(
         self,
@@ -119,7 +173,15 @@ class StackedNetwork:
             self.load(m, initial_weights(spec, n_features, self.hidden, n_out))
 
     def load(self, m: int, w: dict[str, NDArray[np.float64]]) -> None:
-        """Copy one model's unpadded weights into slot m (zeros beyond its n)."""
+        """Copy one model's unpadded weights into slot m (zeros beyond its n).
+
+        Parameters
+        ----------
+        m : int
+            The slot.
+        w : dict of str to ndarray
+            The weights, keyed as `weights.initial_weights`.
+        """
         n = self.n[m]
         with torch.no_grad():
             for k in range(self.L):
@@ -135,7 +197,20 @@ class StackedNetwork:
             self.p["b_dec"][m, 0].copy_(torch.as_tensor(w["b_dec"]))
 
     def export(self, m: int, params: dict[str, torch.Tensor] | None = None) -> dict[str, NDArray[np.float64]]:
-        """Return model m's unpadded weights as float64 arrays (from `params`, default the live ones)."""
+        """Return model m's unpadded weights as float64 arrays.
+
+        Parameters
+        ----------
+        m : int
+            The slot.
+        params : dict of str to torch.Tensor, optional
+            Stacked parameters to read (a `snapshot`); default the live ones.
+
+        Returns
+        -------
+        dict of str to ndarray
+            The weights, keyed as `weights.initial_weights`.
+        """
         p = self.p if params is None else params
         n = self.n[m]
         get = lambda name: p[name][m].detach().to("cpu", torch.float64).numpy()  # noqa: E731
@@ -148,19 +223,53 @@ class StackedNetwork:
         return out
 
     def snapshot(self) -> dict[str, torch.Tensor]:
-        """Return a copy of all stacked parameters."""
+        """Return a copy of all stacked parameters.
+
+        Returns
+        -------
+        dict of str to torch.Tensor
+            Parameter name to a detached clone.
+        """
         return {k: v.detach().clone() for k, v in self.p.items()}
 
     @torch.no_grad()
     def forward(self, Z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Return (θ̂ (M, b, n_max), Γ̄̂ (M, b, P)) for normalized features Z (M, b, F), allocating freely."""
+        """Return θ̂ and Γ̄̂ of every model (`forward.torch_encode`, `forward.torch_decode`), allocating freely.
+
+        Parameters
+        ----------
+        Z : torch.Tensor, shape (M, b, F)
+            Normalized features of each model's rows.
+
+        Returns
+        -------
+        theta : torch.Tensor, shape (M, b, n_max)
+            θ̂ (zero beyond each model's n).
+        gamma : torch.Tensor, shape (M, b, P)
+            Γ̄̂.
+        """
         p = self.p
         theta = torch_encode(Z, [p[f"W{k}"] for k in range(self.L)], [p[f"b{k}"] for k in range(self.L)], p["W_aug"], p["b_out"])
         return theta, torch_decode(theta, p["W_dec"], p["b_dec"])
 
     @torch.no_grad()
     def losses(self, Z: torch.Tensor, Y: torch.Tensor, chunk: int) -> torch.Tensor:
-        """Return each model's eq.-11 loss mean_rows ‖Γ̄̂ - Γ̄‖² on (M, N, ·) data, in row chunks."""
+        """Return each model's eq.-11 loss mean_rows ‖Γ̄̂ - Γ̄‖², in row chunks.
+
+        Parameters
+        ----------
+        Z : torch.Tensor, shape (M, N, F)
+            Normalized features.
+        Y : torch.Tensor, shape (M, N, P)
+            Normalized targets Γ̄.
+        chunk : int
+            Rows per forward pass.
+
+        Returns
+        -------
+        torch.Tensor, shape (M,)
+            The losses, float64.
+        """
         total = torch.zeros(self.M, device=Z.device, dtype=torch.float64)
         for a in range(0, Z.shape[1], chunk):
             _, out = self.forward(Z[:, a : a + chunk])
@@ -176,6 +285,13 @@ class FlatAdam:
     biases. Calling the kernel directly instead of through torch.optim keeps the interpreter (and the
     GIL the worker threads share) out of the way: about 5 calls per step instead of a few hundred
     Python lines. On CUDA the learning rates and steps are device tensors, so a CUDA graph can replay it.
+
+    Parameters
+    ----------
+    net : StackedNetwork
+        The stack whose flat groups it updates.
+    protocol : DNNProtocol
+        lr, betas, eps and l2.
     """
 
     def __init__(self, net: StackedNetwork, protocol: DNNProtocol) -> None:
@@ -220,7 +336,19 @@ class FlatAdam:
 
 
 class Workspace:
-    """Preallocated buffers of one training step for a batch of b rows per model."""
+    """Preallocated buffers of one training step for a batch of b rows per model.
+
+    Parameters
+    ----------
+    net : StackedNetwork
+        The stack (its sizes).
+    b : int
+        Rows per model in the batch.
+    device : torch.device
+        Where the buffers live.
+    dtype : torch.dtype
+        Their dtype.
+    """
 
     def __init__(self, net: StackedNetwork, b: int, device: torch.device, dtype: torch.dtype) -> None:
         """Allocate the gathered rows, activations, the [h_L | Z] block and the backward buffers."""
@@ -239,7 +367,26 @@ class Workspace:
 def train_step(
     net: StackedNetwork, ws: Workspace, Z_table: torch.Tensor, Y_table: torch.Tensor, index: torch.Tensor, loss_sum: torch.Tensor
 ) -> None:
-    """Gather the rows `index` (M·b,), run forward and backward into net.g, add Σ‖residual‖² to loss_sum."""
+    """Gather the rows of a batch, run forward and backward into net.g, add Σ‖residual‖² to loss_sum.
+
+    The forward pass is `forward.torch_encode`'s, fused with the hand-written backward into the
+    workspace's buffers (the tests hold the result to autograd's).
+
+    Parameters
+    ----------
+    net : StackedNetwork
+        The stack.
+    ws : Workspace
+        Buffers for b = index.numel() / M rows per model.
+    Z_table : torch.Tensor, shape (T·N, F)
+        Normalized features of every table, stacked.
+    Y_table : torch.Tensor, shape (T·N, P)
+        Normalized targets of every table, stacked.
+    index : torch.Tensor of int64, shape (M·b,)
+        Rows of the tables, model by model.
+    loss_sum : torch.Tensor, shape (M,)
+        Accumulator of each model's summed squared residuals.
+    """
     M, L = net.M, net.L
     b = index.numel() // M
     Z, Y = ws.Z, ws.Y
@@ -280,7 +427,17 @@ def train_step(
 
 
 def set_learning_rates(opt: FlatAdam, rates: Sequence[float], current: list[float]) -> None:
-    """Set each group's learning rate (in place for tensor rates, so a captured graph sees it) where it changed."""
+    """Set each group's learning rate where it changed (in place for tensor rates, so a captured graph sees it).
+
+    Parameters
+    ----------
+    opt : FlatAdam
+        The optimizer.
+    rates : sequence of float
+        The new rate of every group.
+    current : list of float
+        The rates set last (updated in place).
+    """
     for k, (group, rate) in enumerate(zip(opt.param_groups, rates)):
         if current[k] != rate:
             if isinstance(group["lr"], torch.Tensor):
@@ -298,6 +455,23 @@ class CudaGraphStep:
     accumulator are put back to their values before the warm-up, so the captured run starts exactly
     where the eager one would. Each call copies the step's row indices into the static index buffer and
     replays; the learning rates are read from the optimizer's per-group tensors.
+
+    Parameters
+    ----------
+    net : StackedNetwork
+        The stack.
+    opt : FlatAdam
+        Its optimizer.
+    ws : Workspace
+        Buffers of a full batch.
+    Z_table : torch.Tensor
+        Normalized features of every table (CUDA).
+    Y_table : torch.Tensor
+        Normalized targets of every table (CUDA).
+    loss_sum : torch.Tensor, shape (M,)
+        Loss accumulator.
+    warmup : int, default 3
+        Eager steps on a side stream before the capture.
     """
 
     def __init__(self, net: StackedNetwork, opt: FlatAdam, ws: Workspace, Z_table, Y_table, loss_sum, warmup: int = 3) -> None:
@@ -334,7 +508,13 @@ class CudaGraphStep:
             loss_sum.copy_(loss_saved)
 
     def __call__(self, index: torch.Tensor) -> None:
-        """Run one captured step on the rows `index` (M·B,)."""
+        """Run one captured step.
+
+        Parameters
+        ----------
+        index : torch.Tensor of int64, shape (M·B,)
+            Rows of the tables, model by model.
+        """
         self.index.copy_(index)
         self.graph.replay()
 
@@ -347,7 +527,24 @@ def _monitor(data: Sequence[tuple[NDArray, NDArray]], specs: Sequence[ModelSpec]
 
 
 def resolve_workers(workers: int | None, threads: int, n_models: int, device: torch.device) -> int:
-    """Return how many sub-stacks train concurrently: 1 on CUDA; on CPU `workers`, default one per thread."""
+    """Return how many sub-stacks train concurrently: 1 on CUDA; on CPU `workers`, default one per thread.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Sub-stacks asked for.
+    threads : int
+        Torch threads.
+    n_models : int
+        Models in the stack.
+    device : torch.device
+        The training device.
+
+    Returns
+    -------
+    int
+        Between 1 and min(threads, n_models).
+    """
     if device.type != "cpu":
         return 1
     workers = threads if workers is None else int(workers)
@@ -387,6 +584,34 @@ def train_stack(
     threads flush denormal floats to zero (torch.set_flush_denormal, per thread, so the caller's
     floating-point mode is untouched): without it, tiny Adam moments late in a run can make steps
     several times slower on x86.
+
+    Parameters
+    ----------
+    specs : sequence of ModelSpec
+        The models.
+    tables : sequence of (ndarray, ndarray)
+        Per normalization k, (z, Γ̄) of all training rows; `ModelSpec.table` picks one.
+    fit_rows : ndarray of int
+        The rows trained on.
+    protocol : DNNProtocol
+        Training settings.
+    monitors : dict of str to sequence of (ndarray, ndarray), optional
+        Curve name to per-table monitored (z, Γ̄).
+    device : str or torch.device, default "auto"
+        Training device.
+    threads : int, optional
+        Torch threads (`resolve_threads`).
+    max_steps : int, optional
+        Stop after this many optimizer steps.
+    progress : callable, optional
+        progress(epoch, curves) after each epoch.
+    workers : int, optional
+        Concurrent sub-stacks on CPU (`resolve_workers`).
+
+    Returns
+    -------
+    list of TrainedWeights
+        One per spec, in order: weights (float64), curves and timings.
     """
     device = resolve_device(device)
     threads = resolve_threads(threads)

@@ -23,21 +23,21 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from sklearn.base import BaseEstimator
-from sklearn.utils.validation import check_is_fitted
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, check_X_y, validate_data
 
 from ..lpv_model import AffineLPV, entry_positions
 from ..normalization import NormalizationKind, Normalizer, as_samples, check_kind
 from .forward import GPRV_ANGLE_COLUMNS, decode
 from .protocol import DNNProtocol, resolve_protocol
 from .scheduling_map import DNNSchedulingMap
-from .training_data import monitor_sets, prepare, split_rows
+from .training_data import holdout_split, monitor_sets, prepare
 from .weights import ModelSpec, TrainedWeights, pca_init
 
 __all__ = ["DNNReducer", "fit_many", "from_dnn"]
 
 
-class DNNReducer(BaseEstimator):
+class DNNReducer(TransformerMixin, BaseEstimator):
     """Learn θ̂ = ψ̂(x, u) with n components and an affine decoder θ̂ → Γ (paper §3.2), scikit-learn style.
 
     X is [x u] (N, n_x + n_u) in the system's units, Γ is (N, n_Π). The parameters are stored as given
@@ -111,12 +111,10 @@ class DNNReducer(BaseEstimator):
         self.device = device
 
     def __sklearn_tags__(self):
-        """Tags: fit needs the targets Γ (2-D, several entries)."""
+        """Return the scikit-learn tags: a transformer whose fit needs the targets Γ (one column or more)."""
         tags = super().__sklearn_tags__()
         tags.target_tags.required = True
         tags.target_tags.multi_output = True
-        tags.target_tags.single_output = False
-        tags.non_deterministic = False
         return tags
 
     def fit(
@@ -221,6 +219,7 @@ class DNNReducer(BaseEstimator):
             θ̂.
         """
         check_is_fitted(self, "scheduling_map_")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
         return self.scheduling_map_.encode(self.scheduling_map_.normalized_features(X))
 
     def inverse_transform(self, theta_hat: ArrayLike) -> NDArray[np.float64]:
@@ -243,17 +242,12 @@ class DNNReducer(BaseEstimator):
         return self.normalizer_.inverse_transform(decode(theta_hat, self.decoder_weight_, self.decoder_bias_))
 
     def predict(self, X: ArrayLike) -> NDArray[np.float64]:
-        """Return Γ̂(ψ̂(x, u)).
+        """Return Γ̂(ψ̂(x, u)) (N, n_Π) for rows [x u]: `inverse_transform` of `transform`.
 
         Parameters
         ----------
         X : array_like, shape (N, n_x + n_u)
-            Rows [x u].
-
-        Returns
-        -------
-        ndarray, shape (N, n_Π)
-            Γ̂.
+            Rows [x u] (as for `transform`).
         """
         return self.inverse_transform(self.transform(X))
 
@@ -336,9 +330,8 @@ def fit_many(
     shared = {(p, r.split_seed, tuple(r.angle_columns), r.threads, str(r.device)) for p, r in zip(protocols, reducers)}
     if len(shared) != 1:
         raise ValueError("reducers trained together must share protocol, split_seed, angle_columns, threads and device")
-    X, Gamma = as_samples(X, "X"), as_samples(Gamma, "Gamma")
-    if X.shape[0] != Gamma.shape[0]:
-        raise ValueError(f"X has {X.shape[0]} rows and Gamma {Gamma.shape[0]}")
+    X, Gamma = check_X_y(X, Gamma, dtype=np.float64, multi_output=True, y_numeric=True, ensure_min_samples=2, estimator=reducers[0])
+    Gamma = Gamma.reshape(Gamma.shape[0], -1)  # one entry may come as a 1-D array
     if (X_val is None) != (Gamma_val is None):
         raise ValueError("give both X_val and Gamma_val, or neither")
     X_val = as_samples(X_val, "X_val") if X_val is not None else None
@@ -349,7 +342,12 @@ def fit_many(
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= Gamma.shape[1]:
             raise ValueError(f"n_components must be an int in 1..{Gamma.shape[1]}, got {n!r}")
     data = prepare([r.normalization for r in reducers], X, Gamma, first.angle_columns, names, X_val, Gamma_val)
-    fit_rows, held_rows, held_ids = split_rows(X.shape[0], groups, protocol.early_stopping, protocol.holdout_fraction, first.split_seed)
+    if protocol.early_stopping:
+        if groups is None:
+            raise ValueError("early stopping holds out whole descents: pass groups= (the descent id of each row)")
+        fit_rows, held_rows, held_ids = holdout_split(groups, protocol.holdout_fraction, first.split_seed)
+    else:
+        fit_rows, held_rows, held_ids = np.arange(X.shape[0]), np.zeros(0, dtype=np.int64), np.zeros(0)
     subsets, monitors = monitor_sets(data, fit_rows, held_rows, protocol.monitor_samples, first.split_seed)
     table_of = {k: i for i, k in enumerate(data.kinds)}
     hidden_last = protocol.hidden[-1] if protocol.hidden else data.tables[0][0].shape[1]

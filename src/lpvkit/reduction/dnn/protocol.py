@@ -24,17 +24,55 @@ INITS: tuple[str, ...] = ("random", "pca")
 class DNNProtocol:
     """Training settings of the DNN reduction; the defaults are the paper protocol (§4.2.2).
 
-    `schedule`: "constant" (the paper), "onecycle" (linear warm-up over `warmup_fraction` of the steps
-    from lr·`start_lr_fraction` to lr, then cosine down to lr·`final_lr_fraction`) or "cosine" (no
-    warm-up). `init`: "random" (Glorot, the paper) or "pca" (decoder = PCA components of the fit data,
-    bypass = least-squares fit of the PCA scores from the normalized features, output layer zero, so
-    training starts at the error of that linear-encoder PCA model; the decoder is then frozen for
-    `freeze_decoder_epochs`, during which the loss is ‖θ̂ - PCA scores‖² plus a constant).
-    `early_stopping`: hold out `holdout_fraction` of the training descents (whole trajectories, chosen
-    with the split seed), stop a model when its held-out loss has not improved by `min_delta` for
-    `patience` epochs and restore its best epoch. `monitor_samples` caps the (seeded) subsample of the
-    validation and held-out data on which the per-epoch curves are evaluated; `eval_batch` is the
-    chunk size of those forward passes.
+    Parameters
+    ----------
+    name : str, default "paper"
+        Name of the preset (cells name their protocol by it).
+    epochs : int, default 200
+        Passes over the fit rows.
+    batch_size : int, default 128
+        Rows per optimizer step.
+    lr : float, default 1e-5
+        Adam learning rate (peak rate of the scheduled ones).
+    schedule : {"constant", "onecycle", "cosine"}, default "constant"
+        "constant" (the paper), "onecycle" (linear warm-up over `warmup_fraction` of the steps from
+        lr·`start_lr_fraction` to lr, then cosine down to lr·`final_lr_fraction`) or "cosine" (no warm-up).
+    warmup_fraction : float, default 0.0
+        Fraction of the steps spent warming up ("onecycle"), in [0, 1).
+    start_lr_fraction : float, default 0.04
+        Learning rate at the first step, as a fraction of lr ("onecycle").
+    final_lr_fraction : float, default 1e-3
+        Learning rate at the last step, as a fraction of lr (scheduled rates).
+    l2 : float, default 1e-4
+        λ of the penalty λ·Σ‖W‖_F² over every weight matrix.
+    betas : tuple of float, default (0.9, 0.999)
+        Adam's β1, β2.
+    eps : float, default 1e-8
+        Adam's ε.
+    hidden : tuple of int, default (128, 128, 128, 128)
+        Widths of the tanh hidden layers.
+    init : {"random", "pca"}, default "random"
+        "random" (Glorot, the paper) or "pca" (decoder = PCA components of the fit data, bypass =
+        least-squares fit of the PCA scores from the normalized features, output layer zero, so
+        training starts at the error of that linear-encoder PCA model).
+    freeze_decoder_epochs : int, default 0
+        Epochs at the start during which the decoder does not learn (with init "pca": the loss is then
+        ‖θ̂ - PCA scores‖² plus a constant).
+    early_stopping : bool, default False
+        Hold out `holdout_fraction` of the training descents (whole trajectories, chosen with the split
+        seed), stop a model when its held-out loss has not improved by `min_delta` for `patience`
+        epochs and restore its best epoch.
+    holdout_fraction : float, default 0.1
+        Fraction of the descents held out, in (0, 1).
+    patience : int, default 20
+        Epochs without improvement before a model stops.
+    min_delta : float, default 0.0
+        Smallest decrease of the held-out loss that counts as an improvement.
+    monitor_samples : int, default 16384
+        Cap of the (seeded) subsample of training, held-out and validation rows on which the per-epoch
+        curves are evaluated.
+    eval_batch : int, default 8192
+        Row chunk of those forward passes.
     """
 
     name: str = "paper"
@@ -74,15 +112,45 @@ class DNNProtocol:
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
 
     def replace(self, **changes: Any) -> DNNProtocol:
-        """Return a copy with some settings changed (validated)."""
+        """Return a copy with some settings changed (validated).
+
+        Parameters
+        ----------
+        **changes : Any
+            New values of settings, by name.
+
+        Returns
+        -------
+        DNNProtocol
+            The changed copy.
+        """
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """Return the settings as a JSON-ready dict."""
+        """Return the settings as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            Setting name to value (tuples as lists).
+        """
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
     def lr_at(self, step: int, total_steps: int) -> float:
-        """Return the learning rate of optimizer step `step` (0-based) out of `total_steps`."""
+        """Return the learning rate of one optimizer step.
+
+        Parameters
+        ----------
+        step : int
+            The step, 0-based.
+        total_steps : int
+            Number of steps of the whole training.
+
+        Returns
+        -------
+        float
+            The learning rate.
+        """
         if self.schedule == "constant":
             return self.lr
         warm = int(round(self.warmup_fraction * total_steps)) if self.schedule == "onecycle" else 0
@@ -129,7 +197,25 @@ def _coerce(name: str, value: Any, like: Any) -> Any:
 
 
 def resolve_protocol(spec: str | DNNProtocol | Mapping[str, Any] = "paper", **overrides: Any) -> DNNProtocol:
-    """Return a protocol from a preset name, a DNNProtocol or a mapping (with "preset" as the base), plus overrides."""
+    """Return a protocol from a preset name, a DNNProtocol or a mapping (with "preset" as the base), plus overrides.
+
+    Parameters
+    ----------
+    spec : str or DNNProtocol or mapping, default "paper"
+        A preset name of PROTOCOLS, a protocol, or a mapping of settings with an optional "preset" (the base).
+    **overrides : Any
+        Settings to change; strings (from a config or the command line) are converted to the setting's type.
+
+    Returns
+    -------
+    DNNProtocol
+        The protocol.
+
+    Raises
+    ------
+    ValueError
+        For an unknown preset or setting, or an invalid value.
+    """
     if isinstance(spec, DNNProtocol):
         base, settings = spec, {}
     elif isinstance(spec, str):
@@ -152,6 +238,20 @@ def cell_seed(seed: int, normalization: str, n_components: int) -> int:
 
     It does not depend on the protocol, so protocol variants of a cell start from the same weights and
     their comparison is paired.
+
+    Parameters
+    ----------
+    seed : int
+        The run's base seed.
+    normalization : str
+        The cell's normalization kind.
+    n_components : int
+        The cell's n_θ̂.
+
+    Returns
+    -------
+    int
+        The cell's seed (32 bits).
     """
     key = zlib.crc32(f"{normalization}/n{int(n_components)}".encode())
     return int(np.random.SeedSequence([int(seed), key]).generate_state(1, np.uint32)[0])

@@ -31,16 +31,8 @@ class DNNSchedulingMap(SchedulingMap, kind="dnn"):
         Center c of the features φ (their units).
     input_scale : array_like, shape (n_features,)
         Scale s of the features (1 / their units).
-    hidden_weights : sequence of array_like, shapes (width_{k-1}, width_k)
-        W_k of the tanh hidden layers, width_0 = n_features.
-    hidden_biases : sequence of array_like, shapes (width_k,)
-        b_k of the hidden layers.
-    out_weight : array_like, shape (width_L, n)
-        W_out of the output layer.
-    out_bias : array_like, shape (n,)
-        b_out.
-    bypass_weight : array_like, shape (n_features, n)
-        W_bypass of the linear bypass.
+    hidden_weights, hidden_biases, out_weight, out_bias, bypass_weight : array_like
+        The network's arrays, shaped as `forward.encode` takes them (width_0 = n_features).
     n_inputs : int
         Number of columns of [x u] (n_x + n_u).
 

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..normalization import Normalizer, as_samples
 from .forward import features, normalize
 
-__all__ = ["PreparedData", "fit_input_normalizer", "holdout_split", "monitor_rows", "monitor_sets", "prepare", "split_rows"]
+__all__ = ["PreparedData", "fit_input_normalizer", "holdout_split", "monitor_rows", "monitor_sets", "prepare"]
 
 Table = tuple[NDArray[np.float64], NDArray[np.float64]]
 
@@ -155,36 +155,6 @@ def holdout_split(groups: ArrayLike, fraction: float, seed: int) -> tuple[NDArra
     held = np.sort(np.random.default_rng(np.random.SeedSequence([int(seed), 1])).choice(ids, count, replace=False))
     mask = np.isin(groups, held)
     return np.flatnonzero(~mask), np.flatnonzero(mask), held
-
-
-def split_rows(
-    n_rows: int, groups: ArrayLike | None, early_stopping: bool, fraction: float, seed: int
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray]:
-    """Return (fit rows, held-out rows, held-out descent ids): a `holdout_split` for early stopping, else all rows.
-
-    Parameters
-    ----------
-    n_rows : int
-        Number of training rows.
-    groups : array_like or None, shape (n_rows,)
-        Descent id of every row (needed for early stopping).
-    early_stopping : bool
-        Whether descents are held out.
-    fraction : float
-        Fraction of the descents held out.
-    seed : int
-        Split seed.
-
-    Returns
-    -------
-    fit_rows, held_rows, held_ids : ndarray
-        As `holdout_split`; without early stopping all rows and two empty arrays.
-    """
-    if not early_stopping:
-        return np.arange(n_rows), np.zeros(0, dtype=np.int64), np.zeros(0)
-    if groups is None:
-        raise ValueError("early stopping holds out whole descents: pass groups= (the descent id of each row)")
-    return holdout_split(groups, fraction, seed)
 
 
 def monitor_rows(n_rows: int, cap: int, seed: int, stream: int) -> NDArray[np.int64]:
