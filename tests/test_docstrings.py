@@ -44,15 +44,8 @@ PACKAGES = (
 # names are covered automatically, and test_packages_without_all_are_listed says to drop it from here.
 WITHOUT_ALL = {"lpvkit.simulation", "lpvkit.data", "lpvkit.plots", "lpvkit.tracking"}
 
-# Public names defined in modules that other engineers are rewriting now (reduction/dnn.py,
-# reduction/dnn_protocol.py): they document them as part of that work; empty this set once it is merged.
-PENDING = {
-    "lpvkit.reduction.DNNProtocol",
-    "lpvkit.reduction.DNNReducer",
-    "lpvkit.reduction.DNNSchedulingMap",
-    "lpvkit.reduction.from_dnn",
-    "lpvkit.reduction.resolve_protocol",
-}
+# Public names whose docstrings are knowingly not checked yet (none now: add one only with its reason).
+PENDING: set[str] = set()
 
 SECTIONS = (
     "Parameters",

@@ -68,17 +68,14 @@ def test_parameters_stored_unchanged_and_validated_in_fit(estimator, message: st
     assert estimator.get_params() == params and not hasattr(estimator, "n_features_in_")
 
 
-def test_names_by_keyword_and_legacy_positional_names() -> None:
-    """names= labels the entries; the old positional form fit(Pi, names) still works, with a DeprecationWarning."""
+def test_names_label_the_entries_and_y_is_ignored() -> None:
+    """names= labels the entries (kept as names_, used in errors); y is ignored, as scikit-learn's API has it."""
     Pi = np.random.default_rng(1).standard_normal((30, 3))
     names = ("A[0,1]", "A[1,1]", "B[0,0]")
     by_keyword = PCAReducer(2).fit(Pi, names=names)
     assert by_keyword.names_ == names
-    with pytest.warns(DeprecationWarning, match="by keyword"):
-        legacy = PCAReducer(2).fit(Pi, names)
-    assert legacy.names_ == names
-    np.testing.assert_array_equal(legacy.transform(Pi), by_keyword.transform(Pi))
+    np.testing.assert_array_equal(PCAReducer(2).fit(Pi, np.arange(30.0)).transform(Pi), by_keyword.transform(Pi))
     np.testing.assert_array_equal(PCAReducer(2).fit_transform(Pi, names=names), by_keyword.transform(Pi))
-    with pytest.warns(DeprecationWarning, match="by keyword"):
-        assert Normalizer().fit(Pi, list(names)).names_ == names
-    assert Normalizer().fit(Pi, np.arange(30.0)).names_ == ("column 0", "column 1", "column 2")  # y: ignored
+    assert Normalizer().fit(Pi, np.arange(30.0)).names_ == ("column 0", "column 1", "column 2")
+    with pytest.raises(ValueError, match="B\\[0,0\\]"):
+        Normalizer().fit(np.column_stack([Pi[:, :2], np.ones(30)]), names=names)  # a constant entry, named

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from numbers import Real
 from typing import Literal
@@ -74,24 +73,6 @@ def entry_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
     return names
 
 
-def _names_argument(y: object, names: Sequence[str] | None) -> Sequence[str] | None:
-    """Return the entry names of a `fit(Pi, y, names)` call; `y` is ignored unless it holds the names.
-
-    Before the scikit-learn signature `fit(Pi, y=None, names=None)`, `names` was the second positional
-    argument: a sequence of str there is still taken as the names (DeprecationWarning), anything else
-    is ignored as scikit-learn's `y` is.
-    """
-    if names is None and y is not None and not isinstance(y, str):
-        try:
-            values = list(y)  # type: ignore[call-overload]
-        except TypeError:
-            return None
-        if values and all(isinstance(v, str) for v in values):
-            warnings.warn("pass the entry names by keyword: fit(Pi, names=...)", DeprecationWarning, stacklevel=3)
-            return values
-    return names
-
-
 def _list_entries(names: tuple[str, ...], mask: NDArray[np.bool_], limit: int = 20) -> str:
     """Format the names selected by `mask` for an error message, truncated after `limit`."""
     picked = [names[j] for j in np.flatnonzero(mask)]
@@ -150,8 +131,7 @@ class Normalizer(TransformerMixin, BaseEstimator):
         Pi : array_like, shape (N, n_Π)
             The variation data, one sample per row, at least 2 samples, every entry finite and varying.
         y : None
-            Ignored; present for the scikit-learn API. (A sequence of str here is taken as `names`,
-            with a DeprecationWarning: pass `names` by keyword.)
+            Ignored; present for the scikit-learn API.
         names : sequence of str, optional
             The n_Π entry names the error messages use (default "column j").
 
@@ -166,7 +146,6 @@ class Normalizer(TransformerMixin, BaseEstimator):
             If a parameter is invalid, or Π has fewer than 2 samples, a non-finite or a constant entry.
         """
         self._validate_params()
-        names = _names_argument(y, names)
         Pi = fit_samples(Pi)
         n_samples, n_entries = Pi.shape
         names_t = entry_names(names, n_entries)

@@ -37,7 +37,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
-from .normalization import NormalizationKind, Normalizer, _names_argument, as_samples, check_kind, fit_samples
+from .normalization import NormalizationKind, Normalizer, as_samples, check_kind, fit_samples
 
 Solver = Literal["qr", "svd", "gram"]
 SOLVERS: tuple[str, ...] = ("qr", "svd", "gram")
@@ -193,7 +193,6 @@ class PCAReducer(TransformerMixin, BaseEstimator):
         ValueError
             If a parameter is invalid for Π, or `Normalizer.fit` refuses Π.
         """
-        names = _names_argument(y, names)
         Pi = fit_samples(Pi)
         n_samples, n_entries = Pi.shape
         self._validate_params(n_entries)

@@ -4,10 +4,10 @@ One invocation trains any set of cells; cells that share a protocol train togeth
 network (one process, `--threads` cores), and each cell's result does not depend on its companions:
 its seed comes from (--seed, normalization, n) and the held-out descents from --seed, so
 ``--cells dnn/minmax/n3`` alone rebuilds that cell (equal to float32 round-off; bitwise on the same
-machine and thread split, see dnn_train).
+machine and thread split, see `engine`).
 
 Cell names are ``{method}/{norm}/n{n}``: method ``dnn`` trains with --protocol (default: the paper's),
-``dnn-{preset}`` with that preset of lpvkit.reduction.dnn.PROTOCOLS (``dnn-fast``, ``dnn-paper-pca``,
+``dnn-{preset}`` with that preset of `protocol.PROTOCOLS` (``dnn-fast``, ``dnn-paper-pca``,
 ``dnn-paper-es``, ``dnn-fast-pca``, ``dnn-fast-es``), so protocol variants live beside the paper cells.
 Each cell folder ``{out}/{method}/{norm}/n{n}/`` receives, in this order, ``request.json`` (what shaped
 the cell), ``training.json`` (per-epoch
@@ -20,14 +20,13 @@ sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one
 result into the sweep (``--cells dnn/minmax/n3 --from-stack results/dnn-stack``), which trains the cell
 alone when the stack holds no matching result for it, as when the cell is rerun on its own. Each
 stacked result carries ``request.json`` (protocol, seeds, data files, code version) and is taken only
-if it matches; the numbers agree either way, only the wall time differs.
+if it matches (`stack`); the numbers agree either way, only the wall time differs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import time
 from collections.abc import Sequence
@@ -40,20 +39,31 @@ from lpvkit.cells import REDUCTION_JSON, CellKey, is_dnn, sweep_keys, write_redu
 from lpvkit.io import atomic_write, jsonable
 from lpvkit.reduction import NORMALIZATION_KINDS
 
-from .dnn_protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
+from .protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
+from .stack import REQUEST_JSON, cell_request, take_from_stack, write_manifest
 
 if TYPE_CHECKING:
-    from .dnn import DNNReducer
+    from .estimator import DNNReducer
 
 
 DESCENT_COLUMNS = ("descent_id", "descent")
-REQUEST_JSON = "request.json"
 PROGRESS_SECONDS = 30.0  # between progress lines of a long training
 DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], NORMALIZATION_KINDS, range(1, 11)))
 
 
 def parse_cell(cell: str) -> tuple[str, str, int]:
-    """Return (method, normalization, n) of a DNN cell name such as "dnn/minmax/n3", or raise ValueError."""
+    """Return (method, normalization, n) of a DNN cell name such as "dnn/minmax/n3", or raise ValueError.
+
+    Parameters
+    ----------
+    cell : str
+        The cell name ``{method}/{norm}/n{n}``, method dnn or dnn-{preset}.
+
+    Returns
+    -------
+    tuple of (str, str, int)
+        The method, the normalization kind and n.
+    """
     key = CellKey.parse(cell)
     if not is_dnn(key.method):
         raise ValueError(f"cell {cell!r} is not a DNN cell: its method must be dnn or dnn-{{preset}}")
@@ -61,7 +71,18 @@ def parse_cell(cell: str) -> tuple[str, str, int]:
 
 
 def parse_settings(items: Sequence[str]) -> dict[str, str]:
-    """Return the --set KEY=VALUE protocol overrides as a dict."""
+    """Return the --set KEY=VALUE protocol overrides as a dict.
+
+    Parameters
+    ----------
+    items : sequence of str
+        The KEY=VALUE strings.
+
+    Returns
+    -------
+    dict of str to str
+        Setting to (unconverted) value.
+    """
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -74,7 +95,19 @@ def parse_settings(items: Sequence[str]) -> dict[str, str]:
 def read_pi_table(path: str | Path, columns: Sequence[str], optional: Sequence[Sequence[str]] = ()) -> dict[str, np.ndarray]:
     """Read the named columns of a Π Parquet table, naming any that are missing.
 
-    Each entry of `optional` lists alternative names of one more column; the first present is read.
+    Parameters
+    ----------
+    path : str or Path
+        The Parquet file.
+    columns : sequence of str
+        Columns that must be present.
+    optional : sequence of sequence of str, default ()
+        Each entry lists alternative names of one more column; the first present is read.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Column name to values.
     """
     import pyarrow.parquet as pq
 
@@ -98,7 +131,28 @@ def read_pi_table(path: str | Path, columns: Sequence[str], optional: Sequence[S
 
 
 def load_split(path: str | Path, system: Any, names: Sequence[str], need_descent: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Return ([x u] rows, Γ rows, descent ids or None) of one Π table (descent column `descent_id` or `descent`)."""
+    """Return the [x u] rows, Γ rows and descent ids of one Π table (descent column `descent_id` or `descent`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The Π table.
+    system : System
+        The system (its state and input names).
+    names : sequence of str
+        The Γ entries to read.
+    need_descent : bool
+        Whether to read the descent ids.
+
+    Returns
+    -------
+    X : ndarray, shape (N, n_x + n_u)
+        Rows [x u] in the system's units.
+    Gamma : ndarray, shape (N, n_Π)
+        Γ.
+    descent : ndarray or None
+        Descent id of every row, if asked for.
+    """
     signals = [*system.state_names, *system.input_names]
     data = read_pi_table(path, signals + list(names), [DESCENT_COLUMNS] if need_descent else [])
     X = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in signals])
@@ -108,12 +162,38 @@ def load_split(path: str | Path, system: Any, names: Sequence[str], need_descent
 
 
 def angle_columns(system: Any) -> tuple[int, ...]:
-    """Return the state columns given to the network as sin/cos: the states measured in rad (not rad/s)."""
+    """Return the state columns given to the network as sin/cos: the states measured in rad (not rad/s).
+
+    Parameters
+    ----------
+    system : System
+        The system (its states and their units).
+
+    Returns
+    -------
+    tuple of int
+        The columns.
+    """
     return tuple(i for i, s in enumerate(system.states) if s.unit == "rad")
 
 
 def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
-    """Return all row indices, or a sorted seeded subsample of `cap` of them."""
+    """Return all row indices, or a sorted seeded subsample of `cap` of them.
+
+    Parameters
+    ----------
+    n_rows : int
+        Number of rows.
+    cap : int or None
+        Largest subsample (None: all rows).
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    ndarray of int
+        Row indices, sorted.
+    """
     if cap is None or cap >= n_rows:
         return np.arange(n_rows)
     return np.sort(np.random.default_rng(np.random.SeedSequence([int(seed), 3])).choice(n_rows, cap, replace=False))
@@ -122,7 +202,26 @@ def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
 def training_record(
     cell: str, reducer: DNNReducer, data: dict[str, Any], final: dict[str, float], arguments: dict[str, Any]
 ) -> dict[str, Any]:
-    """Return the content of a cell's training.json."""
+    """Return the content of a cell's training.json.
+
+    Parameters
+    ----------
+    cell : str
+        The cell name.
+    reducer : DNNReducer
+        The fitted reducer.
+    data : dict
+        Data files, row counts and read time (s).
+    final : dict of str to float
+        Final train and validation losses.
+    arguments : dict
+        The command's arguments.
+
+    Returns
+    -------
+    dict
+        JSON-ready record.
+    """
     import torch
 
     from lpvkit import __version__
@@ -155,7 +254,30 @@ def training_record(
 def cell_summary(
     cell: str, system: Any, embedding: Any, reducer: DNNReducer, n_train: int, n_validation: int, final: dict[str, float],
 ) -> dict[str, Any]:
-    """The content of a DNN cell's reduction.json, with the same fields reduce-pca writes."""
+    """The content of a DNN cell's reduction.json, with the same fields reduce-pca writes.
+
+    Parameters
+    ----------
+    cell : str
+        The cell name.
+    system : System
+        The system.
+    embedding : Embedding
+        Its embedding.
+    reducer : DNNReducer
+        The fitted reducer.
+    n_train : int
+        Training rows.
+    n_validation : int
+        Validation rows.
+    final : dict of str to float
+        Final losses.
+
+    Returns
+    -------
+    dict
+        JSON-ready summary.
+    """
     method, norm, n = parse_cell(cell)
     info = reducer.training_info_
     return jsonable(
@@ -180,61 +302,19 @@ def cell_summary(
     )
 
 
-def file_identity(path: str | Path | None) -> list[Any] | None:
-    """(absolute path, size, mtime in ns) of an input file: changes whenever the file is rewritten."""
-    if path is None:
-        return None
-    stat = os.stat(path)
-    return [str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns]
-
-
-def cell_request(cell: str, protocol: DNNProtocol, args: argparse.Namespace, system: Any) -> dict[str, Any]:
-    """Everything that shapes a trained cell: a stacked result is reused for a cell only if this matches."""
-    from lpvkit import __version__
-
-    return jsonable(
-        {
-            "cell": cell,
-            "protocol": protocol.to_dict(),
-            "seed": args.seed,
-            "system": system.name,
-            "parameter_hash": system.parameter_hash,
-            "route": args.route,
-            "max_rows": args.max_rows,
-            "train": file_identity(args.train),
-            "validation": file_identity(args.validation),
-            "lpvkit": __version__,
-        }
-    )
-
-
-def take_from_stack(entry: Path, folder: Path, request: dict[str, Any]) -> bool:
-    """Move a complete cell trained in a stack (``entry``) into its sweep folder if it was trained for ``request``.
-
-    The entry is used once: its files are moved (os.replace, then touched so they are newer than the
-    stack's manifest), reduction.json last; a later run of the same cell finds no entry and trains it alone.
-    """
-    request_file = entry / REQUEST_JSON
-    if not (entry / REDUCTION_JSON).is_file() or not request_file.is_file():
-        return False
-    if json.loads(request_file.read_text()) != request:
-        return False
-    folder.mkdir(parents=True, exist_ok=True)
-    names = sorted(p.name for p in entry.iterdir() if p.is_file() and p.name != REDUCTION_JSON) + [REDUCTION_JSON]
-    for name in names:
-        target = folder / name
-        os.replace(entry / name, target)
-        os.utime(target)
-    for emptied in (entry, entry.parent, entry.parent.parent):  # {method}/{norm}/n{n}: drop emptied folders
-        try:
-            emptied.rmdir()
-        except OSError:
-            break
-    return True
-
-
 def train_dnn(args: argparse.Namespace) -> int:
-    """Train the requested cells (stacked per protocol) and write their folders."""
+    """Train the requested cells (stacked per protocol) and write their folders.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``train-dnn`` arguments (see `register`).
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     from lpvkit.systems import get_system
 
     cells = list(dict.fromkeys(args.cells or DEFAULT_CELLS))
@@ -259,8 +339,7 @@ def train_dnn(args: argparse.Namespace) -> int:
     if cells:
         train_cells(args, cells, parsed, protocols, requests, system, embedding)
     if args.manifest:
-        with atomic_write(Path(args.manifest), "w") as handle:
-            json.dump({"cells": list(requests), "out": str(out_root), "requests": requests}, handle, indent=1)
+        write_manifest(Path(args.manifest), out_root, requests)
     return 0
 
 
@@ -268,10 +347,32 @@ def train_cells(
     args: argparse.Namespace, cells: list[str], parsed: dict[str, tuple[str, str, int]], protocols: dict[str, DNNProtocol],
     requests: dict[str, dict[str, Any]], system: Any, embedding: Any,
 ) -> None:
-    """Train `cells` (stacked per protocol) and write each cell's folder under args.out."""
-    from .dnn import DNNReducer, from_dnn
-    from .dnn import fit_many
-    from .model_io import save_model
+    """Train `cells` (stacked per protocol) and write each cell's folder under args.out.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The train-dnn arguments (data files, seeds, threads, device, max_rows, out).
+    cells : list of str
+        The cells to train, e.g. ``dnn/minmax/n3``.
+    parsed : dict of str to tuple
+        (method, normalization, n) of each cell.
+    protocols : dict of str to DNNProtocol
+        The protocol of each cell; cells with the same protocol train as one stack.
+    requests : dict of str to dict
+        What shaped each cell (`stack.cell_request`), written as its request.json.
+    system : System
+        The system whose Π tables these are.
+    embedding : Embedding
+        Its embedding (the Γ entry names and the route).
+
+    Returns
+    -------
+    None
+        Each cell folder receives request.json, training.json, model.npz/.mat and, last, reduction.json.
+    """
+    from ..model_io import save_model
+    from .estimator import DNNReducer, fit_many, from_dnn
 
     names = tuple(embedding.names)
     need_descent = any(protocols[c].early_stopping for c in cells)
@@ -360,11 +461,17 @@ def train_cells(
 
 
 def register(subparsers) -> None:
-    """Add ``train-dnn`` to the lpvkit command line."""
+    """Add ``train-dnn`` to the lpvkit command line.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``lpvkit`` subcommand registry.
+    """
     parser = subparsers.add_parser("train-dnn", help="train DNN scheduling-reduction cells and write their model folders")
     parser.add_argument("--train", "--pi-train", dest="train", default="results/data/pi_train.parquet", help="training Π table (Parquet)")
     parser.add_argument(
-        "--validation", "--pi-validation", dest="validation", default=None, help="validation Π table (Parquet): curves, final loss, regions"
+        "--validation", "--pi-validation", dest="validation", default=None, help="validation Π table (Parquet): curves and final loss"
     )
     parser.add_argument("--out", default="results/sweep", help="sweep folder; cells go to OUT/{method}/{norm}/n{n}")
     parser.add_argument("--cells", nargs="+", default=None, help="cells to train, e.g. dnn/std/n1 dnn-fast/minmax/n3 (default: the 20 dnn cells)")
