@@ -6,9 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
-from lpvkit.embedding import ROUTES
+from lpvkit.cli_options import add_embedding_options
 from lpvkit.simulation.seeds import SPLITS
-from lpvkit.systems import REGISTRY, get_system
+from lpvkit.systems import get_system
 
 
 def pi(args: argparse.Namespace) -> int:
@@ -32,8 +32,7 @@ def pi(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add ``pi`` to the lpvkit command line."""
     parser = subparsers.add_parser("pi", help="build the Π_N table of a split from its trajectory shards")
-    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY), help="system name (default: gprv)")
-    parser.add_argument("--route", default="physical", choices=ROUTES, help="embedding route (default: physical)")
+    add_embedding_options(parser)
     parser.add_argument("--split", required=True, choices=SPLITS)
     parser.add_argument("--shards", required=True, nargs="+", help="the split's shard files")
     parser.add_argument("--samples", required=True, type=int, help="rows to draw (all rows if the shards hold fewer)")

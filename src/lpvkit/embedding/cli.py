@@ -7,14 +7,13 @@ import csv
 import json
 from pathlib import Path
 
-from lpvkit.embedding import ROUTES
+from lpvkit.cli_options import add_embedding_options
 from lpvkit.io import atomic_write
-from lpvkit.systems import REGISTRY, get_system
+from lpvkit.systems import get_system
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY), help="system name (default: gprv)")
-    parser.add_argument("--route", default="physical", choices=ROUTES, help="factorization route (default: physical)")
+    add_embedding_options(parser)
     parser.add_argument("--wind", action="store_true", help="include the B_w entries in the scheduling vector")
 
 

@@ -6,16 +6,17 @@ import argparse
 import time
 from pathlib import Path
 
-
 from lpvkit.cells import CellKey, write_reduction_json
-from lpvkit.embedding import ROUTES
+from lpvkit.cli_options import add_embedding_options, add_pi_options
 from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS
-from lpvkit.systems import REGISTRY, get_system
+from lpvkit.systems import get_system
 
 
 def reduce_pca(args: argparse.Namespace) -> int:
     """Fit one cell of a method of `PCA_REGISTRY` on Π_train; write its model and reduction.json."""
-    from lpvkit.data.pi import read_pi  # heavy imports here: every lpvkit command imports this module
+    from lpvkit.data.pi import (
+        read_pi,  # heavy imports here: every lpvkit command imports this module
+    )
     from lpvkit.reduction import save_model
     from lpvkit.reduction.pca_methods import PCA_REGISTRY
 
@@ -53,10 +54,8 @@ def reduce_pca(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add ``reduce-pca`` to the lpvkit command line."""
     parser = subparsers.add_parser("reduce-pca", help="fit one PCA / PCA-LS sweep cell and write its model")
-    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY))
-    parser.add_argument("--route", default="physical", choices=ROUTES)
-    parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
-    parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
+    add_embedding_options(parser)
+    add_pi_options(parser)
     parser.add_argument("--method", default="pca", choices=PCA_METHODS)
     parser.add_argument("--normalization", default="minmax", choices=NORMALIZATION_KINDS)
     parser.add_argument("--n", type=int, required=True, help="reduced scheduling dimension n_theta_hat")

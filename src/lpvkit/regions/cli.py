@@ -18,8 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lpvkit.cells import REDUCTION_JSON, CellKey, write_cell_json
-from lpvkit.embedding import ROUTES
-from lpvkit.systems import REGISTRY
+from lpvkit.cli_options import add_embedding_options, add_pi_options
 
 if TYPE_CHECKING:
     from lpvkit.data.pi import PiTable
@@ -112,11 +111,9 @@ def regions(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add ``boxes`` and ``regions`` to the lpvkit command line."""
     parser = subparsers.add_parser("boxes", help="build the scheduling boxes of one map (shared by the cells that fit it)")
-    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY))
-    parser.add_argument("--route", default="physical", choices=ROUTES)
+    add_embedding_options(parser)
+    add_pi_options(parser)
     parser.add_argument("--model", required=True, help="a cell folder whose model has the map, e.g. results/sweep/pca/minmax/n3")
-    parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
-    parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
     parser.add_argument("--regions", nargs="+", required=True, metavar="BOX",
                         help="box constructions (lpvkit.regions.build.METHODS: hypercube, min-volume, mvee-axes)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the hull subsample and the shape sample")

@@ -15,6 +15,7 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
+from lpvkit.cli_options import add_pi_options
 from lpvkit.io import write_json
 
 from .compare import FORMATS
@@ -157,8 +158,7 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=track_init)
 
     parser = subparsers.add_parser("track-dataset", help="digest of the Π tables (dataset.json) and their dataset rows in the store")
-    parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
-    parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
+    add_pi_options(parser)
     parser.add_argument("--store", default=None,
                         help="experiment.json from track-init: create the tables' dataset rows there, before any cell logs")
     parser.add_argument("--output", required=True, help="dataset.json")

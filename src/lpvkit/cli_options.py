@@ -1,0 +1,40 @@
+"""Command-line options that several ``lpvkit`` commands share, defined once (light: no NumPy at import)."""
+
+from __future__ import annotations
+
+import argparse
+
+from lpvkit.embedding import ROUTES
+from lpvkit.systems import REGISTRY
+
+
+def add_embedding_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--system`` and ``--route``: which system's embedding a command works on.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+
+    Returns
+    -------
+    None
+    """
+    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY), help="system name (default: gprv)")
+    parser.add_argument("--route", default="physical", choices=ROUTES, help="factorization route (default: physical)")
+
+
+def add_pi_options(parser: argparse.ArgumentParser) -> None:
+    """Add the required ``--pi-train`` and ``--pi-validation``: the Π tables a command reads.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+
+    Returns
+    -------
+    None
+    """
+    parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
+    parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
