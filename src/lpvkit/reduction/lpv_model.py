@@ -13,7 +13,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
-from .normalization import as_samples
+from .samples import as_samples
 from .scheduling_map import PCASchedulingMap, SchedulingMap
 
 Entry = tuple[str, int, int]

@@ -68,13 +68,11 @@ def boxes(args: argparse.Namespace) -> int:
     model = load_model(args.model, embedding)
     tables = [read_pi(path, system, embedding.names) for path in (args.pi_train, args.pi_validation)]
     theta = scheduling_data(model, tables, system)
-    start = time.perf_counter()
     built = build_boxes(theta, methods, seed=args.seed)
-    seconds = time.perf_counter() - start
     source = {"model": str(args.model), "map_kind": model.scheduling_map.kind, "data": REGION_DATA,
-              "rows": [t.n_rows for t in tables], "seed": args.seed, "seconds": seconds}
+              "rows": [t.n_rows for t in tables], "seed": args.seed}
     write_boxes(args.output, built, source)
-    print(f"boxes of {args.model} on {theta.shape[0]} θ̂ rows in {seconds:.2f} s: "
+    print(f"boxes of {args.model} on {theta.shape[0]} θ̂ rows in {built.build_seconds:.2f} s: "
           + ", ".join(f"{m} conservatism {c}" for m, c in built.conservatism.items()) + f" -> {args.output}")
     return 0
 
@@ -93,11 +91,13 @@ def regions(args: argparse.Namespace) -> int:
     reduction = json.loads(reduction_file.read_text())
     model = load_model(folder)
     shared = read_boxes(args.boxes)
+    start = time.perf_counter()
     report = in_box_coordinates(shared, model.M0, model.M)
+    transform_seconds = time.perf_counter() - start
     write_regions(folder, report, model.n_x, vertices=args.vertices)
     summary = {
         **reduction,
-        "region_seconds": float(sum(shared.seconds.values())),
+        "region_seconds": shared.build_seconds + transform_seconds,  # the shared boxes' build, then this model's
         "regions": {m: {"volume": float(r.box.volume), "conservatism": r.conservatism} for m, r in report.regions.items()},
         "conservatism_note": report.conservatism_note,
         "region_data": REGION_DATA,

@@ -60,6 +60,8 @@ class SchedulingBoxes:
         How the hull was computed (every point or a seeded subsample), or why not.
     n_points : int
         Number of θ̂ rows the boxes enclose.
+    build_seconds : float
+        Wall time of `build_boxes` as a whole: hull, boxes and ball [s].
     """
 
     boxes: dict[str, Box]
@@ -70,6 +72,7 @@ class SchedulingBoxes:
     hull_volume: float | None
     conservatism_note: str
     n_points: int
+    build_seconds: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,7 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ValueError(f"unknown region method(s) {unknown}; allowed: {list(METHODS)}")
+    started = time.perf_counter()
     theta = np.asarray(theta, dtype=float)
     n = theta.shape[1]
     hull = None
@@ -163,7 +167,8 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
     center = np.asarray(minimum_enclosing_ball(sample)[0])
     radius = float(np.sqrt(np.max(np.sum((theta - center) ** 2, axis=1))))  # contains every point
     hull_volume = None if hull is None else float(hull.volume)
-    return SchedulingBoxes(boxes, ratios, seconds, center, radius, hull_volume, note, int(theta.shape[0]))
+    return SchedulingBoxes(boxes, ratios, seconds, center, radius, hull_volume, note, int(theta.shape[0]),
+                           time.perf_counter() - started)
 
 
 def in_box_coordinates(boxes: SchedulingBoxes, M0: np.ndarray, M: np.ndarray) -> RegionReport:
@@ -221,6 +226,7 @@ def boxes_record(boxes: SchedulingBoxes, source: dict | None = None) -> dict:
     """JSON-ready boxes (every float exact: JSON keeps a float's shortest round-trip form)."""
     return {
         "n_points": boxes.n_points,
+        "build_seconds": boxes.build_seconds,
         "conservatism_note": boxes.conservatism_note,
         "hull_volume": boxes.hull_volume,
         "ball": {"center": boxes.ball_center.tolist(), "radius": boxes.ball_radius},
@@ -299,6 +305,7 @@ def read_boxes(path: Path | str) -> SchedulingBoxes:
         record["hull_volume"],
         record["conservatism_note"],
         int(record["n_points"]),
+        float(record["build_seconds"]),
     )
 
 

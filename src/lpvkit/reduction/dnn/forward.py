@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..normalization import as_samples
+from ..samples import as_samples
 
 if TYPE_CHECKING:
     import torch

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..normalization import as_samples
+from ..samples import as_samples
 from ..scheduling_map import SchedulingMap
 from .forward import encode, features, normalize
 
