@@ -12,56 +12,31 @@ singularity (|θ| > 1.4 rad). The derivative is a compile-time global, bound per
 
 M̂(θ̂) = M̂_0 + Σ θ̂_k M̂_k is applied sparsely: the M̂_k are non-zero only at the scheduling entries.
 
-Binding the kernels as globals (not arguments) lets numba cache every compiled loop on disk; the
-cache name carries the kernels' modules and a digest of the other source files the loop inlines.
+The loop steps with the one compiled RK4 step of `lpvkit.rk4` (inputs held: its ``hold`` hook), and
+binds its kernels with `lpvkit.rk4.bind`, which caches every compiled loop on disk under a name that
+carries the kernels' names and a digest of every source file the loop reaches.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import types
-from pathlib import Path
 
 import numba
 import numpy as np
 
-from lpvkit.embedding.codegen import source_digest
+from lpvkit.rk4 import bind, hold, rk4_scratch, rk4_step, system_rhs
 from lpvkit.simulation.descent import PITCH_LIMIT, RATE_LIMIT, SPEED_LIMIT
-from lpvkit.simulation.integrate import combine, stage
 
 STATUS_RUNNING, STATUS_LANDED, STATUS_NONFINITE, STATUS_BLOWUP, STATUS_EULER = -1, 0, 2, 3, 4
 STATUS_NAMES = {STATUS_RUNNING: "time-up", STATUS_LANDED: "landed", STATUS_NONFINITE: "non-finite",
                 STATUS_BLOWUP: "blow-up", STATUS_EULER: "euler-singularity"}
-_OTHER_SOURCES = ("../simulation/integrate.py", "../simulation/descent.py")
-_BOUND: dict[tuple, numba.core.registry.CPUDispatcher] = {}
 # Reassociation lets the dot products vectorize; no "nnan"/"ninf", so the divergence checks still see nan and inf.
 FAST = {"reassoc", "contract"}
 
 derivative = None  # bound per model family: derivative(x, u, w, params, work, out)
 make_work = None  # bound per model family: make_work(params, n_w) -> scratch buffers
+step = None  # bound per model family: the RK4 step of lpvkit.rk4 with the family's derivative, inputs held
 gamma_kernel = None  # the embedding's scalar Γ kernel (x, u, w, out)
-f_kernel = None  # the system's scalar f kernel (x, u, w, out)
-
-
-def _identity(kernel) -> str:
-    """A stable name of a compiled kernel: its module (generated kernels carry a digest) and qualname."""
-    function = getattr(kernel, "py_func", kernel)
-    return f"{function.__module__}.{function.__qualname__}"
-
-
-def bind(template: types.FunctionType, **kernels) -> numba.core.registry.CPUDispatcher:
-    """Compile ``template`` with the given compiled kernels as its globals (cached in memory and on disk)."""
-    key = (template.__qualname__, tuple(sorted((k, _identity(v)) for k, v in kernels.items())))
-    if key not in _BOUND:
-        tag = hashlib.sha256(repr((key, source_digest(Path(__file__).parent, _OTHER_SOURCES))).encode()).hexdigest()[:16]
-        name = f"{template.__name__}__{tag}"
-        namespace = dict(template.__globals__)
-        namespace.update(kernels)
-        function = types.FunctionType(template.__code__, namespace, name, template.__defaults__, template.__closure__)
-        function.__qualname__ = name
-        _BOUND[key] = numba.njit(cache=True, error_model="numpy")(function)
-    return _BOUND[key]
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -168,11 +143,6 @@ def _pca_work(params, n_w):
             np.empty(M0.shape[1]), np.empty(Mv.shape[1]))
 
 
-def _nonlinear_derivative(x, u, w, params, work, out):
-    """The nonlinear model ẋ = f(x, u, w)."""
-    f_kernel(x, u, w, out)
-
-
 def _nonlinear_work(params, n_w):
     """The nonlinear derivative needs no scratch."""
     return (np.empty(0),)
@@ -186,17 +156,10 @@ def _flight_loop(X, U, w, dt, start, stop, radius, params):
     """
     work = make_work(params, w.size)
     n_x = X.shape[1]
-    k1, k2, k3, k4, tmp = np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
+    scratch = rk4_scratch(n_x)
     for n in range(start, stop):
         x, u, x_new = X[n], U[n], X[n + 1]
-        derivative(x, u, w, params, work, k1)
-        stage(x, 0.5 * dt, k1, tmp)
-        derivative(tmp, u, w, params, work, k2)
-        stage(x, 0.5 * dt, k2, tmp)
-        derivative(tmp, u, w, params, work, k3)
-        stage(x, dt, k3, tmp)
-        derivative(tmp, u, w, params, work, k4)
-        combine(x, dt, k1, k2, k3, k4, x_new)
+        step(n * dt, dt, x, u, w, params, work, None, scratch, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE, 0.0
@@ -236,9 +199,10 @@ def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDi
     if family == "mlp":
         parts = {"derivative": mlp_derivative, "make_work": mlp_work}
     elif family == "pca":
-        parts = {"derivative": bind(_pca_derivative, gamma_kernel=kernel), "make_work": pca_work}
+        parts = {"derivative": bind(_pca_derivative, error_model="numpy", gamma_kernel=kernel), "make_work": pca_work}
     elif family == "nonlinear":
-        parts = {"derivative": bind(_nonlinear_derivative, f_kernel=kernel), "make_work": nonlinear_work}
+        parts = {"derivative": system_rhs(kernel), "make_work": nonlinear_work}
     else:
         raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca' or 'mlp'")
-    return bind(_flight_loop, **parts), bind(_evaluate_many, **parts)
+    loop = bind(_flight_loop, error_model="numpy", step=rk4_step(parts["derivative"], hold), make_work=parts["make_work"])
+    return loop, bind(_evaluate_many, error_model="numpy", **parts)

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from lpvkit.rk4 import bind, rk4_scratch, rk4_step, system_rhs
 from lpvkit.simulation.brakes import EVENT_COLUMNS
-from lpvkit.simulation.integrate import bind_rhs, combine, rhs, stage
 from lpvkit.simulation.programme import (
     G_NEV,
     G_PHASE,
@@ -47,8 +47,13 @@ class SimulationError(ValueError):
     """A descent could not be simulated (non-finite state, blow-up, no touchdown): the message names it."""
 
 
+step = None  # bound per system: the RK4 step of lpvkit.rk4 with f and the descent's inputs
+
+
 @numba.njit(cache=True, inline="always")
-def _inputs(s, xs, prog, events, n_ev, wind_params, turbulence, gusts, u, w):
+def _inputs(s, xs, source, u, w):
+    """Brakes u and wind w at time s [s] and state xs; source = (programme, events, event count, wind arrays)."""
+    prog, events, n_ev, wind_params, turbulence, gusts = source
     brakes_now(s, events, n_ev, u)
     if wind_params[W_ENABLED] != 0.0:
         h = math.sqrt(xs[0] * xs[0] + xs[1] * xs[1] + xs[2] * xs[2]) - prog[P_EARTH_RADIUS]
@@ -72,7 +77,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
     n_x = x0.size
     x = x0.copy()
     x_new = np.empty(n_x)
-    k1, k2, k3, k4, tmp = np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
+    work = rk4_scratch(n_x)
     u, w = np.empty(2), np.zeros(3)
     u_buf, w_buf = np.empty(2), np.empty(3)
     radius = prog[P_EARTH_RADIUS]
@@ -83,20 +88,10 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
             status = decide(t, x, h, prog, draws, g, events, wind_params, turbulence, gusts, u_buf, w_buf)
             if status != STATUS_OK:
                 return n, status
-        n_ev = int(g[G_NEV])
-        _inputs(t, x, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
+        source = (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts)
+        _inputs(t, x, source, u, w)
         _record(n, t, x, u, w, out_t, out_x, out_u, out_w)
-        rhs(x, u, w, k1)
-        stage(x, 0.5 * dt, k1, tmp)
-        _inputs(t + 0.5 * dt, tmp, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
-        rhs(tmp, u, w, k2)
-        stage(x, 0.5 * dt, k2, tmp)
-        _inputs(t + 0.5 * dt, tmp, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
-        rhs(tmp, u, w, k3)
-        stage(x, dt, k3, tmp)
-        _inputs(t + dt, tmp, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
-        rhs(tmp, u, w, k4)
-        combine(x, dt, k1, k2, k3, k4, x_new)
+        step(t, dt, x, u, w, None, None, source, work, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE
@@ -114,13 +109,13 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
             for j in range(n_x):
                 x_new[j] = x[j] + a * (x_new[j] - x[j])
             t_td = t + a * dt
-            _inputs(t_td, x_new, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
+            _inputs(t_td, x_new, source, u, w)
             _record(n + 1, t_td, x_new, u, w, out_t, out_x, out_u, out_w)
             return n + 2, STATUS_LANDED
         x, x_new = x_new, x
     n = n_steps
     h = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) - radius
-    _inputs(n * dt, x, prog, events, int(g[G_NEV]), wind_params, turbulence, gusts, u, w)
+    _inputs(n * dt, x, (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts), u, w)
     _record(n, n * dt, x, u, w, out_t, out_x, out_u, out_w)
     return n + 1, STATUS_TIME_UP
 
@@ -173,7 +168,7 @@ def simulate_descent(system: System, scenario: Scenario, duration: float | None 
     g[G_PHASE] = -1.0
     wind = scenario.wind
     start = time.perf_counter()
-    loop = bind_rhs(_descent_loop, system.f_point)
+    loop = bind(_descent_loop, step=rk4_step(system_rhs(system.f_point), _inputs))
     n, status = loop(scenario.x0, dt, n_steps, duration is None, scenario.programme, scenario.draws,
                               wind.params, wind.turbulence, wind.gusts, out_t, out_x, out_u, out_w, events, g)
     wall = time.perf_counter() - start

@@ -1,81 +1,29 @@
 """Fixed-step classical Runge–Kutta ("ODE4") for any System, compiled with numba.
 
-``rk4`` integrates ẋ = f(x, u, w) with the system's scalar kernel ``f_point``. Inputs are either
-arrays held constant over each step (zero-order hold, as a sampled controller gives them) or numba
-functions ``fn(t, out)`` evaluated at the stage times (for continuous input profiles). The loop runs
-entirely in compiled code; the output is preallocated.
+``rk4`` integrates ẋ = f(x, u, w) with the system's scalar kernel ``f_point`` and the one compiled
+step of `lpvkit.rk4`. Inputs are either arrays held constant over each step (zero-order hold, as a
+sampled controller gives them) or numba functions ``fn(t, out)`` evaluated at the stage times (for
+continuous input profiles). The loop runs entirely in compiled code; the output is preallocated.
 """
 
 from __future__ import annotations
 
-import types
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numba
 import numpy as np
 
-from lpvkit.embedding.codegen import source_digest
+from lpvkit.rk4 import bind, rk4_scratch, rk4_step, system_rhs
 from lpvkit.systems.base import System
 
 INTEGRATOR = "rk4-fixed-step (ODE4)"
-# The modules whose compiled code a bound loop contains: part of the cache key, because numba does not
-# invalidate a cached caller when a callee in another file changes.
-_LOOP_SOURCES = ("brakes.py", "descent.py", "integrate.py", "programme.py", "wind.py", "../systems/atmosphere.py")
-_BOUND: dict[tuple, numba.core.registry.CPUDispatcher] = {}
 
-rhs = None  # the system kernel f_point(x, u, w, out); bind_rhs gives each compiled copy its own
-
-
-def bind_rhs(template: types.FunctionType, f_point: numba.core.registry.CPUDispatcher, *, cache: bool = True) -> numba.core.registry.CPUDispatcher:
-    """Compile ``template`` (a plain function calling the global ``rhs``) with rhs = ``f_point``.
-
-    The system kernel becomes a compile-time global instead of an argument, so numba can cache the
-    compiled loop on disk; the cache name carries the kernel's module (system, parameters, codegen
-    digest) and a digest of the loop's source files, so a changed model or loop never loads stale code.
-    """
-    key = (template.__module__, template.__qualname__, f_point.__module__, cache)
-    if key not in _BOUND:
-        name = f"{template.__name__}__{f_point.__module__.replace('.', '_')}_{source_digest(Path(__file__).parent, _LOOP_SOURCES)}"
-        namespace = dict(template.__globals__)
-        namespace["rhs"] = f_point
-        function = types.FunctionType(template.__code__, namespace, name, template.__defaults__, template.__closure__)
-        function.__qualname__ = name
-        _BOUND[key] = numba.njit(cache=cache)(function)
-    return _BOUND[key]
-
-
-@numba.njit(cache=True, inline="always")
-def stage(x: np.ndarray, a: float, k: np.ndarray, out: np.ndarray) -> None:
-    """out = x + a·k (one RK4 stage state)."""
-    for j in range(x.size):
-        out[j] = x[j] + a * k[j]
-
-
-@numba.njit(cache=True, inline="always")
-def combine(x: np.ndarray, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, out: np.ndarray) -> None:
-    """out = x + dt/6 (k1 + 2 k2 + 2 k3 + k4) (the RK4 update)."""
-    c = dt / 6.0
-    for j in range(x.size):
-        out[j] = x[j] + c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-
-
-def _rk4_held(x0, dt, U, W, X):
-    """RK4 with u, w held constant over each step (zero-order hold)."""
-    n_x = x0.size
-    k1, k2, k3, k4, tmp = np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
-    X[0] = x0
-    for n in range(X.shape[0] - 1):
-        x, u, w = X[n], U[n], W[n]
-        rhs(x, u, w, k1)
-        stage(x, 0.5 * dt, k1, tmp)
-        rhs(tmp, u, w, k2)
-        stage(x, 0.5 * dt, k2, tmp)
-        rhs(tmp, u, w, k3)
-        stage(x, dt, k3, tmp)
-        rhs(tmp, u, w, k4)
-        combine(x, dt, k1, k2, k3, k4, X[n + 1])
+step = None  # bound per system and inputs: the RK4 step of lpvkit.rk4
+inputs = None  # bound per input kind: inputs(t, x, (U, W, n), u, w)
+u_signal = None  # bound per input kind: u_signal(U, n, t, out)
+w_signal = None  # bound per input kind: w_signal(W, n, t, out)
 
 
 @numba.njit(cache=True)
@@ -83,29 +31,23 @@ def _held(U, n, t, out):
     out[:] = U[n]
 
 
-def _rk4_timed(x0, t0, dt, U, W, ufn, wfn, X):
-    """RK4 with u, w from functions of time at the stage times (ufn/wfn = _held for arrays)."""
-    n_x = x0.size
-    k1, k2, k3, k4, tmp = np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
+def _signal_inputs(t, x, source, u, w):
+    """The inputs hook of rk4: u, w from their signals at step n and time t (source = (U, W, n))."""
+    U, W, n = source
+    u_signal(U, n, t, u)
+    w_signal(W, n, t, w)
+
+
+def _rk4_loop(x0, t0, dt, U, W, X):
+    """RK4 rows 1.. of X from x0, the inputs evaluated at the stage times by the bound signals."""
+    work = rk4_scratch(x0.size)
     u, w = np.empty(U.shape[1]), np.empty(W.shape[1])
     X[0] = x0
     for n in range(X.shape[0] - 1):
         t = t0 + n * dt
-        x = X[n]
-        ufn(U, n, t, u)
-        wfn(W, n, t, w)
-        rhs(x, u, w, k1)
-        stage(x, 0.5 * dt, k1, tmp)
-        ufn(U, n, t + 0.5 * dt, u)
-        wfn(W, n, t + 0.5 * dt, w)
-        rhs(tmp, u, w, k2)
-        stage(x, 0.5 * dt, k2, tmp)
-        rhs(tmp, u, w, k3)
-        stage(x, dt, k3, tmp)
-        ufn(U, n, t + dt, u)
-        wfn(W, n, t + dt, w)
-        rhs(tmp, u, w, k4)
-        combine(x, dt, k1, k2, k3, k4, X[n + 1])
+        source = (U, W, n)
+        inputs(t, X[n], source, u, w)
+        step(t, dt, X[n], u, w, None, None, source, work, X[n + 1])
 
 
 @dataclass(frozen=True)
@@ -130,8 +72,9 @@ def _as_signal(value, steps: int, width: int, name: str):
     return np.ascontiguousarray(a), _held, False
 
 
+@functools.cache
 def _call_with_time(fn):
-    """Adapt a user function fn(t, out) to the (U, n, t, out) convention of the timed loop."""
+    """Adapt a user function fn(t, out) to the (U, n, t, out) convention of the signals (one adapter per fn)."""
 
     @numba.njit
     def adapted(U, n, t, out):
@@ -144,10 +87,30 @@ Signal = np.ndarray | Callable[[float, np.ndarray], None]
 
 
 def rk4(system: System, x0: np.ndarray, dt: float, steps: int, u: Signal, w: Signal | None = None, t0: float = 0.0) -> Trajectory:
-    """Integrate ``steps`` RK4 steps of size dt [s] from x0 at t0; returns steps + 1 samples.
+    """Integrate ``steps`` RK4 steps of size dt from x0 at t0 with the system's compiled kernel.
 
-    ``u`` / ``w``: a constant (n,), per-step values (steps, n) held over each step, or a numba function
-    ``fn(t, out)`` writing the value at time t. ``w=None`` means no disturbance.
+    Parameters
+    ----------
+    system : System
+        The model ẋ = f(x, u, w); its scalar kernel ``f_point`` is compiled into the loop.
+    x0 : ndarray, shape (n_x,)
+        Initial state (the system's units: m, rad, m/s, rad/s for the GPRV).
+    dt : float
+        Step size [s], > 0.
+    steps : int
+        Number of RK4 steps, >= 0.
+    u : ndarray or numba function
+        Inputs: a constant (n_u,), per-step values (steps, n_u) held over each step, or a numba function
+        ``fn(t, out)`` writing the value at time t [s] (evaluated at the stage times).
+    w : ndarray or numba function or None
+        Disturbances, given like ``u`` with n_w columns; None means no disturbance (w = 0).
+    t0 : float
+        Time of x0 [s].
+
+    Returns
+    -------
+    Trajectory
+        steps + 1 samples: t [s] and the states.
     """
     x0 = np.ascontiguousarray(x0, dtype=np.float64)
     if x0.shape != (system.n_x,):
@@ -157,9 +120,9 @@ def rk4(system: System, x0: np.ndarray, dt: float, steps: int, u: Signal, w: Sig
     U, ufn, u_is_fn = _as_signal(u, steps, system.n_u, "u")
     W, wfn, w_is_fn = _as_signal(np.zeros(system.n_w) if w is None else w, steps, system.n_w, "w")
     X = np.empty((steps + 1, system.n_x))
-    if u_is_fn or w_is_fn:
-        bind_rhs(_rk4_timed, system.f_point, cache=False)(x0, float(t0), float(dt), U, W, ufn, wfn, X)
-    else:
-        bind_rhs(_rk4_held, system.f_point)(x0, float(dt), U, W, X)
+    cache = not (u_is_fn or w_is_fn)  # a user function has no stable name to cache under
+    signals = bind(_signal_inputs, cache=cache, u_signal=ufn, w_signal=wfn)
+    loop = bind(_rk4_loop, cache=cache, step=rk4_step(system_rhs(system.f_point), signals, cache=cache), inputs=signals)
+    loop(x0, float(t0), float(dt), U, W, X)
     return Trajectory(t=t0 + dt * np.arange(steps + 1), x=X)
 

@@ -1,0 +1,278 @@
+"""The one compiled classical Runge–Kutta ("ODE4") step, and the binding of kernels into compiled templates.
+
+Every compiled integration of lpvkit (the generic ``rk4`` of a System, the guided descent loop and the
+open-loop flight loop) advances its state with `rk4_step`. A step is bound from two compiled hooks:
+
+* ``rhs(x, u, w, params, work, out)``: the derivative ẋ = f(x, u, w) into ``out`` (``params``, ``work``:
+  the model's arrays and scratch; `system_rhs` adapts a system's scalar kernel ``f(x, u, w, out)``),
+* ``inputs(t, x, source, u, w)``: the inputs u, w at stage time t [s] and stage state x, written in
+  place (``source``: whatever the hook reads them from; `hold` leaves them unchanged).
+
+The caller sets u, w at (t, x) before the step; the step evaluates ``inputs`` at t + dt/2 (twice, at
+each of the two mid-point stage states) and at t + dt.
+
+Kernels become compile-time globals of a template (`bind`) instead of arguments, so numba can cache
+the compiled code on disk. numba checks only the template's own file for changes, not the callees it
+inlines, so the cache name carries a digest of every source file whose compiled functions the bound
+function reaches (`source_files`): a changed callee anywhere, or a regenerated model kernel, never
+loads stale code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import types
+from collections.abc import Callable
+from pathlib import Path
+
+import numba
+import numpy as np
+
+Dispatcher = numba.core.registry.CPUDispatcher
+_BOUND: dict[tuple, Dispatcher] = {}
+
+rhs = None  # bound per step: rhs(x, u, w, params, work, out)
+inputs = None  # bound per step: inputs(t, x, source, u, w)
+f_kernel = None  # bound per system: the scalar kernel f(x, u, w, out)
+
+
+def identity(kernel: Callable) -> str:
+    """A stable name of a compiled kernel: its module (generated kernels carry a digest) and qualname.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher or function
+        The kernel.
+
+    Returns
+    -------
+    str
+        ``module.qualname`` of the kernel's Python function.
+    """
+    function = getattr(kernel, "py_func", kernel)
+    return f"{function.__module__}.{function.__qualname__}"
+
+
+def _code_names(code: types.CodeType) -> set[str]:
+    """The global and attribute names a code object and its nested code objects use."""
+    names = set(code.co_names)
+    for constant in code.co_consts:
+        if isinstance(constant, types.CodeType):
+            names |= _code_names(constant)
+    return names
+
+
+def _constant(value) -> str | None:
+    """A process-independent text of a constant numba freezes into compiled code, or None for anything else."""
+    if isinstance(value, np.ndarray):
+        return f"{value.dtype.str}{value.shape}{hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()}"
+    if isinstance(value, (tuple, set, frozenset)):
+        texts = [_constant(v) for v in value]
+        if None in texts:
+            return None
+        return f"({', '.join(texts)})" if isinstance(value, tuple) else f"{{{', '.join(sorted(texts))}}}"
+    if isinstance(value, (bool, int, float, complex, str, bytes, np.generic)):
+        return repr(value)
+    return None
+
+
+def _reached(function: types.FunctionType) -> tuple[list[types.FunctionType], list[str]]:
+    """The Python functions of the compiled functions ``function`` names (as globals or module attributes),
+    and the texts of the constants it names."""
+    names = _code_names(function.__code__)
+    callees, constants = [], []
+    for name in sorted(names):
+        value = function.__globals__.get(name)
+        if isinstance(value, types.ModuleType):
+            candidates = [(attr, getattr(value, attr, None)) for attr in sorted(names)]
+        else:
+            candidates = [(name, value)]
+        for attr, candidate in candidates:
+            if isinstance(candidate, numba.core.dispatcher.Dispatcher):
+                callees.append(candidate.py_func)
+            elif (text := _constant(candidate)) is not None:
+                label = name if attr == name else f"{name}.{attr}"
+                constants.append(f"{label}={text}")
+    return callees, constants
+
+
+def _closure(function: Callable) -> tuple[list[Path], list[str]]:
+    """The source files of ``function`` and of every compiled function it reaches, and the constants they name."""
+    seen, files, constants = set(), set(), set()
+    pending = [getattr(function, "py_func", function)]
+    while pending:
+        current = pending.pop()
+        if id(current) in seen:
+            continue
+        seen.add(id(current))
+        files.add(Path(current.__code__.co_filename).resolve())
+        callees, named = _reached(current)
+        constants.update(f"{current.__module__}:{text}" for text in named)
+        pending.extend(callees)
+    return sorted(files), sorted(constants)
+
+
+def source_files(function: Callable) -> list[Path]:
+    """The source files of ``function`` and of every compiled function it reaches, directly or through others.
+
+    Parameters
+    ----------
+    function : numba dispatcher or function
+        The function whose compiled code would contain its callees'.
+
+    Returns
+    -------
+    list of Path
+        The files, sorted.
+    """
+    return _closure(function)[0]
+
+
+def cache_name(template: types.FunctionType, kernels: dict[str, Callable], error_model: str = "python") -> str:
+    """The name a bound template compiles under: its name and a digest of the kernels' names and all it reaches.
+
+    The digest covers the source of every compiled function the bound template reaches and the values
+    of the constants they name (numba freezes both into the compiled code).
+
+    Parameters
+    ----------
+    template : function
+        A plain Python function whose globals ``kernels`` replace.
+    kernels : dict of str to numba dispatcher
+        The compiled functions bound as globals, by global name.
+    error_model : str
+        numba's error model of the compiled function ("python" or "numpy").
+
+    Returns
+    -------
+    str
+        ``<template name>__<16 hex digits>``; the digest changes with any reached source file.
+    """
+    function = _with_globals(template, kernels, template.__name__)
+    files, constants = _closure(function)
+    digest = hashlib.sha256(repr((identity(template), sorted((k, identity(v)) for k, v in kernels.items()), error_model, constants)).encode())
+    for path in files:
+        digest.update(path.read_bytes())
+    return f"{template.__name__}__{digest.hexdigest()[:16]}"
+
+
+def _with_globals(template: types.FunctionType, kernels: dict[str, Callable], name: str) -> types.FunctionType:
+    """A copy of ``template`` named ``name`` whose globals are the template's with ``kernels`` over them."""
+    namespace = dict(template.__globals__)
+    namespace.update(kernels)
+    function = types.FunctionType(template.__code__, namespace, name, template.__defaults__, template.__closure__)
+    function.__qualname__ = name
+    return function
+
+
+def bind(template: types.FunctionType, *, cache: bool = True, error_model: str = "python", **kernels: Callable) -> Dispatcher:
+    """Compile ``template`` with the given compiled kernels as its globals (once per process, and on disk).
+
+    Parameters
+    ----------
+    template : function
+        A plain Python function that calls the kernels through module globals (placeholders set to None).
+    cache : bool
+        Cache the compiled function on disk; False for kernels without a stable name (user closures).
+    error_model : str
+        numba's error model ("python": division by zero raises; "numpy": it gives inf or nan).
+    **kernels : numba dispatcher
+        The compiled functions to bind, by the global name the template uses.
+
+    Returns
+    -------
+    numba dispatcher
+        The compiled function, the same object for the same template, kernels and options.
+    """
+    key = (template, cache, error_model, tuple(sorted(kernels.items(), key=lambda item: item[0])))
+    if key not in _BOUND:
+        function = _with_globals(template, kernels, cache_name(template, kernels, error_model))
+        _BOUND[key] = numba.njit(cache=cache, error_model=error_model)(function)
+    return _BOUND[key]
+
+
+@numba.njit(cache=True, inline="always")
+def stage(x: np.ndarray, a: float, k: np.ndarray, out: np.ndarray) -> None:
+    """out = x + a·k (one RK4 stage state)."""
+    for j in range(x.size):
+        out[j] = x[j] + a * k[j]
+
+
+@numba.njit(cache=True, inline="always")
+def combine(x: np.ndarray, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, out: np.ndarray) -> None:
+    """out = x + dt/6 (k1 + 2 k2 + 2 k3 + k4) (the RK4 update)."""
+    c = dt / 6.0
+    for j in range(x.size):
+        out[j] = x[j] + c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+def _step(t, dt, x, u, w, params, work, source, scratch, out):
+    """out = x advanced one RK4 step of dt from t, with u, w set at (t, x); scratch = (k1, k2, k3, k4, tmp)."""
+    k1, k2, k3, k4, tmp = scratch
+    rhs(x, u, w, params, work, k1)
+    stage(x, 0.5 * dt, k1, tmp)
+    inputs(t + 0.5 * dt, tmp, source, u, w)
+    rhs(tmp, u, w, params, work, k2)
+    stage(x, 0.5 * dt, k2, tmp)
+    inputs(t + 0.5 * dt, tmp, source, u, w)
+    rhs(tmp, u, w, params, work, k3)
+    stage(x, dt, k3, tmp)
+    inputs(t + dt, tmp, source, u, w)
+    rhs(tmp, u, w, params, work, k4)
+    combine(x, dt, k1, k2, k3, k4, out)
+
+
+@numba.njit(cache=True)
+def rk4_scratch(n_x: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The step's scratch (k1, k2, k3, k4, stage state), each of n_x entries."""
+    return np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
+
+
+@numba.njit(cache=True)
+def hold(t: float, x: np.ndarray, source, u: np.ndarray, w: np.ndarray) -> None:
+    """The inputs hook of inputs held over the step: leaves u, w as they are."""
+
+
+def _system_rhs(x, u, w, params, work, out):
+    """The step's derivative from a system's scalar kernel: f(x, u, w, out) (params, work unused)."""
+    f_kernel(x, u, w, out)
+
+
+def system_rhs(f_point: Dispatcher) -> Dispatcher:
+    """The ``rhs`` hook of a system's compiled scalar kernel.
+
+    Parameters
+    ----------
+    f_point : numba dispatcher
+        The system's kernel ``f_point(x, u, w, out)`` (``System.f_point``).
+
+    Returns
+    -------
+    numba dispatcher
+        ``rhs(x, u, w, params, work, out)`` calling ``f_point(x, u, w, out)``.
+    """
+    return bind(_system_rhs, f_kernel=f_point)
+
+
+def rk4_step(rhs_hook: Dispatcher, inputs_hook: Dispatcher, *, cache: bool = True) -> Dispatcher:
+    """The compiled RK4 step of a derivative and an inputs hook.
+
+    Parameters
+    ----------
+    rhs_hook : numba dispatcher
+        ``rhs(x, u, w, params, work, out)``: ẋ into ``out``.
+    inputs_hook : numba dispatcher
+        ``inputs(t, x, source, u, w)``: u, w at stage time t [s] and stage state x, in place.
+    cache : bool
+        Cache on disk (False when a hook has no stable name).
+
+    Returns
+    -------
+    numba dispatcher
+        ``step(t, dt, x, u, w, params, work, source, scratch, out)``: ``out`` = x after one RK4 step of
+        dt [s] from time t [s], u and w holding the inputs at (t, x) on entry; ``scratch`` from `rk4_scratch`.
+    """
+    return bind(_step, cache=cache, rhs=rhs_hook, inputs=inputs_hook)
+
+
+__all__ = ["bind", "cache_name", "combine", "hold", "identity", "rk4_scratch", "rk4_step", "source_files", "stage", "system_rhs"]
