@@ -193,14 +193,38 @@ def bind(template: types.FunctionType, *, cache: bool = True, error_model: str =
 
 @numba.njit(cache=True, inline="always")
 def stage(x: np.ndarray, a: float, k: np.ndarray, out: np.ndarray) -> None:
-    """out = x + a·k (one RK4 stage state)."""
+    """out = x + a·k (one RK4 stage state).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n_x,)
+        The state at the step's start.
+    a : float
+        The stage's fraction of the step times dt [s] (dt/2 or dt).
+    k : ndarray, shape (n_x,)
+        The previous stage's derivative.
+    out : ndarray, shape (n_x,)
+        Receives the stage state.
+    """
     for j in range(x.size):
         out[j] = x[j] + a * k[j]
 
 
 @numba.njit(cache=True, inline="always")
 def combine(x: np.ndarray, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, out: np.ndarray) -> None:
-    """out = x + dt/6 (k1 + 2 k2 + 2 k3 + k4) (the RK4 update)."""
+    """out = x + dt/6 (k1 + 2 k2 + 2 k3 + k4) (the RK4 update).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n_x,)
+        The state at the step's start.
+    dt : float
+        Step size [s].
+    k1, k2, k3, k4 : ndarray, shape (n_x,)
+        The four stage derivatives.
+    out : ndarray, shape (n_x,)
+        Receives the state at the step's end.
+    """
     c = dt / 6.0
     for j in range(x.size):
         out[j] = x[j] + c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
@@ -224,13 +248,38 @@ def _step(t, dt, x, u, w, params, work, source, scratch, out):
 
 @numba.njit(cache=True)
 def rk4_scratch(n_x: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The step's scratch (k1, k2, k3, k4, stage state), each of n_x entries."""
+    """The step's scratch: k1, k2, k3, k4 and the stage state.
+
+    Parameters
+    ----------
+    n_x : int
+        Number of states.
+
+    Returns
+    -------
+    tuple of ndarray
+        Five uninitialized arrays of n_x entries.
+    """
     return np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
 
 
 @numba.njit(cache=True)
 def hold(t: float, x: np.ndarray, source, u: np.ndarray, w: np.ndarray) -> None:
-    """The inputs hook of inputs held over the step: leaves u, w as they are."""
+    """The inputs hook of inputs held over the step: leaves u, w as they are.
+
+    Parameters
+    ----------
+    t : float
+        Stage time [s] (unused).
+    x : ndarray, shape (n_x,)
+        Stage state (unused).
+    source : any
+        The step's input source (unused).
+    u : ndarray, shape (n_u,)
+        Inputs, left unchanged.
+    w : ndarray, shape (n_w,)
+        Disturbances, left unchanged.
+    """
 
 
 def _system_rhs(x, u, w, params, work, out):

@@ -36,7 +36,22 @@ class CompiledDerivative:
     n_w: int
 
     def __call__(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
-        """Evaluate the compiled derivative on rows x (N, n_x), u (N, n_u) at constant wind w (n_w,), (N, n_x)."""
+        """Evaluate the compiled derivative on rows.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N, n_x) or (n_x,)
+            States.
+        u : ndarray, shape (N, n_u) or (n_u,)
+            Inputs.
+        w : ndarray, shape (n_w,), or None
+            Wind [m/s], the same for every row; None: no wind.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x)
+            ẋ per row.
+        """
         x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
         u = np.ascontiguousarray(np.atleast_2d(u), dtype=np.float64)
         w = np.zeros(self.n_w) if w is None else np.ascontiguousarray(w, dtype=np.float64)
@@ -51,13 +66,35 @@ def _c(a: Any, dtype=np.float64) -> np.ndarray:
 
 
 def compile_nonlinear(system: System) -> CompiledDerivative:
-    """The nonlinear model f(x, u, w) of ``system``."""
+    """The nonlinear model f(x, u, w) of ``system``, compiled for flights.
+
+    Parameters
+    ----------
+    system : System
+        The model; its scalar kernel ``f_point`` is bound into the loop.
+
+    Returns
+    -------
+    CompiledDerivative
+        Family "nonlinear".
+    """
     loop, many = bound_functions("nonlinear", system.f_point)
     return CompiledDerivative("nonlinear", (np.zeros(1),), loop, many, system.n_x, system.n_u, system.n_w)
 
 
 def quadrature(embedding: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes and weights that turn the Γ kernel into Γ: one node for the physical route, Gauss–Legendre on [0, 1] for FTC."""
+    """Nodes and weights that turn the Γ kernel into Γ: one node for the physical route, Gauss–Legendre on [0, 1] for FTC.
+
+    Parameters
+    ----------
+    embedding : Embedding
+        The LPV embedding (its ``route`` and, for FTC, ``quadrature_nodes``).
+
+    Returns
+    -------
+    tuple of ndarray
+        (nodes λ in [0, 1], weights), summing to 1.
+    """
     if embedding.route != "ftc":
         return np.ones(1), np.ones(1)
     nodes, weights = leggauss(embedding.quadrature_nodes)
@@ -65,7 +102,20 @@ def quadrature(embedding: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def feature_layout(n_inputs: int, angle_columns: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(source column of [x u], operation) per DNN input feature, in the order of lpvkit.reduction.dnn.features."""
+    """(source column of [x u], operation) per DNN input feature, in the order of lpvkit.reduction.dnn.features.
+
+    Parameters
+    ----------
+    n_inputs : int
+        Columns of [x u].
+    angle_columns : tuple of int
+        The columns that enter as (sin, cos) pairs (angles in rad).
+
+    Returns
+    -------
+    tuple of ndarray of int
+        Source column and operation (OP_IDENTITY, OP_SIN, OP_COS) per feature.
+    """
     angles = np.asarray(angle_columns, dtype=np.int64)
     if angles.size == 0:
         return np.arange(n_inputs, dtype=np.int64), np.zeros(n_inputs, dtype=np.int64)
@@ -78,7 +128,19 @@ def feature_layout(n_inputs: int, angle_columns: tuple[int, ...]) -> tuple[np.nd
 
 
 def mlp_params(smap: Any) -> tuple[np.ndarray, ...]:
-    """The DNN map's arrays as the MLP kernel takes them: padded, transposed hidden layers, output and bypass."""
+    """The DNN map's arrays as the MLP kernel takes them: padded, transposed hidden layers, output and bypass.
+
+    Parameters
+    ----------
+    smap : DNNSchedulingMap
+        The trained map.
+
+    Returns
+    -------
+    tuple of ndarray
+        (source, op, input center, input scale, hidden weights (L, wide, wide), biases (L, wide),
+        widths, output weights, output bias, bypass weights), the layout `mlp_theta` reads.
+    """
     source, op = feature_layout(smap.n_inputs, tuple(smap.angle_columns))
     widths = np.array([W.shape[1] for W in smap.hidden_weights], dtype=np.int64)
     n_features = source.size
@@ -93,13 +155,35 @@ def mlp_params(smap: Any) -> tuple[np.ndarray, ...]:
 
 
 def sparse_matrices(model: AffineLPV) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(M̂_0, rows, cols, values (n, P)): the positions where any M̂_k is non-zero and the M̂_k there."""
+    """(M̂_0, rows, cols, values (n, P)): the positions where any M̂_k is non-zero and the M̂_k there.
+
+    Parameters
+    ----------
+    model : AffineLPV
+        The reduced model.
+
+    Returns
+    -------
+    tuple of ndarray
+        M̂_0 (n_x, n_x + n_u), rows and cols (P,) and the values (n_θ̂, P).
+    """
     rows, cols = np.nonzero(np.any(model.M != 0.0, axis=0))
     return _c(model.M0), _c(rows, np.int64), _c(cols, np.int64), _c(model.M[:, rows, cols])
 
 
 def compile_model(model: AffineLPV) -> CompiledDerivative:
-    """The reduced model self-scheduled by its own map: Â(ψ̂(x, u))x + B̂_u(ψ̂(x, u))u."""
+    """The reduced model self-scheduled by its own map: Â(ψ̂(x, u))x + B̂_u(ψ̂(x, u))u.
+
+    Parameters
+    ----------
+    model : AffineLPV
+        A reduced model with a PCA or DNN scheduling map.
+
+    Returns
+    -------
+    CompiledDerivative
+        Family "pca" or "mlp".
+    """
     smap = model.scheduling_map
     if smap is None:
         raise ValueError("the model has no scheduling map: a self-scheduled flight needs ψ̂(x, u)")
@@ -123,6 +207,24 @@ def check_against(compiled: CompiledDerivative, model: AffineLPV, x: np.ndarray,
     """Raise if the compiled derivative differs from the model's NumPy derivative on rows (x, u) (w = 0).
 
     Entries where the NumPy derivative is not finite (a diverging map) are skipped: the flight stops there.
+
+    Parameters
+    ----------
+    compiled : CompiledDerivative
+        The compiled model.
+    model : AffineLPV
+        The model it was compiled from.
+    x : ndarray, shape (N, n_x)
+        States.
+    u : ndarray, shape (N, n_u)
+        Inputs.
+    rtol : float
+        Largest difference allowed, relative to each column's largest magnitude.
+
+    Raises
+    ------
+    RuntimeError
+        If the difference exceeds ``rtol`` (a kernel is out of date).
     """
     got = compiled(x, u)
     with np.errstate(all="ignore"):

@@ -43,14 +43,42 @@ class FlightInputs:
 
 
 def earth_radius(system: System) -> float:
-    """The radius [m] below which a flight has touched down (|r| − R = altitude)."""
+    """The radius [m] below which a flight has touched down (|r| − R = altitude).
+
+    Parameters
+    ----------
+    system : System
+        A descent system (with an ``earth_radius`` parameter).
+
+    Returns
+    -------
+    float
+        R [m].
+    """
     if "earth_radius" not in system.parameters:
         raise ValueError(f"system {system.name!r} has no earth_radius: open-loop flights are defined for descent systems")
     return float(system.parameters["earth_radius"].value)
 
 
 def inputs_from_shard(path: Path | str, system: System, duration: float | None = None, overrun: float = 0.0) -> FlightInputs:
-    """The initial state and held inputs of a descent shard, its first ``duration`` [s] (all if None) plus ``overrun`` [s]."""
+    """The initial state and held inputs of a descent shard, its first ``duration`` (all if None) plus ``overrun``.
+
+    Parameters
+    ----------
+    path : Path or str
+        The descent shard (parquet).
+    system : System
+        The system whose state and input names the shard holds.
+    duration : float or None
+        Replay the first ``duration`` [s] of the descent; None: all of it.
+    overrun : float
+        Then hold the last input this long [s].
+
+    Returns
+    -------
+    FlightInputs
+        x0, the held inputs (one row per step), dt [s] and the shard's split/id.
+    """
     shard = read_shard(path, system)
     dt = float(shard.metadata["dt"])
     u = shard.matrix(system.input_names)
@@ -100,7 +128,28 @@ class Flight:
 
 def fly(compiled: CompiledDerivative, inputs: FlightInputs, radius: float, label: str = "flight",
         log: Callable[[str], None] | None = None, chunk_steps: int = CHUNK_STEPS) -> Flight:
-    """Integrate ``compiled`` over ``inputs`` until touchdown, divergence or the end of the inputs."""
+    """Integrate ``compiled`` over ``inputs`` until touchdown, divergence or the end of the inputs.
+
+    Parameters
+    ----------
+    compiled : CompiledDerivative
+        The model (nonlinear or reduced) and its compiled flight loop.
+    inputs : FlightInputs
+        x0, held inputs and dt [s].
+    radius : float
+        Touchdown radius R [m] (`earth_radius`).
+    label : str
+        Name of the flight in progress lines.
+    log : callable or None
+        Receives a progress line after each chunk; None: silent.
+    chunk_steps : int
+        RK4 steps per compiled call between progress lines.
+
+    Returns
+    -------
+    Flight
+        t [s], states, how it ended, steps and wall / compile time [s].
+    """
     X = np.empty((inputs.steps + 1, compiled.n_x))
     X[0] = inputs.x0
     w = np.zeros(compiled.n_w)
@@ -131,7 +180,24 @@ def fly(compiled: CompiledDerivative, inputs: FlightInputs, radius: float, label
 
 
 def progress_line(label: str, step: int, inputs: FlightInputs, elapsed: float) -> str:
-    """A progress log line: flight time done, step rate, real-time factor and ETA."""
+    """A progress log line: flight time done, step rate, real-time factor and ETA.
+
+    Parameters
+    ----------
+    label : str
+        Name of the flight.
+    step : int
+        Steps done.
+    inputs : FlightInputs
+        The flight's inputs (their dt [s] and step count).
+    elapsed : float
+        Wall time so far [s].
+
+    Returns
+    -------
+    str
+        The line.
+    """
     rate = step / elapsed if elapsed > 0 else float("inf")
     remaining = (inputs.steps - step) / rate if rate > 0 else float("inf")
     flown = step * inputs.dt
@@ -140,20 +206,63 @@ def progress_line(label: str, step: int, inputs: FlightInputs, elapsed: float) -
 
 
 def decimation(rows: int, dt: float, record_hz: float) -> np.ndarray:
-    """Indices of ``rows`` samples at step dt [s] that keep about ``record_hz`` per second, plus the last row."""
+    """Indices of ``rows`` samples at step dt that keep about ``record_hz`` per second, plus the last row.
+
+    Parameters
+    ----------
+    rows : int
+        Number of samples.
+    dt : float
+        Sample step [s].
+    record_hz : float
+        Samples to keep per second [1/s].
+
+    Returns
+    -------
+    ndarray of int
+        Sorted row indices.
+    """
     every = max(1, int(round(1.0 / (record_hz * dt))))
     return np.unique(np.append(np.arange(0, rows, every), rows - 1))
 
 
 def save_reference(path: Path | str, flight: Flight, inputs: FlightInputs, radius: float) -> Path:
-    """Write the nonlinear flight at full rate with the inputs it replayed (what every LPV flight reuses) and R [m]."""
+    """Write the nonlinear flight at full rate with the inputs it replayed (what every LPV flight reuses) and R.
+
+    Parameters
+    ----------
+    path : Path or str
+        The .npz file to write.
+    flight : Flight
+        The nonlinear reference flight.
+    inputs : FlightInputs
+        The inputs it replayed.
+    radius : float
+        Touchdown radius R [m].
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     return write_npz(path, t=flight.t, x=flight.x, u=inputs.u, dt=np.float64(inputs.dt), radius=np.float64(radius),
                      replayed_steps=np.int64(inputs.replayed_steps), source=np.str_(inputs.source),
                      status=np.str_(flight.status), steps=np.int64(flight.steps), wall_s=np.float64(flight.wall_s))
 
 
 def load_reference(path: Path | str) -> tuple[Flight, FlightInputs]:
-    """Read a reference flight and the inputs it replayed."""
+    """Read a reference flight and the inputs it replayed.
+
+    Parameters
+    ----------
+    path : Path or str
+        A file written by `save_reference`.
+
+    Returns
+    -------
+    tuple of (Flight, FlightInputs)
+        The flight and its inputs.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no reference flight at {path}: run `lpvkit fly-reference` (rule fly_reference) first")

@@ -41,7 +41,29 @@ gamma_kernel = None  # the embedding's scalar Γ kernel (x, u, w, out)
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FAST)
 def affine_apply(M0, rows, cols, Mv, theta, x, u, xu, m, out):
-    """out = (M̂_0 + Σ_k θ̂_k M̂_k) [x; u], the M̂_k being non-zero only at (rows[p], cols[p]) with values Mv[k, p]."""
+    """out = (M̂_0 + Σ_k θ̂_k M̂_k) [x; u], the M̂_k being non-zero only at (rows[p], cols[p]) with values Mv[k, p].
+
+    Parameters
+    ----------
+    M0 : ndarray, shape (n_x, n_x + n_u)
+        M̂_0.
+    rows, cols : ndarray of int, shape (P,)
+        The positions where any M̂_k is non-zero.
+    Mv : ndarray, shape (n_θ̂, P)
+        The M̂_k at those positions.
+    theta : ndarray, shape (n_θ̂,)
+        The scheduling parameters θ̂.
+    x : ndarray, shape (n_x,)
+        State.
+    u : ndarray, shape (n_u,)
+        Inputs.
+    xu : ndarray, shape (n_x + n_u,)
+        Scratch for [x; u].
+    m : ndarray, shape (P,)
+        Scratch for Σ_k θ̂_k M̂_k at the positions.
+    out : ndarray, shape (n_x,)
+        Receives ẋ.
+    """
     n_x = x.size
     for j in range(n_x):
         xu[j] = x[j]
@@ -63,7 +85,23 @@ def affine_apply(M0, rows, cols, Mv, theta, x, u, xu, m, out):
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FAST)
 def mlp_theta(x, u, params, z, h0, h1, theta):
-    """θ̂ = tanh-MLP(z) W_out + b_out + z W_bypass with z = N_in(φ(x, u)) (φ: angle columns as sin, cos)."""
+    """θ̂ = tanh-MLP(z) W_out + b_out + z W_bypass with z = N_in(φ(x, u)) (φ: angle columns as sin, cos).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n_x,)
+        State (angles in rad).
+    u : ndarray, shape (n_u,)
+        Inputs.
+    params : tuple
+        The sparse M̂ (4 arrays, unused here), then `lpvkit.evaluation.compiled.mlp_params`.
+    z : ndarray
+        Scratch for the normalized features.
+    h0, h1 : ndarray
+        Scratch for alternate hidden layers (the widest layer's width).
+    theta : ndarray, shape (n_θ̂,)
+        Receives θ̂.
+    """
     source, op, in_center, in_scale, WT, B, widths, out_WT, out_b, bypass_T = params[4:]
     n_x = x.size
     for k in range(source.size):
@@ -195,7 +233,21 @@ nonlinear_work = numba.njit(cache=True)(_nonlinear_work)
 
 
 def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDispatcher, numba.core.registry.CPUDispatcher]:
-    """(flight loop, batch evaluator) of a model family: "nonlinear" (kernel = f), "pca" (kernel = Γ) or "mlp"."""
+    """The compiled flight loop and batch evaluator of a model family.
+
+    Parameters
+    ----------
+    family : str
+        "nonlinear", "pca" or "mlp".
+    kernel : numba dispatcher or None
+        The system's scalar f kernel (nonlinear), the embedding's scalar Γ kernel (pca), None (mlp).
+
+    Returns
+    -------
+    tuple of numba dispatcher
+        ``loop(X, U, w, dt, start, stop, radius, params) -> (last row, status, fraction)`` (`_flight_loop`)
+        and ``many(X, U, w, params, out)`` (the derivative on rows).
+    """
     if family == "mlp":
         parts = {"derivative": mlp_derivative, "make_work": mlp_work}
     elif family == "pca":

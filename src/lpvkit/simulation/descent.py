@@ -147,15 +147,40 @@ class Descent:
         return self.scenario.name
 
     def event_table(self) -> list[dict]:
-        """The brake commands as dicts (JSON-ready), with the phase by name."""
+        """The brake commands as dicts (JSON-ready), with the phase by name.
+
+        Returns
+        -------
+        list of dict
+            One dict per command: t0 [s], start and target brake levels, rate [1/s] and ``phase``.
+        """
         return [{**dict(zip(EVENT_COLUMNS[:-1], map(float, row[:-1]))), "phase": PHASES[int(row[-1])]} for row in self.events]
 
 
 def simulate_descent(system: System, scenario: Scenario, duration: float | None = None) -> Descent:
-    """Fly ``scenario`` with RK4 at scenario.dt until touchdown (or for ``duration`` [s] if given).
+    """Fly ``scenario`` with RK4 at scenario.dt until touchdown (or for ``duration`` if given).
 
-    Raises SimulationError naming the descent on non-finite states, blow-up, the Euler singularity, or
-    no touchdown within scenario.max_duration.
+    Parameters
+    ----------
+    system : System
+        The descent model (the GPRV); its scalar kernel ``f_point`` is compiled into the loop.
+    scenario : Scenario
+        Initial state, step dt [s], brake programme and its pre-drawn decisions, wind field and
+        max_duration [s] of the descent.
+    duration : float or None
+        Fly exactly this long [s] without stopping at the ground; None: until touchdown.
+
+    Returns
+    -------
+    Descent
+        The samples on the grid t = k·dt [s] (the last one interpolated to h = 0 m at touchdown), the
+        brake event log and the wall time [s].
+
+    Raises
+    ------
+    SimulationError
+        Naming the descent, on non-finite states, blow-up, the Euler singularity, a full event log, an
+        exhausted decision table, or no touchdown within scenario.max_duration.
     """
     dt = scenario.dt
     limit = scenario.max_duration if duration is None else duration
