@@ -13,9 +13,9 @@ each of the two mid-point stage states) and at t + dt.
 
 Kernels become compile-time globals of a template (`bind`) instead of arguments, so numba can cache
 the compiled code on disk. numba checks only the template's own file for changes, not the callees it
-inlines, so the cache name carries a digest of every source file whose compiled functions the bound
-function reaches (`source_files`): a changed callee anywhere, or a regenerated model kernel, never
-loads stale code.
+inlines, so the cache name (`cache_name`) carries a digest of every source file whose compiled
+functions the bound function reaches (`source_files`) and of the constants they name: a changed callee
+anywhere, a changed constant or a regenerated model kernel never loads stale code.
 """
 
 from __future__ import annotations

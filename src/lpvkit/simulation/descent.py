@@ -77,7 +77,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
     n_x = x0.size
     x = x0.copy()
     x_new = np.empty(n_x)
-    work = rk4_scratch(n_x)
+    scratch = rk4_scratch(n_x)
     u, w = np.empty(2), np.zeros(3)
     u_buf, w_buf = np.empty(2), np.empty(3)
     radius = prog[P_EARTH_RADIUS]
@@ -91,7 +91,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
         source = (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts)
         _inputs(t, x, source, u, w)
         _record(n, t, x, u, w, out_t, out_x, out_u, out_w)
-        step(t, dt, x, u, w, None, None, source, work, x_new)
+        step(t, dt, x, u, w, None, None, source, scratch, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE

@@ -40,14 +40,14 @@ def _signal_inputs(t, x, source, u, w):
 
 def _rk4_loop(x0, t0, dt, U, W, X):
     """RK4 rows 1.. of X from x0, the inputs evaluated at the stage times by the bound signals."""
-    work = rk4_scratch(x0.size)
+    scratch = rk4_scratch(x0.size)
     u, w = np.empty(U.shape[1]), np.empty(W.shape[1])
     X[0] = x0
     for n in range(X.shape[0] - 1):
         t = t0 + n * dt
         source = (U, W, n)
         inputs(t, X[n], source, u, w)
-        step(t, dt, X[n], u, w, None, None, source, work, X[n + 1])
+        step(t, dt, X[n], u, w, None, None, source, scratch, X[n + 1])
 
 
 @dataclass(frozen=True)
