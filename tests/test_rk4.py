@@ -38,7 +38,7 @@ def _fly_step(step, x0, dt, steps, u0):
     for n in range(steps):
         t = n * dt
         u[0] = u0(t)
-        step(t, dt, x, u, w, None, None, None, work, out)
+        step(t, dt, x, u, w, (None, None), None, work, out)
         x, out = out, x
     return x
 

@@ -3,8 +3,8 @@
 Every compiled integration of lpvkit (the generic ``rk4`` of a System, the guided descent loop and the
 open-loop flight loop) advances its state with `rk4_step`. A step is bound from two compiled hooks:
 
-* ``rhs(x, u, w, params, work, out)``: the derivative ẋ = f(x, u, w) into ``out`` (``params``, ``work``:
-  the model's arrays and scratch; `system_rhs` adapts a system's scalar kernel ``f(x, u, w, out)``),
+* ``rhs(x, u, w, *model, out)``: the derivative ẋ = f(x, u, w) into ``out``; ``model``: the tuple of
+  the model's run-time arguments, () for a system's scalar kernel ``f_point(x, u, w, out)`` itself,
 * ``inputs(t, x, source, u, w)``: the inputs u, w at stage time t [s] and stage state x, written in
   place (``source``: whatever the hook reads them from; `hold` leaves them unchanged).
 
@@ -31,9 +31,8 @@ import numpy as np
 Dispatcher = numba.core.registry.CPUDispatcher
 _BOUND: dict[tuple, Dispatcher] = {}
 
-rhs = None  # bound per step: rhs(x, u, w, params, work, out)
+rhs = None  # bound per step: rhs(x, u, w, *model, out)
 inputs = None  # bound per step: inputs(t, x, source, u, w)
-f_kernel = None  # bound per system: the scalar kernel f(x, u, w, out)
 
 
 def identity(kernel: Callable) -> str:
@@ -105,7 +104,9 @@ def _closure(function: Callable) -> tuple[list[Path], list[str]]:
         if id(current) in seen:
             continue
         seen.add(id(current))
-        files.add(Path(current.__code__.co_filename).resolve())
+        path = Path(current.__code__.co_filename)
+        if path.is_file():  # not "<string>" (code without a file is never cached on disk)
+            files.add(path.resolve())
         callees, named = _reached(current)
         constants.update(f"{current.__module__}:{text}" for text in named)
         pending.extend(callees)
@@ -165,7 +166,8 @@ def _with_globals(template: types.FunctionType, kernels: dict[str, Callable], na
     return function
 
 
-def bind(template: types.FunctionType, *, cache: bool = True, error_model: str = "python", **kernels: Callable) -> Dispatcher:
+def bind(template: types.FunctionType, *, cache: bool = True, error_model: str = "python", inline: str = "never",
+         **kernels: Callable) -> Dispatcher:
     """Compile ``template`` with the given compiled kernels as its globals (once per process, and on disk).
 
     Parameters
@@ -176,6 +178,8 @@ def bind(template: types.FunctionType, *, cache: bool = True, error_model: str =
         Cache the compiled function on disk; False for kernels without a stable name (user closures).
     error_model : str
         numba's error model ("python": division by zero raises; "numpy": it gives inf or nan).
+    inline : str
+        numba's inline option: "always" inlines the compiled function into its callers' IR.
     **kernels : numba dispatcher
         The compiled functions to bind, by the global name the template uses.
 
@@ -184,10 +188,10 @@ def bind(template: types.FunctionType, *, cache: bool = True, error_model: str =
     numba dispatcher
         The compiled function, the same object for the same template, kernels and options.
     """
-    key = (template, cache, error_model, tuple(sorted(kernels.items(), key=lambda item: item[0])))
+    key = (template, cache, error_model, inline, tuple(sorted(kernels.items(), key=lambda item: item[0])))
     if key not in _BOUND:
         function = _with_globals(template, kernels, cache_name(template, kernels, error_model))
-        _BOUND[key] = numba.njit(cache=cache, error_model=error_model)(function)
+        _BOUND[key] = numba.njit(cache=cache, error_model=error_model, inline=inline)(function)
     return _BOUND[key]
 
 
@@ -230,19 +234,19 @@ def combine(x: np.ndarray, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.nda
         out[j] = x[j] + c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
-def _step(t, dt, x, u, w, params, work, source, scratch, out):
+def _step(t, dt, x, u, w, model, source, scratch, out):
     """out = x advanced one RK4 step of dt from t, with u, w set at (t, x); scratch = (k1, k2, k3, k4, tmp)."""
     k1, k2, k3, k4, tmp = scratch
-    rhs(x, u, w, params, work, k1)
+    rhs(x, u, w, *model, k1)
     stage(x, 0.5 * dt, k1, tmp)
     inputs(t + 0.5 * dt, tmp, source, u, w)
-    rhs(tmp, u, w, params, work, k2)
+    rhs(tmp, u, w, *model, k2)
     stage(x, 0.5 * dt, k2, tmp)
     inputs(t + 0.5 * dt, tmp, source, u, w)
-    rhs(tmp, u, w, params, work, k3)
+    rhs(tmp, u, w, *model, k3)
     stage(x, dt, k3, tmp)
     inputs(t + dt, tmp, source, u, w)
-    rhs(tmp, u, w, params, work, k4)
+    rhs(tmp, u, w, *model, k4)
     combine(x, dt, k1, k2, k3, k4, out)
 
 
@@ -282,34 +286,13 @@ def hold(t: float, x: np.ndarray, source, u: np.ndarray, w: np.ndarray) -> None:
     """
 
 
-def _system_rhs(x, u, w, params, work, out):
-    """The step's derivative from a system's scalar kernel: f(x, u, w, out) (params, work unused)."""
-    f_kernel(x, u, w, out)
-
-
-def system_rhs(f_point: Dispatcher) -> Dispatcher:
-    """The ``rhs`` hook of a system's compiled scalar kernel.
-
-    Parameters
-    ----------
-    f_point : numba dispatcher
-        The system's kernel ``f_point(x, u, w, out)`` (``System.f_point``).
-
-    Returns
-    -------
-    numba dispatcher
-        ``rhs(x, u, w, params, work, out)`` calling ``f_point(x, u, w, out)``.
-    """
-    return bind(_system_rhs, f_kernel=f_point)
-
-
 def rk4_step(rhs_hook: Dispatcher, inputs_hook: Dispatcher, *, cache: bool = True) -> Dispatcher:
-    """The compiled RK4 step of a derivative and an inputs hook.
+    """The compiled RK4 step of a derivative and an inputs hook (inlined into the loop that calls it).
 
     Parameters
     ----------
     rhs_hook : numba dispatcher
-        ``rhs(x, u, w, params, work, out)``: ẋ into ``out``.
+        ``rhs(x, u, w, *model, out)``: ẋ into ``out`` (a system's ``f_point`` with model = ()).
     inputs_hook : numba dispatcher
         ``inputs(t, x, source, u, w)``: u, w at stage time t [s] and stage state x, in place.
     cache : bool
@@ -318,10 +301,10 @@ def rk4_step(rhs_hook: Dispatcher, inputs_hook: Dispatcher, *, cache: bool = Tru
     Returns
     -------
     numba dispatcher
-        ``step(t, dt, x, u, w, params, work, source, scratch, out)``: ``out`` = x after one RK4 step of
+        ``step(t, dt, x, u, w, model, source, scratch, out)``: ``out`` = x after one RK4 step of
         dt [s] from time t [s], u and w holding the inputs at (t, x) on entry; ``scratch`` from `rk4_scratch`.
     """
-    return bind(_step, cache=cache, rhs=rhs_hook, inputs=inputs_hook)
+    return bind(_step, cache=cache, inline="always", rhs=rhs_hook, inputs=inputs_hook)
 
 
-__all__ = ["bind", "cache_name", "combine", "hold", "identity", "rk4_scratch", "rk4_step", "source_files", "stage", "system_rhs"]
+__all__ = ["bind", "cache_name", "combine", "hold", "identity", "rk4_scratch", "rk4_step", "source_files", "stage"]

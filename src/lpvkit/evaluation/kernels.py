@@ -24,7 +24,7 @@ import math
 import numba
 import numpy as np
 
-from lpvkit.rk4 import bind, hold, rk4_scratch, rk4_step, system_rhs
+from lpvkit.rk4 import bind, hold, rk4_scratch, rk4_step
 from lpvkit.simulation.descent import PITCH_LIMIT, RATE_LIMIT, SPEED_LIMIT
 
 STATUS_RUNNING, STATUS_LANDED, STATUS_NONFINITE, STATUS_BLOWUP, STATUS_EULER = -1, 0, 2, 3, 4
@@ -37,6 +37,7 @@ derivative = None  # bound per model family: derivative(x, u, w, params, work, o
 make_work = None  # bound per model family: make_work(params, n_w) -> scratch buffers
 step = None  # bound per model family: the RK4 step of lpvkit.rk4 with the family's derivative, inputs held
 gamma_kernel = None  # the embedding's scalar Γ kernel (x, u, w, out)
+f_kernel = None  # the system's scalar f kernel (x, u, w, out)
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -181,6 +182,11 @@ def _pca_work(params, n_w):
             np.empty(M0.shape[1]), np.empty(Mv.shape[1]))
 
 
+def _nonlinear_derivative(x, u, w, params, work, out):
+    """The nonlinear model ẋ = f(x, u, w)."""
+    f_kernel(x, u, w, out)
+
+
 def _nonlinear_work(params, n_w):
     """The nonlinear derivative needs no scratch."""
     return (np.empty(0),)
@@ -197,7 +203,7 @@ def _flight_loop(X, U, w, dt, start, stop, radius, params):
     scratch = rk4_scratch(n_x)
     for n in range(start, stop):
         x, u, x_new = X[n], U[n], X[n + 1]
-        step(n * dt, dt, x, u, w, params, work, None, scratch, x_new)
+        step(n * dt, dt, x, u, w, (params, work), None, scratch, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE, 0.0
@@ -253,7 +259,7 @@ def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDi
     elif family == "pca":
         parts = {"derivative": bind(_pca_derivative, error_model="numpy", gamma_kernel=kernel), "make_work": pca_work}
     elif family == "nonlinear":
-        parts = {"derivative": system_rhs(kernel), "make_work": nonlinear_work}
+        parts = {"derivative": bind(_nonlinear_derivative, error_model="numpy", f_kernel=kernel), "make_work": nonlinear_work}
     else:
         raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca' or 'mlp'")
     loop = bind(_flight_loop, error_model="numpy", step=rk4_step(parts["derivative"], hold), make_work=parts["make_work"])

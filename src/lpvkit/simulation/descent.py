@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from lpvkit.rk4 import bind, rk4_scratch, rk4_step, system_rhs
+from lpvkit.rk4 import bind, rk4_scratch, rk4_step
 from lpvkit.simulation.brakes import EVENT_COLUMNS
 from lpvkit.simulation.programme import (
     G_NEV,
@@ -91,7 +91,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
         source = (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts)
         _inputs(t, x, source, u, w)
         _record(n, t, x, u, w, out_t, out_x, out_u, out_w)
-        step(t, dt, x, u, w, None, None, source, scratch, x_new)
+        step(t, dt, x, u, w, (), source, scratch, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE
@@ -193,7 +193,7 @@ def simulate_descent(system: System, scenario: Scenario, duration: float | None 
     g[G_PHASE] = -1.0
     wind = scenario.wind
     start = time.perf_counter()
-    loop = bind(_descent_loop, step=rk4_step(system_rhs(system.f_point), _inputs))
+    loop = bind(_descent_loop, step=rk4_step(system.f_point, _inputs))
     n, status = loop(scenario.x0, dt, n_steps, duration is None, scenario.programme, scenario.draws,
                               wind.params, wind.turbulence, wind.gusts, out_t, out_x, out_u, out_w, events, g)
     wall = time.perf_counter() - start

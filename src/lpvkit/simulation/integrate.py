@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from lpvkit.rk4 import bind, rk4_scratch, rk4_step, system_rhs
+from lpvkit.rk4 import bind, rk4_scratch, rk4_step
 from lpvkit.systems.base import System
 
 INTEGRATOR = "rk4-fixed-step (ODE4)"
@@ -47,7 +47,7 @@ def _rk4_loop(x0, t0, dt, U, W, X):
         t = t0 + n * dt
         source = (U, W, n)
         inputs(t, X[n], source, u, w)
-        step(t, dt, X[n], u, w, None, None, source, scratch, X[n + 1])
+        step(t, dt, X[n], u, w, (), source, scratch, X[n + 1])
 
 
 @dataclass(frozen=True)
@@ -122,7 +122,7 @@ def rk4(system: System, x0: np.ndarray, dt: float, steps: int, u: Signal, w: Sig
     X = np.empty((steps + 1, system.n_x))
     cache = not (u_is_fn or w_is_fn)  # a user function has no stable name to cache under
     signals = bind(_signal_inputs, cache=cache, u_signal=ufn, w_signal=wfn)
-    loop = bind(_rk4_loop, cache=cache, step=rk4_step(system_rhs(system.f_point), signals, cache=cache), inputs=signals)
+    loop = bind(_rk4_loop, cache=cache, step=rk4_step(system.f_point, signals, cache=cache), inputs=signals)
     loop(x0, float(t0), float(dt), U, W, X)
     return Trajectory(t=t0 + dt * np.arange(steps + 1), x=X)
 
