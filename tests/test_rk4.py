@@ -16,10 +16,12 @@ from lpvkit.simulation.integrate import rk4
 from lpvkit.simulation.scenarios import trim_point
 
 OMEGA = 2.0  # rad/s
+start_inputs = None  # bound per test loop: the inputs at the step's start
+inputs = None  # bound per test loop: the inputs at the stage times
 
 
 @numba.njit
-def _oscillator(x, u, w, params, work, out):
+def _oscillator(x, u, w, out):
     """ẍ = −ω² x + u (u: a forcing), as a first-order system."""
     out[0] = x[1]
     out[1] = -OMEGA * OMEGA * x[0] + u[0]
@@ -27,20 +29,33 @@ def _oscillator(x, u, w, params, work, out):
 
 @numba.njit
 def _cosine_forcing(t, x, source, u, w):
-    """u(t) = cos t at the stage time."""
+    """u(t) = cos t at time t."""
     u[0] = np.cos(t)
 
 
-def _fly_step(step, x0, dt, steps, u0):
-    """Advance x0 by ``steps`` calls of a bound step from t = 0 (u set at each step start by the caller)."""
-    x, out, u, w = x0.copy(), np.empty(2), np.array([u0(0.0)]), np.zeros(0)
-    work = rk4_scratch(2)
-    for n in range(steps):
+@numba.njit
+def _no_forcing(t, x, source, u, w):
+    """u = 0."""
+    u[0] = 0.0
+
+
+def _oscillator_loop(x0, dt, X):
+    """RK4 rows 1.. of X from x0 with the bound hooks (the shape of every lpvkit loop)."""
+    k1, k2, k3, k4, tmp = rk4_scratch(x0.size)
+    u, w = np.empty(1), np.zeros(0)
+    X[0] = x0
+    for n in range(X.shape[0] - 1):
         t = n * dt
-        u[0] = u0(t)
-        step(t, dt, x, u, w, (None, None), None, work, out)
-        x, out = out, x
-    return x
+        x, x_new = X[n], X[n + 1]
+        start_inputs(t, x, None, u, w)
+        rk4_step(t, dt, x, u, w, (), None, k1, k2, k3, k4, tmp, x_new)
+
+
+def _fly(x0, dt, steps, start, stages):
+    """The oscillator's state after ``steps`` RK4 steps of dt [s] from x0 at t = 0."""
+    X = np.empty((steps + 1, 2))
+    bind(_oscillator_loop, cache=False, rhs=_oscillator, start_inputs=start, inputs=stages)(x0, dt, X)
+    return X[-1]
 
 
 def test_step_matches_the_exact_oscillator_and_solve_ivp():
@@ -49,9 +64,8 @@ def test_step_matches_the_exact_oscillator_and_solve_ivp():
     RK4's global error is O(dt⁴): it stays below 1e-7 against the exact solution and against DOP853 at
     rtol 1e-12 (which agrees with the exact solution to 1e-10).
     """
-    step = rk4_step(_oscillator, hold, cache=False)
     dt, steps = 0.01, 500
-    x = _fly_step(step, np.array([1.0, 0.0]), dt, steps, lambda t: 0.0)
+    x = _fly(np.array([1.0, 0.0]), dt, steps, _no_forcing, _no_forcing)
     T = dt * steps
     exact = np.array([np.cos(OMEGA * T), -OMEGA * np.sin(OMEGA * T)])
     reference = solve_ivp(lambda t, y: [y[1], -OMEGA**2 * y[0]], (0.0, T), [1.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14)
@@ -66,10 +80,20 @@ def test_step_evaluates_inputs_at_the_stage_times():
     dt, steps = 0.01, 500
     T = dt * steps
     exact = (np.cos(T) - np.cos(OMEGA * T)) / (OMEGA**2 - 1.0)
-    timed = _fly_step(rk4_step(_oscillator, _cosine_forcing, cache=False), np.zeros(2), dt, steps, np.cos)
-    held = _fly_step(rk4_step(_oscillator, hold, cache=False), np.zeros(2), dt, steps, np.cos)
+    timed = _fly(np.zeros(2), dt, steps, _cosine_forcing, _cosine_forcing)
+    held = _fly(np.zeros(2), dt, steps, _cosine_forcing, hold)
     assert abs(timed[0] - exact) < 1e-7
     assert abs(held[0] - exact) > 1e-4
+
+
+def test_a_misused_step_is_refused():
+    """rk4_step in a template takes exactly its 13 arguments, positionally."""
+
+    def wrong(x, out):
+        rk4_step(x, out)
+
+    with pytest.raises(TypeError, match="13 arguments"):
+        bind(wrong, cache=False, rhs=_oscillator, inputs=hold)
 
 
 def test_flight_loop_equals_plain_rk4_on_the_nonlinear_model(gprv_system):

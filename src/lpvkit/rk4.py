@@ -1,18 +1,22 @@
-"""The one compiled classical Runge–Kutta ("ODE4") step, and the binding of kernels into compiled templates.
+"""The one classical Runge–Kutta ("ODE4") step of every compiled loop, and the binding of kernels into loops.
 
 Every compiled integration of lpvkit (the generic ``rk4`` of a System, the guided descent loop and the
-open-loop flight loop) advances its state with `rk4_step`. A step is bound from two compiled hooks:
+open-loop flight loop) advances its state with `rk4_step`, written once here. A loop template calls
+``rk4_step(...)``; `bind` compiles the template with two compiled hooks as its globals:
 
-* ``rhs(x, u, w, *model, out)``: the derivative ẋ = f(x, u, w) into ``out``; ``model``: the tuple of
-  the model's run-time arguments, () for a system's scalar kernel ``f_point(x, u, w, out)`` itself,
+* ``rhs(x, u, w, *model, out)``: the derivative ẋ = f(x, u, w) into ``out``; ``model``: the literal
+  tuple of the model's run-time arguments, () for a system's scalar kernel ``f_point(x, u, w, out)``,
 * ``inputs(t, x, source, u, w)``: the inputs u, w at stage time t [s] and stage state x, written in
   place (``source``: whatever the hook reads them from; `hold` leaves them unchanged).
 
-The caller sets u, w at (t, x) before the step; the step evaluates ``inputs`` at t + dt/2 (twice, at
-each of the two mid-point stage states) and at t + dt.
+The loop sets u, w at (t, x) before the step; the step evaluates ``inputs`` at t + dt/2 (twice, at
+each of the two mid-point stage states) and at t + dt. `bind` splices the step's statements into the
+loop's syntax tree in place of the call, so the arithmetic compiles as if written in each loop: a
+called or numba-inlined step would cost reference counting of its arrays every step (about a fifth of
+a descent's speed).
 
-Kernels become compile-time globals of a template (`bind`) instead of arguments, so numba can cache
-the compiled code on disk. numba checks only the template's own file for changes, not the callees it
+Kernels become compile-time globals of a template instead of arguments, so numba can cache the
+compiled code on disk. numba checks only the template's own file for changes, not the callees it
 inlines, so the cache name (`cache_name`) carries a digest of every source file whose compiled
 functions the bound function reaches (`source_files`) and of the constants they name: a changed callee
 anywhere, a changed constant or a regenerated model kernel never loads stale code.
@@ -20,7 +24,11 @@ anywhere, a changed constant or a regenerated model kernel never loads stale cod
 
 from __future__ import annotations
 
+import ast
+import copy
 import hashlib
+import inspect
+import textwrap
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -31,8 +39,8 @@ import numpy as np
 Dispatcher = numba.core.registry.CPUDispatcher
 _BOUND: dict[tuple, Dispatcher] = {}
 
-rhs = None  # bound per step: rhs(x, u, w, *model, out)
-inputs = None  # bound per step: inputs(t, x, source, u, w)
+rhs = None  # bound per loop: rhs(x, u, w, *model, out)
+inputs = None  # bound per loop: inputs(t, x, source, u, w)
 
 
 def identity(kernel: Callable) -> str:
@@ -158,12 +166,77 @@ def cache_name(template: types.FunctionType, kernels: dict[str, Callable], error
 
 
 def _with_globals(template: types.FunctionType, kernels: dict[str, Callable], name: str) -> types.FunctionType:
-    """A copy of ``template`` named ``name`` whose globals are the template's with ``kernels`` over them."""
+    """A copy of ``template`` named ``name`` whose globals are the template's with ``kernels`` over them,
+    each ``rk4_step(...)`` statement in it replaced by the step's statements (`_splice`)."""
     namespace = dict(template.__globals__)
     namespace.update(kernels)
-    function = types.FunctionType(template.__code__, namespace, name, template.__defaults__, template.__closure__)
+    code = template.__code__
+    if "rk4_step" in code.co_names:
+        code = _splice(template)
+        namespace.update(stage=stage, combine=combine)
+    function = types.FunctionType(code, namespace, name, template.__defaults__, template.__closure__)
     function.__qualname__ = name
     return function
+
+
+def _function_tree(function: types.FunctionType) -> ast.FunctionDef:
+    """The syntax tree of a module-level function, at its line numbers in its file."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+    ast.increment_lineno(tree, function.__code__.co_firstlineno - 1)
+    return tree.body[0]
+
+
+class _Substitute(ast.NodeTransformer):
+    """Replace the step's parameter names by the caller's argument expressions; splat literal tuples after ``*``."""
+
+    def __init__(self, arguments: dict[str, ast.expr]):
+        self.arguments = arguments
+
+    def visit_Name(self, node: ast.Name) -> ast.expr:
+        if node.id in self.arguments:
+            return copy.deepcopy(self.arguments[node.id])
+        return node
+
+    def visit_Call(self, node: ast.Call) -> ast.Call:
+        self.generic_visit(node)
+        args = []
+        for arg in node.args:
+            if isinstance(arg, ast.Starred) and isinstance(arg.value, ast.Tuple):
+                args.extend(arg.value.elts)
+            else:
+                args.append(arg)
+        node.args = args
+        return node
+
+
+def _splice(template: types.FunctionType) -> types.CodeType:
+    """The code of ``template`` with each statement ``rk4_step(t, dt, x, u, w, model, source, k1, k2, k3, k4,
+    tmp, out)`` replaced by the body of `rk4_step`, its parameters renamed to the call's arguments.
+
+    The step's arithmetic then sits in the loop's own compiled body, as if written there: no call and no
+    reference counting of its arrays per step, which an inlined or called function would cost."""
+    step = _function_tree(rk4_step)
+    parameters = [a.arg for a in step.args.args]
+    body = [statement for statement in step.body if not (isinstance(statement, ast.Expr) and isinstance(statement.value, ast.Constant))]
+
+    class Splice(ast.NodeTransformer):
+        def visit_Expr(self, node: ast.Expr):
+            call = node.value
+            if isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id == "rk4_step":
+                if len(call.args) != len(parameters) or call.keywords:
+                    raise TypeError(f"{template.__qualname__}: rk4_step takes the {len(parameters)} arguments {', '.join(parameters)}")
+                statements = [_Substitute(dict(zip(parameters, call.args))).visit(copy.deepcopy(s)) for s in body]
+                for part in (n for statement in statements for n in ast.walk(statement)):
+                    if hasattr(part, "lineno"):
+                        part.lineno = part.end_lineno = node.lineno  # errors point at the rk4_step line
+                return statements
+            return node
+
+    tree = Splice().visit(_function_tree(template))
+    tree.decorator_list = []
+    module = ast.fix_missing_locations(ast.Module(body=[tree], type_ignores=[]))
+    code = compile(module, template.__code__.co_filename, "exec")
+    return next(c for c in code.co_consts if isinstance(c, types.CodeType) and c.co_name == template.__name__)
 
 
 def bind(template: types.FunctionType, *, cache: bool = True, error_model: str = "python", inline: str = "never",
@@ -234,22 +307,6 @@ def combine(x: np.ndarray, dt: float, k1: np.ndarray, k2: np.ndarray, k3: np.nda
         out[j] = x[j] + c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
-def _step(t, dt, x, u, w, model, source, scratch, out):
-    """out = x advanced one RK4 step of dt from t, with u, w set at (t, x); scratch = (k1, k2, k3, k4, tmp)."""
-    k1, k2, k3, k4, tmp = scratch
-    rhs(x, u, w, *model, k1)
-    stage(x, 0.5 * dt, k1, tmp)
-    inputs(t + 0.5 * dt, tmp, source, u, w)
-    rhs(tmp, u, w, *model, k2)
-    stage(x, 0.5 * dt, k2, tmp)
-    inputs(t + 0.5 * dt, tmp, source, u, w)
-    rhs(tmp, u, w, *model, k3)
-    stage(x, dt, k3, tmp)
-    inputs(t + dt, tmp, source, u, w)
-    rhs(tmp, u, w, *model, k4)
-    combine(x, dt, k1, k2, k3, k4, out)
-
-
 @numba.njit(cache=True)
 def rk4_scratch(n_x: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The step's scratch: k1, k2, k3, k4 and the stage state.
@@ -267,7 +324,7 @@ def rk4_scratch(n_x: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def hold(t: float, x: np.ndarray, source, u: np.ndarray, w: np.ndarray) -> None:
     """The inputs hook of inputs held over the step: leaves u, w as they are.
 
@@ -286,25 +343,46 @@ def hold(t: float, x: np.ndarray, source, u: np.ndarray, w: np.ndarray) -> None:
     """
 
 
-def rk4_step(rhs_hook: Dispatcher, inputs_hook: Dispatcher, *, cache: bool = True) -> Dispatcher:
-    """The compiled RK4 step of a derivative and an inputs hook (inlined into the loop that calls it).
+def rk4_step(t, dt, x, u, w, model, source, k1, k2, k3, k4, tmp, out):
+    """One RK4 step of dt [s] from time t [s]: out = x advanced, u and w holding the inputs at (t, x) on entry.
+
+    Not called: a template that `bind` compiles has each statement ``rk4_step(...)`` replaced by these
+    statements, the parameters renamed to the call's arguments, with the template's bound ``rhs`` and
+    ``inputs`` hooks. Pass names or cheap pure expressions: an argument is evaluated at each use.
 
     Parameters
     ----------
-    rhs_hook : numba dispatcher
-        ``rhs(x, u, w, *model, out)``: ẋ into ``out`` (a system's ``f_point`` with model = ()).
-    inputs_hook : numba dispatcher
-        ``inputs(t, x, source, u, w)``: u, w at stage time t [s] and stage state x, in place.
-    cache : bool
-        Cache on disk (False when a hook has no stable name).
-
-    Returns
-    -------
-    numba dispatcher
-        ``step(t, dt, x, u, w, model, source, scratch, out)``: ``out`` = x after one RK4 step of
-        dt [s] from time t [s], u and w holding the inputs at (t, x) on entry; ``scratch`` from `rk4_scratch`.
+    t : float
+        Time at the step's start [s].
+    dt : float
+        Step size [s].
+    x : ndarray, shape (n_x,)
+        State at t.
+    u : ndarray, shape (n_u,)
+        Inputs at (t, x); the ``inputs`` hook overwrites them at the stage times.
+    w : ndarray, shape (n_w,)
+        Disturbances at (t, x), like ``u``.
+    model : tuple
+        The run-time arguments of the ``rhs`` hook after x, u, w (a literal tuple; () for a system's
+        ``f_point``).
+    source : any
+        What the ``inputs`` hook reads the inputs from.
+    k1, k2, k3, k4, tmp : ndarray, shape (n_x,)
+        Scratch (`rk4_scratch`): the stage derivatives and the stage state.
+    out : ndarray, shape (n_x,)
+        Receives the state at t + dt.
     """
-    return bind(_step, cache=cache, inline="always", rhs=rhs_hook, inputs=inputs_hook)
+    rhs(x, u, w, *model, k1)
+    stage(x, 0.5 * dt, k1, tmp)
+    inputs(t + 0.5 * dt, tmp, source, u, w)
+    rhs(tmp, u, w, *model, k2)
+    stage(x, 0.5 * dt, k2, tmp)
+    inputs(t + 0.5 * dt, tmp, source, u, w)
+    rhs(tmp, u, w, *model, k3)
+    stage(x, dt, k3, tmp)
+    inputs(t + dt, tmp, source, u, w)
+    rhs(tmp, u, w, *model, k4)
+    combine(x, dt, k1, k2, k3, k4, out)
 
 
 __all__ = ["bind", "cache_name", "combine", "hold", "identity", "rk4_scratch", "rk4_step", "source_files", "stage"]

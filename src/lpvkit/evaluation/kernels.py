@@ -35,7 +35,6 @@ FAST = {"reassoc", "contract"}
 
 derivative = None  # bound per model family: derivative(x, u, w, params, work, out)
 make_work = None  # bound per model family: make_work(params, n_w) -> scratch buffers
-step = None  # bound per model family: the RK4 step of lpvkit.rk4 with the family's derivative, inputs held
 gamma_kernel = None  # the embedding's scalar Γ kernel (x, u, w, out)
 f_kernel = None  # the system's scalar f kernel (x, u, w, out)
 
@@ -200,10 +199,10 @@ def _flight_loop(X, U, w, dt, start, stop, radius, params):
     """
     work = make_work(params, w.size)
     n_x = X.shape[1]
-    scratch = rk4_scratch(n_x)
+    k1, k2, k3, k4, tmp = rk4_scratch(n_x)
     for n in range(start, stop):
         x, u, x_new = X[n], U[n], X[n + 1]
-        step(n * dt, dt, x, u, w, (params, work), None, scratch, x_new)
+        rk4_step(n * dt, dt, x, u, w, (params, work), None, k1, k2, k3, k4, tmp, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE, 0.0
@@ -262,5 +261,5 @@ def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDi
         parts = {"derivative": bind(_nonlinear_derivative, error_model="numpy", f_kernel=kernel), "make_work": nonlinear_work}
     else:
         raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca' or 'mlp'")
-    loop = bind(_flight_loop, error_model="numpy", step=rk4_step(parts["derivative"], hold), make_work=parts["make_work"])
+    loop = bind(_flight_loop, error_model="numpy", rhs=parts["derivative"], inputs=hold, make_work=parts["make_work"])
     return loop, bind(_evaluate_many, error_model="numpy", **parts)

@@ -47,9 +47,6 @@ class SimulationError(ValueError):
     """A descent could not be simulated (non-finite state, blow-up, no touchdown): the message names it."""
 
 
-step = None  # bound per system: the RK4 step of lpvkit.rk4 with f and the descent's inputs
-
-
 @numba.njit(cache=True, inline="always")
 def _inputs(s, xs, source, u, w):
     """Brakes u and wind w at time s [s] and state xs; source = (programme, events, event count, wind arrays)."""
@@ -77,7 +74,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
     n_x = x0.size
     x = x0.copy()
     x_new = np.empty(n_x)
-    scratch = rk4_scratch(n_x)
+    k1, k2, k3, k4, tmp = rk4_scratch(n_x)
     u, w = np.empty(2), np.zeros(3)
     u_buf, w_buf = np.empty(2), np.empty(3)
     radius = prog[P_EARTH_RADIUS]
@@ -91,7 +88,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
         source = (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts)
         _inputs(t, x, source, u, w)
         _record(n, t, x, u, w, out_t, out_x, out_u, out_w)
-        step(t, dt, x, u, w, (), source, scratch, x_new)
+        rk4_step(t, dt, x, u, w, (), source, k1, k2, k3, k4, tmp, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE
@@ -193,7 +190,7 @@ def simulate_descent(system: System, scenario: Scenario, duration: float | None 
     g[G_PHASE] = -1.0
     wind = scenario.wind
     start = time.perf_counter()
-    loop = bind(_descent_loop, step=rk4_step(system.f_point, _inputs))
+    loop = bind(_descent_loop, rhs=system.f_point, inputs=_inputs)
     n, status = loop(scenario.x0, dt, n_steps, duration is None, scenario.programme, scenario.draws,
                               wind.params, wind.turbulence, wind.gusts, out_t, out_x, out_u, out_w, events, g)
     wall = time.perf_counter() - start

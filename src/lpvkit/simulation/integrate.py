@@ -20,7 +20,6 @@ from lpvkit.systems.base import System
 
 INTEGRATOR = "rk4-fixed-step (ODE4)"
 
-step = None  # bound per system and inputs: the RK4 step of lpvkit.rk4
 inputs = None  # bound per input kind: inputs(t, x, (U, W, n), u, w)
 u_signal = None  # bound per input kind: u_signal(U, n, t, out)
 w_signal = None  # bound per input kind: w_signal(W, n, t, out)
@@ -40,14 +39,15 @@ def _signal_inputs(t, x, source, u, w):
 
 def _rk4_loop(x0, t0, dt, U, W, X):
     """RK4 rows 1.. of X from x0, the inputs evaluated at the stage times by the bound signals."""
-    scratch = rk4_scratch(x0.size)
+    k1, k2, k3, k4, tmp = rk4_scratch(x0.size)
     u, w = np.empty(U.shape[1]), np.empty(W.shape[1])
     X[0] = x0
     for n in range(X.shape[0] - 1):
         t = t0 + n * dt
+        x, x_new = X[n], X[n + 1]
         source = (U, W, n)
-        inputs(t, X[n], source, u, w)
-        step(t, dt, X[n], u, w, (), source, scratch, X[n + 1])
+        inputs(t, x, source, u, w)
+        rk4_step(t, dt, x, u, w, (), source, k1, k2, k3, k4, tmp, x_new)
 
 
 @dataclass(frozen=True)
@@ -122,7 +122,7 @@ def rk4(system: System, x0: np.ndarray, dt: float, steps: int, u: Signal, w: Sig
     X = np.empty((steps + 1, system.n_x))
     cache = not (u_is_fn or w_is_fn)  # a user function has no stable name to cache under
     signals = bind(_signal_inputs, cache=cache, u_signal=ufn, w_signal=wfn)
-    loop = bind(_rk4_loop, cache=cache, step=rk4_step(system.f_point, signals, cache=cache), inputs=signals)
+    loop = bind(_rk4_loop, cache=cache, rhs=system.f_point, inputs=signals)
     loop(x0, float(t0), float(dt), U, W, X)
     return Trajectory(t=t0 + dt * np.arange(steps + 1), x=X)
 
