@@ -239,8 +239,7 @@ def _splice(template: types.FunctionType) -> types.CodeType:
     return next(c for c in code.co_consts if isinstance(c, types.CodeType) and c.co_name == template.__name__)
 
 
-def bind(template: types.FunctionType, *, cache: bool = True, error_model: str = "python", inline: str = "never",
-         **kernels: Callable) -> Dispatcher:
+def bind(template: types.FunctionType, *, cache: bool = True, error_model: str = "python", **kernels: Callable) -> Dispatcher:
     """Compile ``template`` with the given compiled kernels as its globals (once per process, and on disk).
 
     Parameters
@@ -251,8 +250,6 @@ def bind(template: types.FunctionType, *, cache: bool = True, error_model: str =
         Cache the compiled function on disk; False for kernels without a stable name (user closures).
     error_model : str
         numba's error model ("python": division by zero raises; "numpy": it gives inf or nan).
-    inline : str
-        numba's inline option: "always" inlines the compiled function into its callers' IR.
     **kernels : numba dispatcher
         The compiled functions to bind, by the global name the template uses.
 
@@ -261,10 +258,10 @@ def bind(template: types.FunctionType, *, cache: bool = True, error_model: str =
     numba dispatcher
         The compiled function, the same object for the same template, kernels and options.
     """
-    key = (template, cache, error_model, inline, tuple(sorted(kernels.items(), key=lambda item: item[0])))
+    key = (template, cache, error_model, tuple(sorted(kernels.items(), key=lambda item: item[0])))
     if key not in _BOUND:
         function = _with_globals(template, kernels, cache_name(template, kernels, error_model))
-        _BOUND[key] = numba.njit(cache=cache, error_model=error_model, inline=inline)(function)
+        _BOUND[key] = numba.njit(cache=cache, error_model=error_model)(function)
     return _BOUND[key]
 
 
