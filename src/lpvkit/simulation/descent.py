@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from lpvkit.rk4 import bind, rk4_scratch, rk4_step
 from lpvkit.simulation.brakes import EVENT_COLUMNS
-from lpvkit.simulation.integrate import bind_rhs, combine, rhs, stage
 from lpvkit.simulation.programme import (
     G_NEV,
     G_PHASE,
@@ -48,7 +48,9 @@ class SimulationError(ValueError):
 
 
 @numba.njit(cache=True, inline="always")
-def _inputs(s, xs, prog, events, n_ev, wind_params, turbulence, gusts, u, w):
+def _inputs(s, xs, source, u, w):
+    """Brakes u and wind w at time s [s] and state xs; source = (programme, events, event count, wind arrays)."""
+    prog, events, n_ev, wind_params, turbulence, gusts = source
     brakes_now(s, events, n_ev, u)
     if wind_params[W_ENABLED] != 0.0:
         h = math.sqrt(xs[0] * xs[0] + xs[1] * xs[1] + xs[2] * xs[2]) - prog[P_EARTH_RADIUS]
@@ -72,7 +74,7 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
     n_x = x0.size
     x = x0.copy()
     x_new = np.empty(n_x)
-    k1, k2, k3, k4, tmp = np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
+    k1, k2, k3, k4, tmp = rk4_scratch(n_x)
     u, w = np.empty(2), np.zeros(3)
     u_buf, w_buf = np.empty(2), np.empty(3)
     radius = prog[P_EARTH_RADIUS]
@@ -83,20 +85,10 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
             status = decide(t, x, h, prog, draws, g, events, wind_params, turbulence, gusts, u_buf, w_buf)
             if status != STATUS_OK:
                 return n, status
-        n_ev = int(g[G_NEV])
-        _inputs(t, x, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
+        source = (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts)
+        _inputs(t, x, source, u, w)
         _record(n, t, x, u, w, out_t, out_x, out_u, out_w)
-        rhs(x, u, w, k1)
-        stage(x, 0.5 * dt, k1, tmp)
-        _inputs(t + 0.5 * dt, tmp, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
-        rhs(tmp, u, w, k2)
-        stage(x, 0.5 * dt, k2, tmp)
-        _inputs(t + 0.5 * dt, tmp, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
-        rhs(tmp, u, w, k3)
-        stage(x, dt, k3, tmp)
-        _inputs(t + dt, tmp, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
-        rhs(tmp, u, w, k4)
-        combine(x, dt, k1, k2, k3, k4, x_new)
+        rk4_step(t, dt, x, u, w, (), source, k1, k2, k3, k4, tmp, x_new)
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE
@@ -114,13 +106,13 @@ def _descent_loop(x0, dt, n_steps, stop_at_ground, prog, draws, wind_params, tur
             for j in range(n_x):
                 x_new[j] = x[j] + a * (x_new[j] - x[j])
             t_td = t + a * dt
-            _inputs(t_td, x_new, prog, events, n_ev, wind_params, turbulence, gusts, u, w)
+            _inputs(t_td, x_new, source, u, w)
             _record(n + 1, t_td, x_new, u, w, out_t, out_x, out_u, out_w)
             return n + 2, STATUS_LANDED
         x, x_new = x_new, x
     n = n_steps
     h = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) - radius
-    _inputs(n * dt, x, prog, events, int(g[G_NEV]), wind_params, turbulence, gusts, u, w)
+    _inputs(n * dt, x, (prog, events, int(g[G_NEV]), wind_params, turbulence, gusts), u, w)
     _record(n, n * dt, x, u, w, out_t, out_x, out_u, out_w)
     return n + 1, STATUS_TIME_UP
 
@@ -152,15 +144,40 @@ class Descent:
         return self.scenario.name
 
     def event_table(self) -> list[dict]:
-        """The brake commands as dicts (JSON-ready), with the phase by name."""
+        """The brake commands as dicts (JSON-ready), with the phase by name.
+
+        Returns
+        -------
+        list of dict
+            One dict per command: t0 [s], start and target brake levels, rate [1/s] and ``phase``.
+        """
         return [{**dict(zip(EVENT_COLUMNS[:-1], map(float, row[:-1]))), "phase": PHASES[int(row[-1])]} for row in self.events]
 
 
 def simulate_descent(system: System, scenario: Scenario, duration: float | None = None) -> Descent:
-    """Fly ``scenario`` with RK4 at scenario.dt until touchdown (or for ``duration`` [s] if given).
+    """Fly ``scenario`` with RK4 at scenario.dt until touchdown (or for ``duration`` if given).
 
-    Raises SimulationError naming the descent on non-finite states, blow-up, the Euler singularity, or
-    no touchdown within scenario.max_duration.
+    Parameters
+    ----------
+    system : System
+        The descent model (the GPRV); its scalar kernel ``f_point`` is compiled into the loop.
+    scenario : Scenario
+        Initial state, step dt [s], brake programme and its pre-drawn decisions, wind field and
+        max_duration [s] of the descent.
+    duration : float or None
+        Fly exactly this long [s] without stopping at the ground; None: until touchdown.
+
+    Returns
+    -------
+    Descent
+        The samples on the grid t = k·dt [s] (the last one interpolated to h = 0 m at touchdown), the
+        brake event log and the wall time [s].
+
+    Raises
+    ------
+    SimulationError
+        Naming the descent, on non-finite states, blow-up, the Euler singularity, a full event log, an
+        exhausted decision table, or no touchdown within scenario.max_duration.
     """
     dt = scenario.dt
     limit = scenario.max_duration if duration is None else duration
@@ -173,7 +190,7 @@ def simulate_descent(system: System, scenario: Scenario, duration: float | None 
     g[G_PHASE] = -1.0
     wind = scenario.wind
     start = time.perf_counter()
-    loop = bind_rhs(_descent_loop, system.f_point)
+    loop = bind(_descent_loop, rhs=system.f_point, inputs=_inputs)
     n, status = loop(scenario.x0, dt, n_steps, duration is None, scenario.programme, scenario.draws,
                               wind.params, wind.turbulence, wind.gusts, out_t, out_x, out_u, out_w, events, g)
     wall = time.perf_counter() - start
