@@ -46,18 +46,6 @@ class _KernelPrinter(PythonCodePrinter):
         return f"_sinc({self._print(expr.args[0])})"
 
 
-def source_digest(folder: Path, names: Sequence[str]) -> str:
-    """Digest of the named source files in `folder`: keys numba's disk cache of loops that inline them.
-
-    numba's cache checks only the cached function's own file, not the kernels it calls, so a loop that
-    inlines code from other files carries this digest in its name and recompiles when they change.
-    """
-    digest = hashlib.sha256()
-    for name in names:
-        digest.update((Path(folder) / name).read_bytes())
-    return digest.hexdigest()[:12]
-
-
 def cache_dir() -> Path:
     """Folder for generated kernels (and numba's cache beside them)."""
     root = Path(os.environ.get("LPVKIT_CACHE_DIR", Path.home() / ".cache" / "lpvkit"))
