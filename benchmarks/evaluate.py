@@ -142,7 +142,7 @@ def full_rank_cell(results: Path, folder: Path) -> Path:
     rank = json.loads(next((results / "sweep").glob("pca*/*/n*/cell.json")).read_text())["numerical_rank"]
     cell = folder / "rank" / "pca" / "minmax" / f"n{rank}"
     args = ["reduce-pca", "--pi-train", str(results / "data" / "pi_train.parquet"), "--pi-validation",
-            str(results / "data" / "pi_validation.parquet"), "--n", str(rank), "--regions", "hypercube", "--output", str(cell)]
+            str(results / "data" / "pi_validation.parquet"), "--n", str(rank), "--output", str(cell)]
     if lpvkit_main(args) != 0:
         raise RuntimeError("reduce-pca at the numerical rank failed")
     return cell

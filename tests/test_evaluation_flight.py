@@ -51,7 +51,7 @@ def full_rank_cell(smoke_run, tmp_path_factory):
     rank = json.loads((results / "sweep" / "pca" / "minmax" / "n1" / "cell.json").read_text())["numerical_rank"]
     cell = tmp_path_factory.mktemp("sweep") / "pca" / "minmax" / f"n{rank}"
     args = ["reduce-pca", "--pi-train", str(results / "data" / "pi_train.parquet"), "--pi-validation",
-            str(results / "data" / "pi_validation.parquet"), "--n", str(rank), "--regions", "hypercube", "--output", str(cell)]
+            str(results / "data" / "pi_validation.parquet"), "--n", str(rank), "--output", str(cell)]
     assert lpvkit_main(args) == 0
     return cell
 

@@ -109,11 +109,8 @@ def import_cycles() -> list[list[str]]:
     return cycles
 
 
-# The one cycle left on purpose: `System.embedding()`, the documented way to embed a system (README), builds an
-# `Embedding` (imported when called), and the embedding modules name `System` and its parts in their signatures.
-ALLOWED_CYCLE_MODULES = {"lpvkit.systems.base", "lpvkit.embedding.embedding", "lpvkit.embedding.intervals"}
-
-
-def test_no_import_cycle_in_src_but_the_embedding_entry_point():
-    """dnn ↔ dnn_train (now dnn.estimator and dnn.engine), systems.base ↔ codegen, systems.base ↔ validation and systems ↔ gprv were cycles once."""
-    assert [c for c in import_cycles() if not set(c) <= ALLOWED_CYCLE_MODULES] == []
+def test_no_import_cycle_in_src():
+    """dnn ↔ dnn_train (now dnn.estimator and dnn.engine), systems.base ↔ codegen, systems.base ↔ validation,
+    systems ↔ gprv and systems.base ↔ embedding (System.embedding() and the embedding's annotations) were
+    cycles once. Imports for annotations only (``if TYPE_CHECKING:``) never run and do not count."""
+    assert import_cycles() == []

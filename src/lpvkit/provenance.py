@@ -63,11 +63,20 @@ def lazy_exports(package: str) -> dict[str, str]:
     return exports
 
 
+def _type_checking_blocks(tree: ast.Module) -> list[ast.If]:
+    """The ``if TYPE_CHECKING:`` blocks of a module (imports for annotations only: they never run)."""
+    def is_flag(test: ast.expr) -> bool:
+        return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+            isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+    return [node for node in ast.walk(tree) if isinstance(node, ast.If) and is_flag(node.test)]
+
+
 @functools.cache
 def module_imports(name: str, names_in_strings: bool = True) -> frozenset[str]:
     """The lpvkit modules `name` imports anywhere in its source.
 
-    Counted: ``import m``; ``from p import x`` (p, and p.x where that is a module, or the module of p's lazy
+    Counted, outside ``if TYPE_CHECKING:`` blocks (annotations only, never run): ``import m``; ``from p import x`` (p, and p.x where that is a module, or the module of p's lazy
     export x); relative imports, resolved; and every string literal that names an lpvkit module (what
     `importlib.import_module` loads, e.g. a registry of map kinds; left out with `names_in_strings`
     False, which gives the import statements alone). A package's ``__getattr__`` is not
@@ -81,6 +90,7 @@ def module_imports(name: str, names_in_strings: bool = True) -> frozenset[str]:
     tree = ast.parse(path.read_text(), str(path))
     lazy = _lazy_getattr(tree) if path.name == "__init__.py" else None
     skipped = {id(node) for node in ast.walk(lazy)} if lazy else set()  # followed per name: lazy_exports
+    skipped |= {id(node) for block in _type_checking_blocks(tree) for node in ast.walk(block)}  # never run
     found: set[str] = set()
     for node in ast.walk(tree):
         if id(node) in skipped:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
@@ -18,8 +19,10 @@ from numpy.polynomial.legendre import leggauss
 from lpvkit.embedding import ROUTES
 from lpvkit.embedding.codegen import KernelSet, compile_kernels, substitute_auxiliaries
 from lpvkit.embedding.intervals import IntervalEvaluator
-from lpvkit.systems.base import OperatingRegion, System
 from lpvkit.signal_checks import as_batch
+
+if TYPE_CHECKING:
+    from lpvkit.systems.base import OperatingRegion, System
 
 _MATRIX_PREFIX = {"A": "A", "B_u": "B", "B_w": "Bw"}
 

@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 
 import sympy as sp
 
-from lpvkit.systems.base import Auxiliary
+from lpvkit.embedding.codegen import Auxiliary
 
 Interval = tuple[float, float]
 INF = math.inf
