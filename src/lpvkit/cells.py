@@ -17,8 +17,10 @@ then writes its regions and ``cell.json``. A cell folder is complete once its ce
 
 Cells whose methods fit the same scheduling map ψ̂ share its boxes: `map_name` names the map
 (pca-ls keeps PCA's map; every other method has its own), and `CellKey.map_key` is the key of a
-cell's boxes, built once per map in ``results/regions/{map}/{norm}/n{n}/boxes.json``. Snakemake rules take their wildcard constraints (`wildcard_constraints`)
-and cell lists (`sweep_keys`) from here too. This module is light (nothing beyond NumPy): the Snakefile
+cell's boxes, built once per map in ``results/regions/{map}/{norm}/n{n}/boxes.json``.
+
+Snakemake rules take their wildcard constraints (`wildcard_constraints`) and cell lists (`sweep_keys`)
+from here too. This module is light (nothing beyond NumPy): the Snakefile
 and the commands import it.
 """
 
@@ -32,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lpvkit.io import atomic_write
+from lpvkit.io import write_json
 from lpvkit.reduction import NORMALIZATION_KINDS, PCA_METHODS, check_kind
 
 CELL_JSON = "cell.json"
@@ -168,21 +170,14 @@ def wildcard_constraints(methods_: Iterable[str] | None = None) -> dict[str, str
     return {"method": method, "norm": "|".join(NORMALIZATION_KINDS), "n": r"[0-9]+"}
 
 
-def _write_json(path: Path, content: dict[str, Any]) -> Path:
-    """Write a JSON record atomically."""
-    with atomic_write(path, "w") as handle:
-        json.dump(content, handle, indent=2)
-    return path
-
-
 def write_reduction_json(directory: Path | str, summary: dict[str, Any]) -> Path:
     """Write the reduction's summary of a cell (reduction.json), after its model: what the regions stage reads."""
-    return _write_json(Path(directory) / REDUCTION_JSON, summary)
+    return write_json(Path(directory) / REDUCTION_JSON, summary)
 
 
 def write_cell_json(directory: Path | str, summary: dict[str, Any]) -> Path:
     """Write a cell's cell.json atomically; write it last: its presence marks a complete cell folder."""
-    return _write_json(Path(directory) / CELL_JSON, summary)
+    return write_json(Path(directory) / CELL_JSON, summary)
 
 
 def read_cell_json(directory: Path | str) -> dict[str, Any]:

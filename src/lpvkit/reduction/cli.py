@@ -14,9 +14,8 @@ from lpvkit.systems import get_system
 
 def reduce_pca(args: argparse.Namespace) -> int:
     """Fit one cell of a method of `PCA_REGISTRY` on Π_train; write its model and reduction.json."""
-    from lpvkit.data.pi import (
-        read_pi,  # heavy imports here: every lpvkit command imports this module
-    )
+    # heavy imports here: every lpvkit command imports this module
+    from lpvkit.data.pi import read_pi
     from lpvkit.reduction import save_model
     from lpvkit.reduction.pca_methods import PCA_REGISTRY
 

@@ -29,21 +29,26 @@ class Fit(NamedTuple):
     reducer: PCAReducer
 
 
-def fit_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
-    """The paper's PCA (§3.1): θ̂ = U_sᵀ N(Γ), M̂ from the decoder N⁻¹(U_s θ̂)."""
+def _pca(embedding: Any, gamma: Any, n: int, normalization: str) -> Fit:
+    """PCA of the training Γ rows and the model of its decoder."""
     from lpvkit.reduction.lpv_model import from_pca
     from lpvkit.reduction.pca import PCAReducer
 
-    reducer = PCAReducer(n_components=n, normalization=normalization).fit(train.gamma(), names=embedding.names)
+    reducer = PCAReducer(n_components=n, normalization=normalization).fit(gamma, names=embedding.names)
     return Fit(from_pca(embedding, reducer), reducer)
+
+
+def fit_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """The paper's PCA (§3.1): θ̂ = U_sᵀ N(Γ), M̂ from the decoder N⁻¹(U_s θ̂)."""
+    return _pca(embedding, train.gamma(), n, normalization)
 
 
 def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (ours)."""
     from lpvkit.reduction.lpv_model import refit_least_squares
 
-    model, reducer = fit_pca(embedding, system, train, n, normalization)
     gamma = train.gamma()
+    model, reducer = _pca(embedding, gamma, n, normalization)
     x, u = train.signals(system)
     return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
 

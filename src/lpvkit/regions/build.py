@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable, Sequence
 
 from numpy.typing import ArrayLike
 
@@ -38,7 +38,30 @@ def build_region(theta: ArrayLike, method: str = "min-volume") -> Box:
     ValueError
         If `method` is unknown.
     """
-    if method not in METHODS:
-        allowed = ", ".join(repr(name) for name in METHODS)
-        raise ValueError(f"unknown region method {method!r}; allowed: {allowed}")
+    check_methods([method])
     return METHODS[method](as_point_cloud(theta))
+
+
+def check_methods(methods: Sequence[str]) -> Sequence[str]:
+    """Return `methods` if every one is a box construction of `METHODS`, else raise ValueError naming them.
+
+    Parameters
+    ----------
+    methods : sequence of str
+        Names of box constructions.
+
+    Returns
+    -------
+    sequence of str
+        `methods`, unchanged.
+
+    Raises
+    ------
+    ValueError
+        If a name is not in `METHODS`; the message names the allowed ones.
+    """
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown region method(s) {', '.join(map(repr, unknown))}; "
+                         f"allowed: {', '.join(map(repr, METHODS))}")
+    return methods

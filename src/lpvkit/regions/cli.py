@@ -45,24 +45,15 @@ def scheduling_data(model: AffineLPV, tables: list[PiTable], system: System) -> 
     return smap(x, u)
 
 
-def check_box_methods(methods: list[str]) -> list[str]:
-    """The box constructions, if each is one of `lpvkit.regions.build.METHODS` (else ValueError naming them)."""
-    from lpvkit.regions.build import METHODS
-
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise ValueError(f"unknown box construction(s) {', '.join(unknown)}; allowed: {', '.join(METHODS)}")
-    return methods
-
-
 def boxes(args: argparse.Namespace) -> int:
     """Build and write the boxes of one scheduling map from a model that has it."""
     from lpvkit.data.pi import read_pi
     from lpvkit.reduction import load_model
+    from lpvkit.regions.build import check_methods
     from lpvkit.regions.scheduling import build_boxes, write_boxes
     from lpvkit.systems import get_system
 
-    methods = check_box_methods(args.regions)
+    methods = check_methods(args.regions)  # before the data is read
     system = get_system(args.system)
     embedding = system.embedding(args.route)
     model = load_model(args.model, embedding)

@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 import scipy.io
 
-from lpvkit.io import atomic_write
+from lpvkit.io import atomic_write, write_json
 from lpvkit.regions.ball import minimum_enclosing_ball
 from lpvkit.regions.box import Box, aligned_box, transform_affine
-from lpvkit.regions.build import METHODS, build_region
+from lpvkit.regions.build import METHODS, build_region, check_methods
 from lpvkit.regions.hull import convex_hull_volume
 
 CONSERVATISM_MAX_DIM = 6  # Qhull in 7+ dimensions takes minutes to hours on 10^5 points (benchmarks/regions.py)
@@ -143,9 +143,7 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
     ValueError
         If a construction is not in `METHODS`.
     """
-    unknown = sorted(set(methods) - set(METHODS))
-    if unknown:
-        raise ValueError(f"unknown region method(s) {unknown}; allowed: {list(METHODS)}")
+    check_methods(methods)
     started = time.perf_counter()
     theta = np.asarray(theta, dtype=float)
     n = theta.shape[1]
@@ -266,9 +264,7 @@ def write_boxes(path: Path | str, boxes: SchedulingBoxes, source: dict | None = 
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path, "w") as handle:
-        json.dump(boxes_record(boxes, source), handle, indent=2)
-    return path
+    return write_json(path, boxes_record(boxes, source))
 
 
 def read_boxes(path: Path | str) -> SchedulingBoxes:
