@@ -43,7 +43,7 @@ rhs = None  # bound per loop: rhs(x, u, w, *model, out)
 inputs = None  # bound per loop: inputs(t, x, source, u, w)
 
 
-def identity(kernel: Callable) -> str:
+def _identity(kernel: Callable) -> str:
     """A stable name of a compiled kernel: its module (generated kernels carry a digest) and qualname.
 
     Parameters
@@ -157,9 +157,15 @@ def cache_name(template: types.FunctionType, kernels: dict[str, Callable], error
     str
         ``<template name>__<16 hex digits>``; the digest changes with any reached source file.
     """
-    function = _with_globals(template, kernels, template.__name__)
+    return _cache_name(_with_globals(template, kernels, template.__name__), template, kernels, error_model)
+
+
+def _cache_name(function: types.FunctionType, template: types.FunctionType, kernels: dict[str, Callable],
+                error_model: str) -> str:
+    """`cache_name` of the already bound (and spliced) ``function`` of ``template``."""
     files, constants = _closure(function)
-    digest = hashlib.sha256(repr((identity(template), sorted((k, identity(v)) for k, v in kernels.items()), error_model, constants)).encode())
+    digest = hashlib.sha256(repr((_identity(template), sorted((k, _identity(v)) for k, v in kernels.items()), error_model,
+                                  constants)).encode())
     for path in files:
         digest.update(path.read_bytes())
     return f"{template.__name__}__{digest.hexdigest()[:16]}"
@@ -260,7 +266,9 @@ def bind(template: types.FunctionType, *, cache: bool = True, error_model: str =
     """
     key = (template, cache, error_model, tuple(sorted(kernels.items(), key=lambda item: item[0])))
     if key not in _BOUND:
-        function = _with_globals(template, kernels, cache_name(template, kernels, error_model))
+        function = _with_globals(template, kernels, template.__name__)  # spliced once
+        if cache:  # the name numba caches under on disk
+            function.__name__ = function.__qualname__ = _cache_name(function, template, kernels, error_model)
         _BOUND[key] = numba.njit(cache=cache, error_model=error_model)(function)
     return _BOUND[key]
 
@@ -382,4 +390,4 @@ def rk4_step(t, dt, x, u, w, model, source, k1, k2, k3, k4, tmp, out):
     combine(x, dt, k1, k2, k3, k4, out)
 
 
-__all__ = ["bind", "cache_name", "combine", "hold", "identity", "rk4_scratch", "rk4_step", "source_files", "stage"]
+__all__ = ["bind", "cache_name", "combine", "hold", "rk4_scratch", "rk4_step", "source_files", "stage"]

@@ -3,29 +3,12 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
-from typing import Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-
-class Signals(Protocol):
-    """What the checks need to know of a system (`lpvkit.systems.base.System` has it): sizes, names, bounds."""
-
-    @property
-    def n_x(self) -> int: ...
-    @property
-    def n_u(self) -> int: ...
-    @property
-    def n_w(self) -> int: ...
-    @property
-    def state_names(self) -> Sequence[str]: ...
-    @property
-    def input_names(self) -> Sequence[str]: ...
-    @property
-    def disturbance_names(self) -> Sequence[str]: ...
-    @property
-    def input_bounds(self) -> Sequence[tuple[float, float]] | None: ...
+if TYPE_CHECKING:
+    from lpvkit.systems.base import System
 
 
 class InputBoundsWarning(UserWarning):
@@ -45,7 +28,7 @@ def _as_2d(name: str, array, width: int) -> tuple[np.ndarray, bool]:
     return np.ascontiguousarray(a), single
 
 
-def as_batch(system: Signals, x, u, w=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+def as_batch(system: System, x, u, w=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Check and convert (x, u, w) to float64 C-contiguous arrays of equal row count.
 
     Returns the three arrays and whether the caller passed single points (1-D), so results can be

@@ -17,23 +17,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
+if TYPE_CHECKING:
+    from lpvkit.systems.base import Auxiliary
+
 CODEGEN_VERSION = 3
-
-
-class Auxiliary(Protocol):
-    """An intermediate quantity as code generation sees it (`lpvkit.systems.base.Auxiliary` is one): a symbol
-    and its defining expression. Code generation sits below the systems and knows nothing else of them."""
-
-    @property
-    def symbol(self) -> sp.Symbol: ...
-    @property
-    def expression(self) -> sp.Expr: ...
 
 
 class _KernelPrinter(PythonCodePrinter):

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import sympy as sp
 
-from lpvkit.embedding.codegen import Auxiliary
+if TYPE_CHECKING:
+    from lpvkit.systems.base import Auxiliary
+
 
 Interval = tuple[float, float]
 INF = math.inf

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from lpvkit.rk4 import bind, rk4_scratch, rk4_step
+from lpvkit.rk4 import bind, hold, rk4_scratch, rk4_step
 from lpvkit.systems.base import System
 
 INTEGRATOR = "rk4-fixed-step (ODE4)"
@@ -35,6 +35,15 @@ def _signal_inputs(t, x, source, u, w):
     U, W, n = source
     u_signal(U, n, t, u)
     w_signal(W, n, t, w)
+
+
+def _rk4_held(x0, t0, dt, U, W, X):
+    """RK4 rows 1.. of X from x0, the inputs of row n of U, W held over step n (read in place, no hook)."""
+    k1, k2, k3, k4, tmp = rk4_scratch(x0.size)
+    X[0] = x0
+    for n in range(X.shape[0] - 1):
+        x, x_new, u, w = X[n], X[n + 1], U[n], W[n]
+        rk4_step(t0 + n * dt, dt, x, u, w, (), None, k1, k2, k3, k4, tmp, x_new)
 
 
 def _rk4_loop(x0, t0, dt, U, W, X):
@@ -120,9 +129,11 @@ def rk4(system: System, x0: np.ndarray, dt: float, steps: int, u: Signal, w: Sig
     U, ufn, u_is_fn = _as_signal(u, steps, system.n_u, "u")
     W, wfn, w_is_fn = _as_signal(np.zeros(system.n_w) if w is None else w, steps, system.n_w, "w")
     X = np.empty((steps + 1, system.n_x))
-    cache = not (u_is_fn or w_is_fn)  # a user function has no stable name to cache under
-    signals = bind(_signal_inputs, cache=cache, u_signal=ufn, w_signal=wfn)
-    loop = bind(_rk4_loop, cache=cache, rhs=system.f_point, inputs=signals)
+    if u_is_fn or w_is_fn:  # a user function has no stable name to cache under
+        signals = bind(_signal_inputs, cache=False, u_signal=ufn, w_signal=wfn)
+        loop = bind(_rk4_loop, cache=False, rhs=system.f_point, inputs=signals)
+    else:
+        loop = bind(_rk4_held, rhs=system.f_point, inputs=hold)
     loop(x0, float(t0), float(dt), U, W, X)
     return Trajectory(t=t0 + dt * np.arange(steps + 1), x=X)
 
