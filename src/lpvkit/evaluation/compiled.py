@@ -16,6 +16,7 @@ import numpy as np
 from numpy.polynomial.legendre import leggauss
 
 from lpvkit.evaluation.kernels import bound_functions
+from lpvkit.reduction.dnn.forward import feature_columns
 from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.systems import get_system
 from lpvkit.systems.base import System
@@ -116,11 +117,7 @@ def feature_layout(n_inputs: int, angle_columns: tuple[int, ...]) -> tuple[np.nd
     tuple of ndarray of int
         Source column and operation (OP_IDENTITY, OP_SIN, OP_COS) per feature.
     """
-    angles = np.asarray(angle_columns, dtype=np.int64)
-    if angles.size == 0:
-        return np.arange(n_inputs, dtype=np.int64), np.zeros(n_inputs, dtype=np.int64)
-    rest = np.setdiff1d(np.arange(n_inputs), angles)
-    head, tail = rest[rest < angles.min()], rest[rest > angles.min()]
+    head, angles, tail = feature_columns(n_inputs, angle_columns)
     source = np.concatenate([head, angles, angles, tail]).astype(np.int64)
     op = np.concatenate([np.full(head.size, OP_IDENTITY), np.full(angles.size, OP_SIN), np.full(angles.size, OP_COS),
                          np.full(tail.size, OP_IDENTITY)]).astype(np.int64)

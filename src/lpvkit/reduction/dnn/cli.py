@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lpvkit.cells import REDUCTION_JSON, CellKey, is_dnn, sweep_keys, write_reduction_json
-from lpvkit.io import atomic_write, jsonable
+from lpvkit.io import atomic_write, jsonable, write_json
 from lpvkit.reduction import NORMALIZATION_KINDS
 
 from .protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
@@ -194,9 +194,9 @@ def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
     ndarray of int
         Row indices, sorted.
     """
-    if cap is None or cap >= n_rows:
-        return np.arange(n_rows)
-    return np.sort(np.random.default_rng(np.random.SeedSequence([int(seed), 3])).choice(n_rows, cap, replace=False))
+    from .training_data import seeded_subsample  # not at import: every lpvkit command imports this module
+
+    return seeded_subsample(n_rows, cap, [int(seed), 3])
 
 
 def training_record(
@@ -439,9 +439,8 @@ def train_cells(
             folder = out_root / cell
             folder.mkdir(parents=True, exist_ok=True)
             (folder / REDUCTION_JSON).unlink(missing_ok=True)  # the folder is incomplete until reduction.json is rewritten
-            with atomic_write(folder / REQUEST_JSON, "w") as handle:
-                json.dump(requests[cell], handle, indent=1)
-            with atomic_write(folder / "training.json", "w") as handle:
+            write_json(folder / REQUEST_JSON, requests[cell])
+            with atomic_write(folder / "training.json", "w") as handle:  # not write_json: a diverged run's NaN losses stay
                 json.dump(training_record(cell, reducer, data, final, arguments), handle, indent=1)
             model = from_dnn(embedding, reducer, method=cell.split("/")[0])
             save_model(model, folder, extra={"cell": cell, "seed": reducer.random_state})

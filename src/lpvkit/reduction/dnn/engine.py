@@ -40,7 +40,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from .forward import torch_decode, torch_encode
+from .forward import readout_weight, torch_decode, torch_encode
 from .protocol import DNNProtocol
 from .weights import ModelSpec, TrainedWeights, initial_weights, shuffle_generator
 
@@ -188,7 +188,7 @@ class StackedNetwork:
                 self.p[f"W{k}"][m].copy_(torch.as_tensor(w[f"W{k}"]))
                 self.p[f"b{k}"][m, 0].copy_(torch.as_tensor(w[f"b{k}"]))
             aug = np.zeros((self.H_last + self.F, self.n_max))
-            aug[: self.H_last, :n], aug[self.H_last :, :n] = w["W_out"], w["W_bypass"]
+            aug[:, :n] = readout_weight(w["W_out"], w["W_bypass"])
             self.p["W_aug"][m].copy_(torch.as_tensor(aug))
             self.p["b_out"][m].zero_()
             self.p["b_out"][m, 0, :n].copy_(torch.as_tensor(w["b_out"]))
@@ -657,7 +657,7 @@ def train_stack(
 
 
 def _train_stack(
-    specs, Z_table, Y_table, n_rows, fit_rows, protocol, monitors, device, max_steps, progress, use_cuda_graph=True
+    specs, Z_table, Y_table, n_rows, fit_rows, protocol, monitors, device, max_steps, progress
 ) -> list[TrainedWeights]:
     """Train one sub-stack on the shared device tables (threads already set); see `train_stack`."""
     dtype = Z_table.dtype
@@ -689,6 +689,7 @@ def _train_stack(
     loss_sum = torch.zeros(M, device=device, dtype=dtype)
     rates = [float("nan")] * len(opt.param_groups)
     graph: CudaGraphStep | None = None
+    use_cuda_graph = True  # until a capture fails
     graph_note = "not used (CPU)" if device.type != "cuda" else "not captured (no full batch)"
     for epoch in range(protocol.epochs):
         t_epoch = time.perf_counter()

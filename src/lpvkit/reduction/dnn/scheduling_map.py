@@ -81,7 +81,7 @@ class DNNSchedulingMap(SchedulingMap, kind="dnn"):
             raise ValueError("input_center and input_scale must have the same length")
         expected = self.n_inputs + len(self.angle_columns)
         if expected != self.input_center.size:
-            raise ValueError(f"{self.n_inputs} inputs with {len(self.angle_columns)} angles give {expected} features, not {width}")
+            raise ValueError(f"{self.n_inputs} inputs with {len(self.angle_columns)} angles give {expected} features, not {self.input_center.size}")
 
     @property
     def n_theta_hat(self) -> int:

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from lpvkit.cells import REDUCTION_JSON
-from lpvkit.io import atomic_write, jsonable
+from lpvkit.io import jsonable, write_json
 
 from .protocol import DNNProtocol
 
@@ -131,5 +131,4 @@ def write_manifest(path: Path, out_root: Path, requests: dict[str, dict[str, Any
     requests : dict of str to dict
         Each cell's `cell_request`.
     """
-    with atomic_write(Path(path), "w") as handle:
-        json.dump({"cells": list(requests), "out": str(out_root), "requests": requests}, handle, indent=1)
+    write_json(Path(path), {"cells": list(requests), "out": str(out_root), "requests": requests})

@@ -176,10 +176,29 @@ def monitor_rows(n_rows: int, cap: int, seed: int, stream: int) -> NDArray[np.in
     ndarray of int
         Row indices, sorted.
     """
-    if n_rows <= cap:
+    return seeded_subsample(n_rows, cap, [int(seed), 2, int(stream)])
+
+
+def seeded_subsample(n_rows: int, cap: int | None, entropy: list[int]) -> NDArray[np.int64]:
+    """Return a sorted subsample of at most `cap` row indices drawn from ``SeedSequence(entropy)`` (all rows when fewer).
+
+    Parameters
+    ----------
+    n_rows : int
+        Number of rows to draw from.
+    cap : int or None
+        Largest subsample (None: all rows).
+    entropy : list of int
+        The seed sequence's entropy: the run's seed and the draw's stream.
+
+    Returns
+    -------
+    ndarray of int
+        Row indices, sorted.
+    """
+    if cap is None or n_rows <= cap:
         return np.arange(n_rows)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 2, int(stream)]))
-    return np.sort(rng.choice(n_rows, cap, replace=False))
+    return np.sort(np.random.default_rng(np.random.SeedSequence(entropy)).choice(n_rows, cap, replace=False))
 
 
 def monitor_sets(
