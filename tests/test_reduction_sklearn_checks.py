@@ -16,7 +16,7 @@ import pytest
 from sklearn.base import clone
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from lpvkit.reduction.normalization import Normalizer
+from lpvkit.reduction.normalization import FixedNormalizer, Normalizer
 from lpvkit.reduction.pca import PCAReducer
 
 # The checks that do not apply to these estimators, with the reason (the same for both).
@@ -38,7 +38,8 @@ def expected_failures(estimator) -> dict[str, str]:
     return dict(NOT_APPLICABLE)
 
 
-@parametrize_with_checks([Normalizer(), Normalizer("std"), PCAReducer(), PCAReducer(2, "std", "svd")],
+@parametrize_with_checks([Normalizer(), Normalizer("std"), FixedNormalizer(2.0), FixedNormalizer(0.5, center=1.0), PCAReducer(),
+                          PCAReducer(2, "std", "svd"), PCAReducer(2, normalizer=FixedNormalizer(3.0))],
                          expected_failed_checks=expected_failures)
 def test_sklearn_estimator_checks(estimator, check) -> None:
     """Each applicable scikit-learn estimator check passes."""
@@ -56,6 +57,9 @@ def test_sklearn_estimator_checks(estimator, check) -> None:
         (PCAReducer(n_components=0), r'n_components must be an int in 1..3 or "rank", got 0'),
         (PCAReducer(n_components=2.0), r'n_components must be an int in 1..3 or "rank", got 2.0'),
         (PCAReducer(solver="gram"), r'n_components="rank" .* "gram" solver'),
+        (FixedNormalizer([1.0, 1.0]), r"scale must be one number or 3 \(one per entry\), got shape \(2,\)"),
+        (FixedNormalizer([1.0, 0.0, 1.0]), r"scale must be > 0 for every entry: not for column 1"),
+        (FixedNormalizer(1.0, center=float("inf")), r"center must be finite"),
     ],
 )
 def test_parameters_stored_unchanged_and_validated_in_fit(estimator, message: str) -> None:

@@ -6,6 +6,11 @@ FLIGHT_N = [n for n in EVALUATION["flight_n"] if n in SWEEP["n"]]
 FLIGHT_CELLS = [key.name for key in sweep_keys(SWEEP["methods"], SWEEP["normalizations"], FLIGHT_N)]
 FLIGHT_SOURCE = f"validation-{EVALUATION['flight_descent']:04d}"
 REFERENCE = results("flights", FLIGHT_SOURCE, "reference.npz")
+# Every cell flies every validation descent; the flight_descent's comes first (the one Fig. 4 shows).
+FLIGHT_DESCENTS = [EVALUATION["flight_descent"]] + [
+    d for d in range(config["simulation"]["validation_descents"]) if d != EVALUATION["flight_descent"]
+]
+REFERENCES = [results("flights", f"validation-{d:04d}", "reference.npz") for d in FLIGHT_DESCENTS]
 
 
 rule evaluate_cell:
@@ -60,7 +65,7 @@ rule fly_reference:
 rule fly_cell:
     input:
         model=cell_file("model.npz"),
-        reference=REFERENCE,
+        references=REFERENCES,
     output:
         json=cell_file("flight.json"),
         npz=cell_file("flight.npz"),
@@ -71,15 +76,15 @@ rule fly_cell:
         record_hz=EVALUATION["record_hz"],
         code=code_digest("lpvkit.evaluation.cli"),
     log:
-        results("logs", "flights", FLIGHT_SOURCE, "{method}", "{norm}", "n{n}.log"),
+        results("logs", "flights", "{method}", "{norm}", "n{n}.log"),
     benchmark:
-        results("benchmarks", "flights", FLIGHT_SOURCE, "{method}-{norm}-n{n}.tsv")
+        results("benchmarks", "flights", "validation", "{method}-{norm}-n{n}.tsv")
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=30,
+        runtime=60,
     shell:
-        "{EVALUATE} fly --system {SYSTEM} --cell {params.outdir} --reference {input.reference} --record-hz {params.record_hz} "
+        "{EVALUATE} fly --system {SYSTEM} --cell {params.outdir} --reference {input.references} --record-hz {params.record_hz} "
         "--output-json {output.json} --output-npz {output.npz} > {log} 2>&1"
 
 

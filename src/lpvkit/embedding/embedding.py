@@ -112,9 +112,10 @@ class Embedding:
     ----------
     system : System
         The nonlinear system ẋ = f(x, u, w).
-    route : {"physical", "ftc"}
-        "physical": the system's own factorization; "ftc": A = ∫₀¹ ∂f/∂x(λx, λu, λw) dλ from the
-        fundamental theorem of calculus (needs f(0, 0, 0) = 0).
+    route : str
+        "physical": the system's own factorization; the name of one of its alternatives
+        (`System.routes`, e.g. the GPRV's "gravity-attitude"): that factorization; "ftc":
+        A = ∫₀¹ ∂f/∂x(λx, λu, λw) dλ from the fundamental theorem of calculus (needs f(0, 0, 0) = 0).
     wind : bool
         Whether the varying B_w entries join the scheduling vector Γ.
     quadrature_nodes : int
@@ -127,10 +128,10 @@ class Embedding:
     """
 
     def __init__(self, system: System, route: str = "physical", *, wind: bool = False, quadrature_nodes: int = 48):
-        if route not in ROUTES:
-            raise ValueError(f"unknown embedding route {route!r}; allowed: {ROUTES}")
         if route == "physical" and system.symbolic.factorization is None:
             raise ValueError(f"system {system.name!r} declares no physical factorization; use route='ftc'")
+        if route not in ROUTES and route not in system.routes:
+            raise ValueError(f"unknown embedding route {route!r} for system {system.name!r}; allowed: {system.routes}")
         self.system = system
         self.route = route
         self.wind = wind
@@ -156,8 +157,8 @@ class Embedding:
     # --- structure -----------------------------------------------------------------------------
     def _symbolic_matrices(self) -> dict[str, sp.Matrix]:
         model = self.system.symbolic
-        if self.route == "physical":
-            fac = model.factorization
+        if self.route != "ftc":
+            fac = model.factorization if self.route == "physical" else model.alternatives[self.route]
             return {"A": fac.A, "B_u": fac.B_u, "B_w": fac.B_w}
         x, u, w = self.system.symbols
         f = sp.Matrix(substitute_auxiliaries(list(model.f), model.auxiliaries))
@@ -236,7 +237,7 @@ class Embedding:
         return compile_kernels(f"{self.system.kernel_tag}_{self.route}", self.system.symbols, aux, groups)
 
     def _evaluate(self, group: str, X: np.ndarray, U: np.ndarray, W: np.ndarray) -> np.ndarray:
-        if self.route == "physical":
+        if self.route != "ftc":
             return self._kernels.evaluate(group, X, U, W)
         nodes, weights = leggauss(self.quadrature_nodes)
         nodes, weights = (nodes + 1) / 2, weights / 2  # Gauss-Legendre on [0, 1]

@@ -75,12 +75,17 @@ def fly_reference(args: argparse.Namespace) -> int:
 
 
 def fly_cell(args: argparse.Namespace) -> int:
-    """Fly a cell's reduced model self-scheduled with the reference's inputs; write flight.json and flight.npz."""
+    """Fly a cell's reduced model self-scheduled with each reference's inputs; write flight.json and flight.npz.
+
+    flight.json holds the first reference's comparison at its top level (the flight Fig. 4 and the summary
+    show), "descents" with every reference's outcome, and the aggregates over them (`descents_record`).
+    flight.npz holds the first reference's trajectory and position error.
+    """
     from lpvkit.cells import CellKey
     from lpvkit.reduction import load_model
     from lpvkit.evaluation.compiled import check_against, compile_model
     from lpvkit.evaluation.flight import decimation, earth_radius, fly, load_reference
-    from lpvkit.evaluation.flight_metrics import compare_flights, flight_summary, position_error
+    from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary, position_error
     from lpvkit.io import write_json, write_npz
 
     cell = Path(args.cell)
@@ -88,24 +93,35 @@ def fly_cell(args: argparse.Namespace) -> int:
     model = load_model(cell)
     system = get_system(model.system_name or args.system)
     radius = earth_radius(system)
-    reference, inputs = load_reference(args.reference)
     compiled = compile_model(model)
-    check_against(compiled, model, reference.x[:64:8], inputs.u[:64:8])
-    flight = fly(compiled, inputs, radius, key.name, log=lambda s: print(s, flush=True))
-    record = {"cell": key.name, "method": key.method, "normalization": key.normalization, "n": key.n, "source": inputs.source,
-              "reference": str(args.reference), "dt": inputs.dt, "replayed_s": inputs.replayed_steps * inputs.dt,
-              **compare_flights(reference, flight, system, radius), "flight": flight_summary(flight, radius),
-              "nonlinear": flight_summary(reference, radius)}
-    rows = decimation(flight.t.size, inputs.dt, args.record_hz)
-    t_error, error = position_error(reference, flight)
-    keep = decimation(t_error.size, inputs.dt, args.record_hz)
-    write_npz(Path(args.output_npz) if args.output_npz else cell / "flight.npz", t=flight.t[rows], x=flight.x[rows],
-              error_t=t_error[keep], position_error=error[keep], status=np.str_(flight.status), source=np.str_(inputs.source))
+    record, outcomes = None, []
+    for path in args.reference:
+        reference, inputs = load_reference(path)
+        check_against(compiled, model, reference.x[:64:8], inputs.u[:64:8])
+        flight = fly(compiled, inputs, radius, f"{key.name} {inputs.source}", log=lambda s: print(s, flush=True))
+        comparison = compare_flights(reference, flight, system, radius)
+        outcomes.append(descent_outcome(inputs.source, comparison))
+        if record is None:
+            record = {"cell": key.name, "method": key.method, "normalization": key.normalization, "n": key.n,
+                      "source": inputs.source, "reference": str(path), "dt": inputs.dt,
+                      "replayed_s": inputs.replayed_steps * inputs.dt, **comparison, "flight": flight_summary(flight, radius),
+                      "nonlinear": flight_summary(reference, radius)}
+            rows = decimation(flight.t.size, inputs.dt, args.record_hz)
+            t_error, error = position_error(reference, flight)
+            keep = decimation(t_error.size, inputs.dt, args.record_hz)
+            write_npz(Path(args.output_npz) if args.output_npz else cell / "flight.npz", t=flight.t[rows], x=flight.x[rows],
+                      error_t=t_error[keep], position_error=error[keep], status=np.str_(flight.status),
+                      source=np.str_(inputs.source))
+        touchdown = comparison["touchdown_distance_m"]
+        print(f"{key.name} {inputs.source}: {flight.status} at t = {flight.t[-1]:.2f} s; max position error "
+              f"{comparison['position_error_max_m']:.4g} m over {comparison['compared_until_s']:.1f} s"
+              + (f", touchdown {touchdown:.4g} m apart" if touchdown is not None else "")
+              + f"; {flight.steps:,} steps at {flight.steps_per_s:,.0f} steps/s", flush=True)
+    record.update(descents_record(outcomes))
     write_json(Path(args.output_json) if args.output_json else cell / "flight.json", record)
-    touchdown = record["touchdown_distance_m"]
-    print(f"{key.name}: {flight.status} at t = {flight.t[-1]:.2f} s; max position error {record['position_error_max_m']:.4g} m "
-          f"over {record['compared_until_s']:.1f} s" + (f", touchdown {touchdown:.4g} m apart" if touchdown is not None else "")
-          + f"; {flight.steps:,} steps at {flight.steps_per_s:,.0f} steps/s")
+    print(f"{key.name}: {record['descents_landed']} of {record['descents_flown']} descents landed; shortest flight "
+          f"{record['survival_min_s']:.1f} s" + (f", largest touchdown distance {record['touchdown_distance_max_m']:.4g} m"
+                                                 if record["touchdown_distance_max_m"] is not None else ""))
     return 0
 
 
@@ -175,10 +191,11 @@ def register(subparsers) -> None:
     parser.add_argument("--summary", help="summary JSON (default: OUTPUT with .json)")
     parser.set_defaults(handler=fly_reference)
 
-    parser = subparsers.add_parser("fly", help="fly a cell's reduced model self-scheduled against the reference flight")
+    parser = subparsers.add_parser("fly", help="fly a cell's reduced model self-scheduled against the reference flights")
     parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY), help="used when the model names no system")
     parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
-    parser.add_argument("--reference", required=True, help="reference flight from fly-reference (.npz)")
+    parser.add_argument("--reference", required=True, nargs="+",
+                        help="reference flights from fly-reference (.npz); the first is the one flight.npz and Fig. 4 show")
     parser.add_argument("--record-hz", type=float, default=10.0, help="sample rate of the stored trajectory [Hz]")
     parser.add_argument("--output-json", help="flight metrics (default: CELL/flight.json)")
     parser.add_argument("--output-npz", help="decimated trajectory and position error (default: CELL/flight.npz)")

@@ -67,6 +67,43 @@ def compare_flights(reference: Flight, flight: Flight, system: System, radius: f
     return record
 
 
+OUTCOME_FIELDS = ("status", "landed", "diverged", "end_s", "reference_end_s", "compared_until_s", "position_error_max_m",
+                  "touchdown_distance_m", "touchdown_time_error_s")
+
+
+def descent_outcome(source: str, comparison: dict[str, Any]) -> dict[str, Any]:
+    """How one reference's flight went (its source and `OUTCOME_FIELDS` of `compare_flights`), for flight.json's "descents"."""
+    return {"source": source, **{name: comparison[name] for name in OUTCOME_FIELDS}}
+
+
+def descents_record(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The aggregates over every flown descent: counts, the shortest flight, the worst touchdown and position errors.
+
+    Parameters
+    ----------
+    outcomes : list of dict
+        `descent_outcome` of each descent flown.
+
+    Returns
+    -------
+    dict
+        "descents" (the outcomes), "descents_flown", "descents_landed", "all_landed", "survival_min_s" (the
+        shortest reduced-model flight [s]), "position_error_max_all_m" [m] and "touchdown_distance_max_m"
+        [m] (None unless every descent landed).
+    """
+    landed = [o for o in outcomes if o["landed"] and o["touchdown_distance_m"] is not None]
+    every = len(landed) == len(outcomes)
+    return {
+        "descents": outcomes,
+        "descents_flown": len(outcomes),
+        "descents_landed": len(landed),
+        "all_landed": every,
+        "survival_min_s": min(o["end_s"] for o in outcomes),
+        "position_error_max_all_m": max(o["position_error_max_m"] for o in outcomes),
+        "touchdown_distance_max_m": max(o["touchdown_distance_m"] for o in landed) if every else None,
+    }
+
+
 def flight_summary(flight: Flight, radius: float) -> dict[str, Any]:
     """How a single flight went: status, duration, touchdown point and the compiled loop's speed."""
     return {

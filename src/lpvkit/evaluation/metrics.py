@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from lpvkit.data.pi import PiTable
+from lpvkit.evaluation.dynamics_metrics import dynamics_record
 from lpvkit.evaluation.errors import ErrorMeasures, error_measures
-from lpvkit.reduction.lpv_model import AffineLPV, entry_positions
+from lpvkit.reduction.lpv_model import AffineLPV, derivative_from_gamma
 from lpvkit.systems.base import System
 
 DEFINITIONS = (
@@ -32,15 +33,6 @@ def table_signals(table: PiTable, system: System) -> tuple[np.ndarray, np.ndarra
     return stack(system.state_names), stack(system.input_names), stack(system.disturbance_names) if wind else None
 
 
-def derivative_from_gamma(model: AffineLPV, gamma: np.ndarray, x: np.ndarray, u: np.ndarray, constant: np.ndarray) -> np.ndarray:
-    """f^N = A(θ)x + B_u(θ)u (N, n_x) from the true Γ rows and the constant part [A_0 B_0] (n_x, n_x + n_u)."""
-    rows, cols = entry_positions(model.entries, model.n_x, model.n_u)
-    xu = np.hstack([x, u])
-    scatter = np.zeros((rows.size, model.n_x))
-    scatter[np.arange(rows.size), rows] = 1.0
-    return xu @ constant.T + (gamma * xu[:, cols]) @ scatter
-
-
 def cell_error_measures(model: AffineLPV, table: PiTable, system: System, constant: np.ndarray) -> ErrorMeasures:
     """e_Π and e_ẋ of ``model`` on every row of the Π table (its Γ columns in the model's Γ order)."""
     names = list(table.metadata.get("gamma_names", model.names))
@@ -49,7 +41,7 @@ def cell_error_measures(model: AffineLPV, table: PiTable, system: System, consta
     x, u, w = table_signals(table, system)
     gamma = table.gamma()
     theta = model.schedule(x, u, w)
-    xdot = derivative_from_gamma(model, gamma, x, u, constant)
+    xdot = derivative_from_gamma(model.entries, gamma, x, u, constant)
     return error_measures(gamma, model.gamma_hat(theta), xdot, model.derivative(x, u, theta_hat=theta))
 
 
@@ -71,7 +63,8 @@ def metrics_record(measures: ErrorMeasures, model: AffineLPV, system: System, **
 
 
 def evaluate_model(model: AffineLPV, table: PiTable, system: System, constant: np.ndarray, **context: Any) -> dict[str, Any]:
-    """Compute the measures and return the metrics.json record (with the evaluation time [s])."""
+    """Compute the measures and return the metrics.json record: e_Π, e_ẋ, the "dynamics" block, the evaluation time [s]."""
     start = time.perf_counter()
     measures = cell_error_measures(model, table, system, constant)
-    return metrics_record(measures, model, system, **context, seconds=time.perf_counter() - start)
+    dynamics = dynamics_record(model, system, table)
+    return metrics_record(measures, model, system, **context, dynamics=dynamics, seconds=time.perf_counter() - start)

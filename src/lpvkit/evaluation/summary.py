@@ -20,12 +20,16 @@ from lpvkit.regions.build import METHODS as BOX_METHODS
 
 MEASURES = ("max_e_pi", "rms_e_pi", "max_e_xdot", "rms_e_xdot")
 FLIGHT_FIELDS = ("status", "position_error_max_m", "position_error_final_m", "compared_until_s", "touchdown_distance_m",
-                 "touchdown_time_error_s")
+                 "touchdown_time_error_s", "descents_flown", "descents_landed", "survival_min_s", "position_error_max_all_m",
+                 "touchdown_distance_max_m")
+DESCENT_DYNAMICS = ("max_real_eig", "exact_max_real_eig", "eig_excess_max", "eig_excess_fraction")
 COLUMNS = (
     "method", "normalization", "n", "n_samples", *MEASURES, *(f"{m}_per_sample" for m in MEASURES), "numerical_rank", "n_theta",
     "fit_s", *(f"conservatism_{b}" for b in BOX_METHODS), *(f"volume_{b}" for b in BOX_METHODS),
-    *(f"flight_{f}" for f in FLIGHT_FIELDS),
+    *(f"flight_{f}" for f in FLIGHT_FIELDS), *DESCENT_DYNAMICS,
 )
+"""The fixed columns; each trim point of the system adds its own after them (`table_columns`)."""
+TRIM_PREFIX = "trim_"  # the trim points' names (System.trim_points) start with it, and so do their columns
 
 
 def fit_seconds(cell: dict[str, Any], training: dict[str, Any]) -> float | None:
@@ -53,7 +57,17 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
         row[f"volume_{box}"] = regions.get(box, {}).get("volume")
     for name in FLIGHT_FIELDS:
         row[f"flight_{name}"] = flight.get(name)
+    dynamics = metrics.get("dynamics", {})
+    for name in DESCENT_DYNAMICS:
+        row[name] = dynamics.get("descents", {}).get(name)
+    for trim, values in dynamics.get("trims", {}).items():
+        row.update({f"{trim}_{key}": value for key, value in values.items() if trim.startswith(TRIM_PREFIX)})
     return row
+
+
+def table_columns(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
+    """`COLUMNS`, then the trim-point columns the rows hold (e.g. trim_5500m_residual_m_s2), sorted by name."""
+    return (*COLUMNS, *sorted({c for r in rows for c in r if c not in COLUMNS}))
 
 
 def summary_rows(directories: Iterable[Path | str]) -> list[dict[str, Any]]:
@@ -76,8 +90,9 @@ def _short(value: Any) -> str:
     return "" if value is None else str(value)
 
 
-def to_csv(rows: Sequence[dict[str, Any]], columns: Sequence[str] = COLUMNS) -> str:
-    """The rows as CSV text with a header."""
+def to_csv(rows: Sequence[dict[str, Any]], columns: Sequence[str] | None = None) -> str:
+    """The rows as CSV text with a header (columns: `table_columns` of the rows by default)."""
+    columns = table_columns(rows) if columns is None else columns
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(columns)
@@ -91,8 +106,9 @@ def markdown_table(header: Sequence[str], lines: Sequence[Sequence[str]]) -> str
     return "\n".join(rows + ["| " + " | ".join(line) + " |" for line in lines]) + "\n"
 
 
-def to_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[str] = COLUMNS) -> str:
+def to_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[str] | None = None) -> str:
     """The rows as a GitHub-flavoured markdown table (columns that are empty in every row are left out)."""
+    columns = table_columns(rows) if columns is None else columns
     shown = [c for c in columns if any(r.get(c) is not None for r in rows)] or list(columns[:3])
     return markdown_table(shown, [[_short(r.get(c)) for c in shown] for r in rows])
 

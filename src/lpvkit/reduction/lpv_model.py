@@ -65,6 +65,38 @@ def entry_positions(entries: Sequence[Any], n_x: int, n_u: int) -> tuple[NDArray
     return np.asarray(rows, dtype=np.intp), np.asarray(cols, dtype=np.intp)
 
 
+def derivative_from_gamma(
+    entries: Sequence[Any], gamma: ArrayLike, x: ArrayLike, u: ArrayLike, constant: ArrayLike
+) -> NDArray[np.float64]:
+    """Return ẋ = A(θ)x + B_u(θ)u on rows from the Γ rows and the constant part [A_0 B_0].
+
+    Parameters
+    ----------
+    entries : sequence of Entry or tuple
+        The n_Π Γ entries, as for `entry_positions`.
+    gamma : array_like, shape (N, n_Π)
+        Γ, one sample per row, in the entries' units.
+    x : array_like, shape (N, n_x)
+        States.
+    u : array_like, shape (N, n_u)
+        Inputs.
+    constant : array_like, shape (n_x, n_x + n_u)
+        [A_0 B_0], the constant part of the embedding.
+
+    Returns
+    -------
+    ndarray, shape (N, n_x)
+        ẋ per row, in the states' units per second.
+    """
+    xu = np.hstack([as_samples(x, "x"), as_samples(u, "u")])
+    constant = np.asarray(constant, dtype=np.float64)
+    n_x = constant.shape[0]
+    rows, cols = entry_positions(entries, n_x, xu.shape[1] - n_x)
+    scatter = np.zeros((rows.size, n_x))
+    scatter[np.arange(rows.size), rows] = 1.0
+    return xu @ constant.T + (as_samples(gamma, "gamma") * xu[:, cols]) @ scatter
+
+
 class AffineLPV:
     """Reduced model M̂(θ̂) = M̂_0 + Σ_i θ̂_i M̂_i with M̂ = [Â B̂_u], scheduled by ψ̂(x, u).
 

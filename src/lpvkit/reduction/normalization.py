@@ -14,7 +14,7 @@ from sklearn.utils.validation import check_is_fitted
 from lpvkit.reduction import NORMALIZATION_KINDS, check_kind
 from lpvkit.reduction.samples import as_samples
 
-__all__ = ["NORMALIZATION_KINDS", "NormalizationKind", "Normalizer", "as_samples", "check_kind"]
+__all__ = ["NORMALIZATION_KINDS", "FixedNormalizer", "NormalizationKind", "Normalizer", "as_samples", "check_kind"]
 
 NormalizationKind = Literal["std", "minmax"]
 
@@ -172,3 +172,83 @@ class Normalizer(TransformerMixin, BaseEstimator):
         """
         Gamma_bar = self._checked(Gamma_bar, "Gamma_bar")
         return Gamma_bar / self.scale_ + self.center_
+
+
+class FixedNormalizer(Normalizer):
+    """N(Γ) = (Γ - center_) * scale_ with a given scale, and a given centre or the sample mean.
+
+    For reductions whose weighting is not a statistic of Γ alone: the ẋ-weighted PCA's scale is the
+    size of the signal each entry multiplies over the size of the ẋ row it enters
+    (`lpvkit.reduction.xdot_weighting`), and its trim-preserving variant is centred at the trim's Γ.
+
+    Parameters
+    ----------
+    scale : float or array_like, shape (n_Π,)
+        The diagonal of S (one value for every entry, or one per entry), every value finite and > 0.
+    center : float or array_like, shape (n_Π,), optional
+        The centre Π_c (as for `scale`); None for the per-entry sample mean of the data given to `fit`.
+
+    Attributes
+    ----------
+    center_ : ndarray, shape (n_Π,)
+        The centre Π_c.
+    scale_ : ndarray, shape (n_Π,)
+        The diagonal of S.
+    names_ : tuple of str
+        The entry names given to `fit` (default "column j").
+    n_features_in_ : int
+        The number of entries n_Π seen by `fit`.
+    """
+
+    def __init__(self, scale: float | ArrayLike = 1.0, center: float | ArrayLike | None = None) -> None:
+        self.scale = scale
+        self.center = center
+
+    def fit(self, Pi: ArrayLike, y: None = None, names: Sequence[str] | None = None) -> FixedNormalizer:
+        """Check the given scale (and centre) against Π and take the sample mean as the centre if none was given.
+
+        Parameters
+        ----------
+        Pi : array_like, shape (N, n_Π)
+            The variation data, one sample per row, every value finite.
+        y : None
+            Ignored; present for the scikit-learn API.
+        names : sequence of str, optional
+            The n_Π entry names the error messages use (default "column j").
+
+        Returns
+        -------
+        FixedNormalizer
+            This estimator, fitted.
+
+        Raises
+        ------
+        ValueError
+            If the scale or centre does not have one finite value per entry (scale > 0), or Π is not finite.
+        """
+        Pi = fit_samples(Pi)
+        n_samples, n_entries = Pi.shape
+        names_t = entry_names(names, n_entries)
+        if n_samples < 2:
+            raise ValueError(f"need at least 2 samples to normalize, got n_samples = {n_samples}")
+        finite = np.isfinite(Pi).all(axis=0)
+        if not finite.all():
+            raise ValueError(f"non-finite values (nan or inf) in entries: {_list_entries(names_t, ~finite)}")
+        scale = self._per_entry(self.scale, "scale", n_entries)
+        if not (scale > 0).all():
+            raise ValueError(f"scale must be > 0 for every entry: not for {_list_entries(names_t, ~(scale > 0))}")
+        center = Pi.mean(axis=0) if self.center is None else self._per_entry(self.center, "center", n_entries)
+        self.center_, self.scale_ = center, scale
+        self.names_ = names_t
+        self.n_features_in_ = n_entries
+        return self
+
+    @staticmethod
+    def _per_entry(value: float | ArrayLike, parameter: str, n_entries: int) -> NDArray[np.float64]:
+        """A scalar or per-entry parameter as n_entries finite float64 values, else ValueError naming it."""
+        values = np.asarray(value, dtype=np.float64)
+        if values.ndim > 1 or (values.ndim == 1 and values.size != n_entries):
+            raise ValueError(f"{parameter} must be one number or {n_entries} (one per entry), got shape {values.shape}")
+        if not np.isfinite(values).all():
+            raise ValueError(f"{parameter} must be finite, got {value!r}")
+        return np.broadcast_to(values, (n_entries,)).copy()

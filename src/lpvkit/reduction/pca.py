@@ -33,7 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import blas, lapack
-from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.base import BaseEstimator, TransformerMixin, clone
 from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
@@ -114,6 +114,9 @@ class PCAReducer(TransformerMixin, BaseEstimator):
         The decomposition route (see the module docstring).
     block_rows : int
         The row-block size (≥ 1) of the "qr" and "gram" routes.
+    normalizer : Normalizer, optional
+        A normalizer used (cloned) instead of ``Normalizer(normalization)``, e.g. a `FixedNormalizer`
+        with the ẋ weights; None (the paper) for the normalization alone.
 
     Attributes
     ----------
@@ -147,11 +150,13 @@ class PCAReducer(TransformerMixin, BaseEstimator):
         normalization: NormalizationKind = "minmax",
         solver: Solver = "qr",
         block_rows: int = BLOCK_ROWS,
+        normalizer: Normalizer | None = None,
     ) -> None:
         self.n_components = n_components
         self.normalization = normalization
         self.solver = solver
         self.block_rows = block_rows
+        self.normalizer = normalizer
 
     def _validate_params(self, n_entries: int) -> None:
         """Raise ValueError naming the parameter and its allowed values if a setting is invalid."""
@@ -196,7 +201,8 @@ class PCAReducer(TransformerMixin, BaseEstimator):
         Pi = fit_samples(Pi)
         n_samples, n_entries = Pi.shape
         self._validate_params(n_entries)
-        self.normalizer_ = Normalizer(self.normalization).fit(Pi, names=names)
+        normalizer = Normalizer(self.normalization) if self.normalizer is None else clone(self.normalizer)
+        self.normalizer_ = normalizer.fit(Pi, names=names)
         blocks = _normalized_blocks(Pi, self.normalizer_, int(self.block_rows))
         full = self.normalizer_.transform(Pi) if self.solver == "svd" else None
         s, V = spectrum(blocks, n_entries, n_samples, self.solver, full)

@@ -53,6 +53,51 @@ def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalizatio
     return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
 
 
+def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str, method: str, center: Any = None) -> Fit:
+    """PCA of (Γ − Π_c)·w with the ẋ weights w of `lpvkit.reduction.xdot_weighting`, and the model of its decoder."""
+    import numpy as np
+
+    from lpvkit.reduction.lpv_model import derivative_from_gamma, from_pca
+    from lpvkit.reduction.normalization import FixedNormalizer
+    from lpvkit.reduction.pca import PCAReducer
+    from lpvkit.reduction.xdot_weighting import xdot_weights
+
+    gamma = train.gamma()
+    x, u = train.signals(system)
+    xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
+    weighting = FixedNormalizer(xdot_weights(embedding.entries, x, u, xdot, normalization), center)
+    reducer = PCAReducer(n_components=n, normalization=normalization, normalizer=weighting).fit(gamma, names=embedding.names)
+    return Fit(from_pca(embedding, reducer, method), reducer)
+
+
+def trim_gamma(embedding: Any, system: Any) -> Any:
+    """Γ at the system's first trim point (`System.trim_points`), the centre of the trim-preserving reductions."""
+    if system.trim_points is None:
+        raise ValueError(f"system {system.name!r} declares no trim points: a trim-preserving reduction needs one")
+    x, u = next(iter(system.trim_points(system).values()))
+    return embedding.gamma(x[None, :], u[None, :])[0]
+
+
+def fit_pca_xdot(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """ẋ-weighted PCA (ours): entry j scaled by RMS(signal it multiplies) / size of its ẋ row, centred at the mean."""
+    return _xdot_pca(embedding, system, train, n, normalization, "pca-xdot")
+
+
+def fit_pca_xdot_trim(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """ẋ-weighted PCA centred at the trim's Γ (ours): θ̂ = 0 and Γ̂ = Γ exactly there, so f̂(x*, u*) = f(x*, u*)."""
+    return _xdot_pca(embedding, system, train, n, normalization, "pca-xdot-trim", trim_gamma(embedding, system))
+
+
+def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """The ẋ-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-ls on PCA's map)."""
+    from lpvkit.reduction.lpv_model import refit_least_squares
+
+    model, reducer = fit_pca_xdot(embedding, system, train, n, normalization)
+    gamma = train.gamma()
+    x, u = train.signals(system)
+    return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
+
+
 @dataclass(frozen=True)
 class PCAMethod:
     """A reduction method fitted by reduce-pca: its fit and, if it keeps another method's map, that method."""
@@ -64,5 +109,8 @@ class PCAMethod:
 PCA_REGISTRY: dict[str, PCAMethod] = {
     "pca": PCAMethod(fit_pca),
     "pca-ls": PCAMethod(fit_pca_ls, shares_map_of="pca"),
+    "pca-xdot": PCAMethod(fit_pca_xdot),
+    "pca-xdot-ls": PCAMethod(fit_pca_xdot_ls, shares_map_of="pca-xdot"),
+    "pca-xdot-trim": PCAMethod(fit_pca_xdot_trim),
 }
 PCA_METHODS: tuple[str, ...] = tuple(PCA_REGISTRY)

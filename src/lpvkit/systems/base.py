@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
 
@@ -117,11 +117,15 @@ class SymbolicModel:
         The intermediate quantities f uses, in definition order.
     factorization : Factorization, optional
         The physical factorization of f; None if the system has none (then only the "ftc" route).
+    alternatives : Mapping of str to Factorization, optional
+        Other exact factorizations of f, by route name (e.g. the GPRV's "gravity-attitude"): each is an
+        embedding route of its own beside "physical" and "ftc".
     """
 
     f: sp.Matrix
     auxiliaries: tuple[Auxiliary, ...] = ()
     factorization: Factorization | None = None
+    alternatives: Mapping[str, Factorization] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -187,6 +191,10 @@ class System:
         The name of the parameter set (e.g. "default").
     reference_point : callable, optional
         ``reference_point(system)`` describes the reference operating point; None if there is none.
+    trim_points : callable, optional
+        ``trim_points(system)`` returns the named equilibria {name: (x, u)} at which reduced models are
+        checked for rest and stability (`lpvkit.evaluation.dynamics_metrics`); names start with "trim_"
+        (the summary's columns); the first is the one trim-preserving reductions keep. None if there are none.
     """
 
     name: str
@@ -200,6 +208,7 @@ class System:
     input_bounds: tuple[tuple[float, float], ...] | None = None
     variant: str = "default"
     reference_point: Callable[[System], str] | None = None
+    trim_points: Callable[[System], Mapping[str, tuple[np.ndarray, np.ndarray]]] | None = None
 
     @property
     def n_x(self) -> int:
@@ -287,17 +296,24 @@ class System:
         out = self._kernels.evaluate("f", xb, ub, wb)
         return out[0] if single else out
 
+    @property
+    def routes(self) -> tuple[str, ...]:
+        """The embedding routes of this system: "physical" (if it has a factorization), its alternatives, "ftc"."""
+        model = self.symbolic
+        return (*(("physical",) if model.factorization is not None else ()), *model.alternatives, "ftc")
+
     def embedding(self, route: str = "physical", *, wind: bool = False, quadrature_nodes: int = 48) -> Embedding:
         """Return the exact LPV embedding of this system.
 
-        ``route="physical"`` uses the system's own factorization; ``route="ftc"`` the automatic one from
-        the fundamental theorem of calculus, A = ∫₀¹ ∂f/∂x(λx, λu, λw) dλ (needs f(0, 0, 0) = 0).
-        ``wind=True`` adds the B_w entries to the scheduling vector.
+        ``route="physical"`` uses the system's own factorization, an alternative's name (`routes`) that
+        factorization; ``route="ftc"`` the automatic one from the fundamental theorem of calculus,
+        A = ∫₀¹ ∂f/∂x(λx, λu, λw) dλ (needs f(0, 0, 0) = 0). ``wind=True`` adds the B_w entries to the
+        scheduling vector.
 
         Parameters
         ----------
-        route : {"physical", "ftc"}
-            The factorization route.
+        route : str
+            The factorization route, one of `routes`.
         wind : bool
             Whether the B_w entries join the scheduling vector Γ.
         quadrature_nodes : int

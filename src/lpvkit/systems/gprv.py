@@ -17,6 +17,17 @@ The factorization (paper eqs. 3-5) used for the exact LPV embedding, recorded he
   * m_a: q̄S b C_lβ β = ½ρS b C_lβ β v_aᵀ v_a (likewise C_nβ, C_m0, C_mα), damping q̄S b C_lp bp/2V =
     ¼ρS b² V C_lp p, and r_cp × f_a = [r_cp]ₓ F v_a.
   * gyroscopic −I⁻¹(ω×Iω) = −I⁻¹[ω]ₓ I ω → A[9:12, 9:12].
+
+The alternative route "gravity-attitude" factorizes gravity through the attitude instead of r (|r| ≈ 6.4·10⁶ m,
+so a small error in an entry multiplying r_z is a large acceleration): with Rᵀ r = Rᵀ[:, 0] r_x + Rᵀ[:, 1] r_y
++ R[2, :]ᵀ r_z and R[2, :] = (sin θ, −sin φ cos θ, −cos φ cos θ) (NWU inertial axes, FRD body axes),
+  * A[6:9, 0] = −(μ/|r|³) R[0, :]ᵀ and A[6:9, 1] = −(μ/|r|³) R[1, :]ᵀ (r_x, r_y: kilometres, not 6.4·10⁶ m);
+  * −g_z sin θ = −g_z sinc(θ)·θ → A[6, 4] = −g_z sinc θ, with g_z = μ r_z/|r|³ ≈ 9.8 m/s²;
+  * g_z sin φ cos θ = g_z cos θ sinc(φ)·φ → A[7, 3] = g_z cos θ sinc φ;
+  * g_z cos φ cos θ, the part that does not vanish at level attitude → A[8, 2] = (μ/|r|³) cos φ cos θ (on r_z).
+So the frozen A keeps the pendulum's restoring terms (∂u̇/∂θ = −g, ∂v̇/∂φ = g at level attitude) in entries
+that are nearly constant over the flight, and one entry instead of nine multiplies r_z. Everything else is
+the physical factorization's.
 """
 
 from __future__ import annotations
@@ -275,8 +286,24 @@ def build(x, u, w, parameters: Mapping[str, Parameter]) -> SymbolicModel:
     B_w = sp.zeros(12, 3)
     B_w[6:9, :] = -F_state * R.T / m
     B_w[9:12, :] = -inertia_inv * moment_state * R.T
-    factorization = Factorization(A=A, B_u=B_u, B_w=B_w, description=__doc__.split("The factorization")[1].strip())
-    return SymbolicModel(f=f, auxiliaries=auxiliaries, factorization=factorization)
+    description = __doc__.split("The factorization")[1].split("The alternative route")[0].strip()
+    factorization = Factorization(A=A, B_u=B_u, B_w=B_w, description=description)
+    return SymbolicModel(f=f, auxiliaries=auxiliaries, factorization=factorization,
+                         alternatives={"gravity-attitude": gravity_attitude(factorization, R, position, radius, phi, theta, P["mu"])})
+
+
+def gravity_attitude(physical: Factorization, R: sp.Matrix, position: sp.Matrix, radius: sp.Symbol, phi, theta, mu) -> Factorization:
+    """The physical factorization with gravity factorized through the attitude (route "gravity-attitude", module docstring)."""
+    A = physical.A.copy()
+    over_r3 = mu / radius**3
+    g_z = over_r3 * position[2]
+    A[6:9, 0] = -over_r3 * R[0, :].T
+    A[6:9, 1] = -over_r3 * R[1, :].T
+    A[6:9, 2] = sp.Matrix([0, 0, over_r3 * sp.cos(phi) * sp.cos(theta)])
+    A[6, 4] += -g_z * sp.sinc(theta)
+    A[7, 3] += g_z * sp.cos(theta) * sp.sinc(phi)
+    description = __doc__.split("The alternative route")[1].strip()
+    return Factorization(A=A, B_u=physical.B_u, B_w=physical.B_w, description="The alternative route" + description)
 
 
 def system(parameters: Mapping[str, Parameter] | None = None, *, variant: str | None = None) -> System:
@@ -303,7 +330,17 @@ def system(parameters: Mapping[str, Parameter] | None = None, *, variant: str | 
         input_bounds=((0.0, 1.0), (0.0, 1.0)),
         variant=variant or ("custom" if parameters else "default"),
         reference_point=lambda gprv: "trim at 5.5 km: " + trim(gprv, 5500.0).summary(),
+        trim_points=trim_points,
     )
+
+
+TRIM_ALTITUDES_M = (5500.0, 500.0)
+
+
+def trim_points(gprv: System) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The unbraked glides at the start altitude (5.5 km) and near the final approach (500 m): {"trim_5500m": (x, u), ...}."""
+    points = (trim(gprv, h) for h in TRIM_ALTITUDES_M)
+    return {f"trim_{p.altitude:.0f}m": (p.x, p.u) for p in points}
 
 
 @dataclass(frozen=True)

@@ -75,15 +75,18 @@ def comparison(store: StoreInfo, output_format: str = "table", columns: Sequence
 
     `columns`: summary columns to show after the cell's method, normalization and n (default: all).
     """
-    from lpvkit.evaluation.summary import COLUMNS, to_csv, to_markdown
+    from lpvkit.evaluation.summary import COLUMNS, TRIM_PREFIX, to_csv, to_markdown
 
     if output_format not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {output_format!r}")
-    unknown = [c for c in columns or () if c not in COLUMNS]
+    frame = finished_cell_runs(store)
+    trims = sorted(c.removeprefix("metrics.") for c in frame.columns if c.startswith(f"metrics.{TRIM_PREFIX}"))
+    known = [*COLUMNS, *trims]
+    unknown = [c for c in columns or () if c not in known]
     if unknown:
-        raise ValueError(f"unknown columns {', '.join(unknown)}; the summary columns are {', '.join(COLUMNS)}")
-    chosen = list(dict.fromkeys([*KEY_COLUMNS, *columns])) if columns else list(COLUMNS)
-    rows = summary_rows_from_runs(finished_cell_runs(store), chosen)
+        raise ValueError(f"unknown columns {', '.join(unknown)}; the summary columns are {', '.join(known)}")
+    chosen = list(dict.fromkeys([*KEY_COLUMNS, *columns])) if columns else known
+    rows = summary_rows_from_runs(frame, chosen)
     if not rows:
         raise ValueError(f"no finished cell runs under the sweep run {store.sweep_run_id} of {store.experiment_name!r}")
     if output_format == "csv":

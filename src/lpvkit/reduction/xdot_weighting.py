@@ -1,0 +1,83 @@
+"""ẋ weights of the Γ entries: how much an error in each entry moves ẋ (docs/reduction.md, "ẋ-weighted PCA").
+
+Entry j of Γ sits at (i_j, c_j) of M = [A B_u] and enters ẋ_{i_j} multiplied by the signal s_{c_j} (a
+state or an input), so an error ΔΓ_j changes ẋ_{i_j} by ΔΓ_j·s_{c_j}. Over the data, per ẋ row scaled
+by its size d_i, the squared ẋ error of row i is Σ_rows (Σ_{j∈i} ΔΓ_j s_{c_j})² / d_i², at most
+n_i·Σ_{j∈i} Σ_rows ΔΓ_j² s_{c_j}² / d_i² (Cauchy–Schwarz, n_i entries in the row). Replacing s_{c_j}²
+by its mean over the data (exact when ΔΓ_j² and s_{c_j}² are uncorrelated) gives the weighted Γ loss
+Σ_j w_j² ‖ΔΓ_j‖² with
+
+    w_j = RMS(s_{c_j}) / d_{i_j},
+
+which is what PCA minimizes when it is run on (Γ − Π_c)·w instead of the paper's normalized Γ. The row
+size d_i follows the cell's normalization: the sample standard deviation of ẋ_i for "std", max |ẋ_i| for
+"minmax" (the scale e_ẋ divides by, paper eq. 14); a row whose ẋ never varies gets d_i = 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lpvkit.reduction import check_kind
+from lpvkit.reduction.lpv_model import entry_positions
+from lpvkit.reduction.samples import as_samples
+
+
+def row_scales(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
+    """The size d_i of each ẋ row: std (ddof=1) for "std", max |ẋ_i| for "minmax"; 1 where that is 0.
+
+    Parameters
+    ----------
+    xdot : array_like, shape (N, n_x)
+        ẋ on the data rows, in the states' units per second.
+    kind : {"std", "minmax"}
+        The cell's normalization.
+
+    Returns
+    -------
+    ndarray, shape (n_x,)
+        d_i, in the units of ẋ_i.
+    """
+    check_kind(kind, "kind")
+    xdot = as_samples(xdot, "xdot")
+    size = xdot.std(axis=0, ddof=1) if kind == "std" else np.abs(xdot).max(axis=0)
+    return np.where(np.isfinite(size) & (size > 0), size, 1.0)
+
+
+def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
+    """Return w_j = RMS(s_{c_j}) / d_{i_j} for every Γ entry (the module docstring's weights).
+
+    Parameters
+    ----------
+    entries : sequence of Entry or tuple
+        The n_Π Γ entries, as for `entry_positions`.
+    x : array_like, shape (N, n_x)
+        States of the data rows.
+    u : array_like, shape (N, n_u)
+        Inputs of the data rows.
+    xdot : array_like, shape (N, n_x)
+        ẋ on the same rows.
+    kind : {"std", "minmax"}
+        The normalization that sets the row sizes d_i (`row_scales`).
+
+    Returns
+    -------
+    ndarray, shape (n_Π,)
+        w_j, in units of (signal) / (ẋ row), all > 0.
+
+    Raises
+    ------
+    ValueError
+        If an entry multiplies a signal that is zero on every row (its weight would be 0).
+    """
+    x, u = as_samples(x, "x"), as_samples(u, "u")
+    rows, cols = entry_positions(entries, x.shape[1], u.shape[1])
+    rms = np.sqrt(np.mean(np.hstack([x, u]) ** 2, axis=0))[cols]
+    if not (rms > 0).all():
+        raise ValueError(f"{int(np.count_nonzero(rms <= 0))} Γ entries multiply a signal that is 0 on every row: "
+                         "they cannot change ẋ on this data; drop them from the embedding or use more data")
+    return rms / row_scales(xdot, kind)[rows]
