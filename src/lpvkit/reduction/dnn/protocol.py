@@ -1,7 +1,9 @@
 """Training protocols of the DNN scheduling reduction and per-cell seeds (NumPy only: cheap to import).
 
 The defaults of `DNNProtocol` are the paper protocol (§4.2.2): 4 × 128 tanh, Adam lr 1e-5, batch 128,
-200 epochs, ℓ2 1e-4. `PROTOCOLS` holds that preset and the variants measured against it.
+200 epochs, ℓ2 1e-4, trained on the Γ loss of eq. 11. `PROTOCOLS` holds that preset and the variants
+measured against it, among them the ẋ-loss presets "xdot" and "fast-xdot" (loss "xdot", see
+`training_data.XdotLayout`).
 """
 
 from __future__ import annotations
@@ -16,8 +18,10 @@ import numpy as np
 
 Schedule = Literal["constant", "onecycle", "cosine"]
 Init = Literal["random", "pca"]
+Loss = Literal["gamma", "xdot"]
 SCHEDULES: tuple[str, ...] = ("constant", "onecycle", "cosine")
 INITS: tuple[str, ...] = ("random", "pca")
+LOSSES: tuple[str, ...] = ("gamma", "xdot")
 
 
 @dataclass(frozen=True)
@@ -73,6 +77,10 @@ class DNNProtocol:
         curves are evaluated.
     eval_batch : int, default 8192
         Row chunk of those forward passes.
+    loss : {"gamma", "xdot"}, default "gamma"
+        Data term trained on (and monitored): "gamma" is eq. 11, mean over rows of ‖Γ̄̂ - Γ̄‖² on the
+        normalized entries (the paper); "xdot" is the ẋ loss mean over rows of Σ_i ((ẋ̂_i - ẋ_i) / s_i)²,
+        ẋ = A(θ)x + B_u(θ)u, with the per-state scale s_i of `training_data.state_scale` (dimensionless).
     """
 
     name: str = "paper"
@@ -95,6 +103,7 @@ class DNNProtocol:
     min_delta: float = 0.0
     monitor_samples: int = 16384
     eval_batch: int = 8192
+    loss: Loss = "gamma"
 
     def __post_init__(self) -> None:
         """Validate the settings so a typo in a config fails before any training."""
@@ -102,6 +111,8 @@ class DNNProtocol:
             raise ValueError(f"unknown schedule {self.schedule!r}: allowed values are {', '.join(map(repr, SCHEDULES))}")
         if self.init not in INITS:
             raise ValueError(f"unknown init {self.init!r}: allowed values are {', '.join(map(repr, INITS))}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"unknown loss {self.loss!r}: allowed values are {', '.join(map(repr, LOSSES))}")
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.l2 < 0:
             raise ValueError("epochs and batch_size must be >= 1, lr > 0 and l2 >= 0")
         if not 0.0 <= self.warmup_fraction < 1.0 or not 0.0 < self.holdout_fraction < 1.0:
@@ -175,6 +186,11 @@ PROTOCOLS: dict[str, DNNProtocol] = {
     "fast-es": DNNProtocol(
         name="fast-es", epochs=20, batch_size=512, lr=2e-3, schedule="onecycle", warmup_fraction=0.1,
         early_stopping=True, patience=4,
+    ),
+    "xdot": DNNProtocol(name="xdot", init="pca", loss="xdot"),
+    "fast-xdot": DNNProtocol(
+        name="fast-xdot", epochs=20, batch_size=512, lr=2e-3, schedule="onecycle", warmup_fraction=0.1, init="pca",
+        freeze_decoder_epochs=1, loss="xdot",
     ),
 }
 
