@@ -4,12 +4,18 @@ NumPy only (no torch). The input features and Γ are normalized per normalizatio
 rows (`prepare`); early stopping holds out whole descents (`holdout_split`); the per-epoch curves are
 evaluated on seeded subsamples (`monitor_rows`, `monitor_sets`). Every draw is seeded by the split seed
 and a stream number, so a cell's rows do not depend on the cells it trains beside.
+
+The ẋ loss (protocol loss "xdot") needs where each Γ entry sits in M = [A B_u] and the constant part
+(`XdotLayout`) and per-row weights beside Γ̄ (`add_xdot_weights`): with e = Γ̄̂ - Γ̄ the ẋ residual of
+state i, scaled by 1/s_i, is r̃_i = Σ_{j in row i} e_j z_j with z_j = xu_{c_j} / (scale_j · s_{row_j}),
+because the constant part cancels and Γ̂_j - Γ_j = e_j / scale_j. The tables then hold (z, Γ̄, Z).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,9 +23,194 @@ from numpy.typing import ArrayLike, NDArray
 from ..normalization import Normalizer, as_samples
 from .forward import features, normalize
 
-__all__ = ["PreparedData", "fit_input_normalizer", "holdout_split", "monitor_rows", "monitor_sets", "prepare"]
+__all__ = [
+    "PreparedData", "XdotLayout", "add_xdot_weights", "fit_input_normalizer", "holdout_split", "monitor_rows", "monitor_sets",
+    "prepare", "state_scale",
+]
 
-Table = tuple[NDArray[np.float64], NDArray[np.float64]]
+Table = tuple[NDArray[np.float64], ...]  # (z, Γ̄), or (z, Γ̄, Z) with the ẋ-loss weights
+
+
+@dataclass(frozen=True)
+class XdotLayout:
+    """Where the Γ entries sit in M = [A B_u], and the constant part: what the ẋ loss needs of the embedding.
+
+    ẋ = M(Γ) xu with xu = [x u] and M(Γ) = M_0 plus Γ_j at (entry_rows[j], entry_cols[j]).
+
+    Parameters
+    ----------
+    entry_rows : ndarray of int, shape (n_Π,)
+        State row of each Γ entry in M.
+    entry_cols : ndarray of int, shape (n_Π,)
+        Column of each Γ entry in M (B_u columns offset by n_x): the signal of xu it multiplies.
+    constant : ndarray, shape (n_x, n_x + n_u)
+        The constant part M_0 = [A_0 B_0] (zeros where an entry varies), in the system's units.
+    """
+
+    entry_rows: NDArray[np.intp]
+    entry_cols: NDArray[np.intp]
+    constant: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        """Check the shapes: one row and column per entry, inside M_0."""
+        rows, cols = np.asarray(self.entry_rows, dtype=np.intp), np.asarray(self.entry_cols, dtype=np.intp)
+        constant = np.atleast_2d(np.asarray(self.constant, dtype=np.float64))
+        if rows.shape != cols.shape or rows.ndim != 1:
+            raise ValueError(f"entry_rows and entry_cols must be equal 1-D arrays, got {rows.shape} and {cols.shape}")
+        if rows.size and (rows.min() < 0 or rows.max() >= constant.shape[0] or cols.min() < 0 or cols.max() >= constant.shape[1]):
+            raise ValueError(f"an entry lies outside the {constant.shape} constant part M_0")
+        object.__setattr__(self, "entry_rows", rows)
+        object.__setattr__(self, "entry_cols", cols)
+        object.__setattr__(self, "constant", constant)
+
+    @classmethod
+    def from_embedding(cls, embedding: Any) -> XdotLayout:
+        """Return the layout of an embedding (its entries' positions and [A_0 B_0]).
+
+        Parameters
+        ----------
+        embedding : Embedding
+            The embedding whose Γ is reduced.
+
+        Returns
+        -------
+        XdotLayout
+            The layout.
+        """
+        from ..lpv_model import entry_positions
+
+        A0, B0 = (np.asarray(a, dtype=np.float64) for a in embedding.constant_part()[:2])
+        rows, cols = entry_positions(embedding.entries, A0.shape[0], B0.shape[1])
+        return cls(rows, cols, np.hstack([A0, B0]))
+
+    @property
+    def n_x(self) -> int:
+        """Number of states (rows of M)."""
+        return int(self.constant.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of columns of xu = [x u] (n_x + n_u)."""
+        return int(self.constant.shape[1])
+
+    def grouping(self) -> NDArray[np.float64]:
+        """Return the 0/1 matrix S (n_Π, n_x), S[j, i] = 1 if entry j sits in state row i.
+
+        Returns
+        -------
+        ndarray, shape (n_Π, n_x)
+            The grouping of the entries by state.
+        """
+        S = np.zeros((self.entry_rows.size, self.n_x))
+        S[np.arange(self.entry_rows.size), self.entry_rows] = 1.0
+        return S
+
+    def derivative(self, X: ArrayLike, Gamma: ArrayLike) -> NDArray[np.float64]:
+        """Return ẋ = M(Γ) xu of each row (`evaluation.metrics.derivative_from_gamma`'s formula).
+
+        Parameters
+        ----------
+        X : array_like, shape (N, n_x + n_u)
+            Rows xu = [x u] in the system's units.
+        Gamma : array_like, shape (N, n_Π)
+            Their Γ.
+
+        Returns
+        -------
+        ndarray, shape (N, n_x)
+            ẋ in the states' units per second.
+        """
+        X, Gamma = as_samples(X, "X"), as_samples(Gamma, "Gamma")
+        return X @ self.constant.T + (Gamma * X[:, self.entry_cols]) @ self.grouping()
+
+
+def state_scale(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
+    """Return the per-state scale s of the ẋ loss: std of ẋ_i ("std") or max |ẋ_i| ("minmax") over the rows.
+
+    s_i = sqrt(mean_rows (ẋ_i - mean ẋ_i)²) (population std, ddof 0) for kind "std" and s_i = max_rows |ẋ_i|
+    for kind "minmax", on the rows given (the fit rows); a state whose s_i is 0 (ẋ_i constant, e.g.
+    identically 0) gets s_i = 1.
+
+    Parameters
+    ----------
+    xdot : array_like, shape (N, n_x)
+        ẋ of the fit rows (states' units per second).
+    kind : {"std", "minmax"}
+        Normalization kind of the cell.
+
+    Returns
+    -------
+    ndarray, shape (n_x,)
+        s_i, in the units of ẋ_i.
+    """
+    xdot = as_samples(xdot, "xdot")
+    s = xdot.std(axis=0) if kind == "std" else np.abs(xdot).max(axis=0)
+    return np.where(s > 0, s, 1.0)
+
+
+def xdot_weights(X: NDArray[np.float64], layout: XdotLayout, gamma_scale: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the ẋ-loss weights z_j = xu_{c_j} / (scale_j · s_{row_j}) of each row.
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, n_x + n_u)
+        Rows xu = [x u].
+    layout : XdotLayout
+        Positions of the entries.
+    gamma_scale : ndarray, shape (n_Π,)
+        The Γ normalizer's scale_ (Γ̄ = (Γ - center) · scale).
+    s : ndarray, shape (n_x,)
+        The per-state scale (`state_scale`).
+
+    Returns
+    -------
+    ndarray, shape (N, n_Π)
+        The weights (dimensionless: ẋ residual over s per unit of normalized Γ error).
+    """
+    return X[:, layout.entry_cols] / (gamma_scale * s[layout.entry_rows])
+
+
+def add_xdot_weights(
+    data: PreparedData,
+    X: NDArray[np.float64],
+    Gamma: NDArray[np.float64],
+    layout: XdotLayout,
+    fit_rows: NDArray[np.int64],
+    X_val: NDArray[np.float64] | None,
+) -> PreparedData:
+    """Append the ẋ-loss weights to every table (z, Γ̄) → (z, Γ̄, Z), with s_i per kind from the fit rows.
+
+    Parameters
+    ----------
+    data : PreparedData
+        The normalized tables (`prepare`).
+    X : ndarray, shape (N, n_x + n_u)
+        Training rows [x u].
+    Gamma : ndarray, shape (N, n_Π)
+        Their Γ.
+    layout : XdotLayout
+        Positions of the entries and the constant part.
+    fit_rows : ndarray of int
+        Rows trained on: s_i is computed on their ẋ.
+    X_val : ndarray or None, shape (N_val, n_x + n_u)
+        Validation rows.
+
+    Returns
+    -------
+    PreparedData
+        The same normalizers with 3-tuple tables and `state_scales` set.
+    """
+    if layout.n_inputs != X.shape[1] or layout.entry_rows.size != Gamma.shape[1]:
+        raise ValueError(
+            f"the ẋ layout has {layout.n_inputs} inputs and {layout.entry_rows.size} entries, "
+            f"the data {X.shape[1]} columns and {Gamma.shape[1]} entries"
+        )
+    xdot = layout.derivative(X[fit_rows], Gamma[fit_rows])
+    scales = {kind: state_scale(xdot, kind) for kind in data.kinds}
+    weight = lambda rows, kind: xdot_weights(rows, layout, data.normalizers[kind].scale_, scales[kind])  # noqa: E731
+    tables = [(*t[:2], weight(X, kind)) for t, kind in zip(data.tables, data.kinds)]
+    val = None if data.val is None else [(*t[:2], weight(X_val, kind)) for t, kind in zip(data.val, data.kinds)]
+    return PreparedData(data.kinds, data.normalizers, data.inputs, tables, val, scales)
 
 
 def fit_input_normalizer(F: ArrayLike, kind: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -65,6 +256,8 @@ class PreparedData:
         Per kind, (z, Γ̄) of all training rows.
     val : list of (ndarray, ndarray) or None
         Per kind, (z, Γ̄) of the validation rows, if given.
+    state_scales : dict of str to ndarray, optional
+        Per kind, the ẋ loss's s (n_x,) when the tables carry the ẋ weights (`add_xdot_weights`).
     """
 
     kinds: list[str]
@@ -72,6 +265,7 @@ class PreparedData:
     inputs: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
     tables: list[Table]
     val: list[Table] | None
+    state_scales: dict[str, NDArray[np.float64]] | None = None
 
 
 def prepare(
@@ -223,14 +417,14 @@ def monitor_sets(
     -------
     subsets : dict of str to ndarray
         "train" (and "holdout" where rows are held out): the monitored training rows.
-    monitors : dict of str to list of (ndarray, ndarray)
-        Per curve ("train", "holdout", "val"), the (z, Γ̄) of every table on its monitored rows.
+    monitors : dict of str to list of tuple of ndarray
+        Per curve ("train", "holdout", "val"), the (z, Γ̄) (or (z, Γ̄, Z)) of every table on its monitored rows.
     """
     subsets = {"train": fit_rows[monitor_rows(fit_rows.size, cap, seed, 0)]}
     if held_rows.size:
         subsets["holdout"] = held_rows[monitor_rows(held_rows.size, cap, seed, 1)]
-    monitors = {name: [(Z[rows], Y[rows]) for Z, Y in data.tables] for name, rows in subsets.items()}
+    monitors = {name: [tuple(a[rows] for a in t) for t in data.tables] for name, rows in subsets.items()}
     if data.val is not None:
         rows = monitor_rows(data.val[0][0].shape[0], cap, seed, 2)
-        monitors["val"] = [(Z[rows], Y[rows]) for Z, Y in data.val]
+        monitors["val"] = [tuple(a[rows] for a in t) for t in data.val]
     return subsets, monitors
