@@ -24,6 +24,11 @@ PyTorch's fused kernel (`FlatAdam`) on four flat tensors (encoder weights, encod
 weight, decoder bias) with weight_decay = 2λ on the weight groups, which is exactly the gradient of
 λ·Σ‖W‖² added to the loss (classic L2, not AdamW).
 
+The data term is the protocol's loss, one for the whole stack: "gamma" (eq. 11, the residual
+e = Γ̄̂ - Γ̄ itself) or "xdot" (the ẋ loss: per-row weights Z beside Γ̄ and the 0/1 grouping S of the
+entries by state row, r̃ = (e ∘ Z) S, loss Σ‖r̃‖², ∂/∂Γ̄̂ = 2 (r̃ Sᵀ) ∘ Z; see
+`training_data.XdotLayout`). The gamma path runs exactly the kernels it ran before the ẋ loss existed.
+
 Deterministic on CPU for a fixed thread count: initial weights and shuffles come from NumPy generators
 seeded per model, and no reduction depends on timing.
 """
@@ -253,8 +258,12 @@ class StackedNetwork:
         return theta, torch_decode(theta, p["W_dec"], p["b_dec"])
 
     @torch.no_grad()
-    def losses(self, Z: torch.Tensor, Y: torch.Tensor, chunk: int) -> torch.Tensor:
-        """Return each model's eq.-11 loss mean_rows ‖Γ̄̂ - Γ̄‖², in row chunks.
+    def losses(
+        self, Z: torch.Tensor, Y: torch.Tensor, chunk: int, W: torch.Tensor | None = None, S: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Return each model's loss in row chunks: eq. 11 mean_rows ‖Γ̄̂ - Γ̄‖², or with W and S the ẋ loss.
+
+        The ẋ loss is mean_rows ‖((Γ̄̂ - Γ̄) ∘ W) S‖² = mean_rows Σ_i ((ẋ̂_i - ẋ_i) / s_i)².
 
         Parameters
         ----------
@@ -264,16 +273,23 @@ class StackedNetwork:
             Normalized targets Γ̄.
         chunk : int
             Rows per forward pass.
+        W : torch.Tensor, shape (M, N, P), optional
+            ẋ-loss weights z_j of the rows (`training_data.xdot_weights`).
+        S : torch.Tensor, shape (P, n_x), optional
+            0/1 grouping of the entries by state row (with W).
 
         Returns
         -------
         torch.Tensor, shape (M,)
-            The losses, float64.
+            The losses (dimensionless), float64.
         """
         total = torch.zeros(self.M, device=Z.device, dtype=torch.float64)
         for a in range(0, Z.shape[1], chunk):
             _, out = self.forward(Z[:, a : a + chunk])
-            total += (out - Y[:, a : a + chunk]).square().sum(dim=(1, 2), dtype=torch.float64)
+            res = out - Y[:, a : a + chunk]
+            if W is not None:
+                res = (res * W[:, a : a + chunk]) @ S
+            total += res.square().sum(dim=(1, 2), dtype=torch.float64)
         return total / max(Z.shape[1], 1)
 
 
@@ -348,9 +364,11 @@ class Workspace:
         Where the buffers live.
     dtype : torch.dtype
         Their dtype.
+    n_states : int, default 0
+        Columns of the ẋ loss's grouping S (its per-state residuals); 0 for the Γ loss.
     """
 
-    def __init__(self, net: StackedNetwork, b: int, device: torch.device, dtype: torch.dtype) -> None:
+    def __init__(self, net: StackedNetwork, b: int, device: torch.device, dtype: torch.dtype, n_states: int = 0) -> None:
         """Allocate the gathered rows, activations, the [h_L | Z] block and the backward buffers."""
         M = net.M
         self.Z = torch.empty(M, b, net.F, device=device, dtype=dtype)
@@ -362,15 +380,26 @@ class Workspace:
         self.dtheta = torch.empty(M, b, net.n_max, device=device, dtype=dtype)
         self.dh = [torch.empty(M, b, h, device=device, dtype=dtype) for h in net.hidden]
         self.sq = torch.empty(M, device=device, dtype=dtype)
+        if n_states:
+            self.W = torch.empty(M, b, net.P, device=device, dtype=dtype)
+            self.r = torch.empty(M, b, n_states, device=device, dtype=dtype)
 
 
 def train_step(
-    net: StackedNetwork, ws: Workspace, Z_table: torch.Tensor, Y_table: torch.Tensor, index: torch.Tensor, loss_sum: torch.Tensor
+    net: StackedNetwork,
+    ws: Workspace,
+    Z_table: torch.Tensor,
+    Y_table: torch.Tensor,
+    index: torch.Tensor,
+    loss_sum: torch.Tensor,
+    W_table: torch.Tensor | None = None,
+    S: torch.Tensor | None = None,
 ) -> None:
     """Gather the rows of a batch, run forward and backward into net.g, add Σ‖residual‖² to loss_sum.
 
     The forward pass is `forward.torch_encode`'s, fused with the hand-written backward into the
-    workspace's buffers (the tests hold the result to autograd's).
+    workspace's buffers (the tests hold the result to autograd's). With W_table and S the residual is
+    the ẋ loss's r̃ = (e ∘ Z) S and the output gradient 2 (r̃ Sᵀ) ∘ Z / b; without, e = Γ̄̂ - Γ̄ and 2 e / b.
 
     Parameters
     ----------
@@ -386,6 +415,10 @@ def train_step(
         Rows of the tables, model by model.
     loss_sum : torch.Tensor, shape (M,)
         Accumulator of each model's summed squared residuals.
+    W_table : torch.Tensor, shape (T·N, P), optional
+        ẋ-loss weights of every table, stacked (the ẋ loss; ws must have n_states = S's columns).
+    S : torch.Tensor, shape (P, n_x), optional
+        0/1 grouping of the entries by state row (with W_table).
     """
     M, L = net.M, net.L
     b = index.numel() // M
@@ -406,9 +439,19 @@ def train_step(
     torch.baddbmm(p["b_out"], ws.cat, p["W_aug"], out=ws.theta)
     torch.baddbmm(p["b_dec"], ws.theta, p["W_dec"], out=ws.res)
     ws.res.sub_(Y)
-    torch.linalg.vector_norm(ws.res.view(M, -1), dim=1, out=ws.sq)
-    ws.sq.square_()
-    loss_sum += ws.sq
+    if W_table is None:
+        torch.linalg.vector_norm(ws.res.view(M, -1), dim=1, out=ws.sq)
+        ws.sq.square_()
+        loss_sum += ws.sq
+    else:
+        torch.index_select(W_table, 0, index, out=ws.W.view(M * b, -1))
+        ws.res.mul_(ws.W)
+        torch.mm(ws.res.view(M * b, -1), S, out=ws.r.view(M * b, -1))
+        torch.linalg.vector_norm(ws.r.view(M, -1), dim=1, out=ws.sq)
+        ws.sq.square_()
+        loss_sum += ws.sq
+        torch.mm(ws.r.view(M * b, -1), S.T, out=ws.res.view(M * b, -1))
+        ws.res.mul_(ws.W)
     ws.res.mul_(2.0 / b)
     torch.bmm(ws.theta.mT, ws.res, out=g["W_dec"])
     torch.sum(ws.res, dim=1, keepdim=True, out=g["b_dec"])
@@ -472,9 +515,15 @@ class CudaGraphStep:
         Loss accumulator.
     warmup : int, default 3
         Eager steps on a side stream before the capture.
+    W_table : torch.Tensor, optional
+        ẋ-loss weights of every table (CUDA; the ẋ loss).
+    S : torch.Tensor, optional
+        Grouping of the entries by state row (with W_table).
     """
 
-    def __init__(self, net: StackedNetwork, opt: FlatAdam, ws: Workspace, Z_table, Y_table, loss_sum, warmup: int = 3) -> None:
+    def __init__(
+        self, net: StackedNetwork, opt: FlatAdam, ws: Workspace, Z_table, Y_table, loss_sum, warmup: int = 3, W_table=None, S=None
+    ) -> None:
         """Warm up, restore the state, and capture one step into a CUDA graph."""
         device = Z_table.device
         self.index = torch.zeros(net.M * ws.Z.shape[1], dtype=torch.long, device=device)
@@ -485,13 +534,13 @@ class CudaGraphStep:
             side.wait_stream(torch.cuda.current_stream(device))
             with torch.cuda.stream(side):
                 for _ in range(warmup):
-                    train_step(net, ws, Z_table, Y_table, self.index, loss_sum)
+                    train_step(net, ws, Z_table, Y_table, self.index, loss_sum, W_table, S)
                     opt.step()
             torch.cuda.current_stream(device).wait_stream(side)
             self._restore(net, opt, saved, loss_sum, loss_saved)
             self.graph = torch.cuda.CUDAGraph()
             with torch.cuda.graph(self.graph):
-                train_step(net, ws, Z_table, Y_table, self.index, loss_sum)
+                train_step(net, ws, Z_table, Y_table, self.index, loss_sum, W_table, S)
                 opt.step()
         finally:
             torch.cuda.synchronize(device)
@@ -519,11 +568,11 @@ class CudaGraphStep:
         self.graph.replay()
 
 
-def _monitor(data: Sequence[tuple[NDArray, NDArray]], specs: Sequence[ModelSpec], device, dtype) -> tuple[torch.Tensor, torch.Tensor]:
-    """Stack per-model (Z, Γ̄) arrays of one monitored subset as (M, N, ·) tensors."""
-    Z = torch.stack([torch.as_tensor(data[s.table][0], dtype=dtype) for s in specs]).to(device)
-    Y = torch.stack([torch.as_tensor(data[s.table][1], dtype=dtype) for s in specs]).to(device)
-    return Z, Y
+def _monitor(data: Sequence[tuple[NDArray, ...]], specs: Sequence[ModelSpec], device, dtype) -> tuple[torch.Tensor, ...]:
+    """Stack per-model (Z, Γ̄) (or (Z, Γ̄, W)) arrays of one monitored subset as (M, N, ·) tensors."""
+    return tuple(
+        torch.stack([torch.as_tensor(data[s.table][k], dtype=dtype) for s in specs]).to(device) for k in range(len(data[0]))
+    )
 
 
 def resolve_workers(workers: int | None, threads: int, n_models: int, device: torch.device) -> int:
@@ -564,10 +613,12 @@ def train_stack(
     max_steps: int | None = None,
     progress: Callable[[int, dict[str, NDArray]], None] | None = None,
     workers: int | None = None,
+    grouping: NDArray[np.float64] | None = None,
 ) -> list[TrainedWeights]:
     """Train the models of `specs` together and return each one's weights, curves and timings.
 
-    `tables[k]` = (Z, Γ̄) normalized features and targets of all training rows for normalization k;
+    `tables[k]` = (Z, Γ̄) normalized features and targets of all training rows for normalization k
+    (with protocol loss "xdot": (Z, Γ̄, W), W the ẋ-loss weights, and `grouping` the entries' S);
     `fit_rows` the rows that are trained on (the rest may be held out); `monitors` maps a curve name
     ("val", "holdout", "train") to per-table (Z, Γ̄) subsets whose loss is recorded at the end of every
     epoch as "{name}_loss" ("holdout" drives early stopping when the protocol asks for it), and
@@ -607,12 +658,18 @@ def train_stack(
         progress(epoch, curves) after each epoch.
     workers : int, optional
         Concurrent sub-stacks on CPU (`resolve_workers`).
+    grouping : ndarray, shape (n_Π, n_x), optional
+        0/1 matrix of the entries by state row (`training_data.XdotLayout.grouping`); needed, and used,
+        with protocol loss "xdot" only.
 
     Returns
     -------
     list of TrainedWeights
         One per spec, in order: weights (float64), curves and timings.
     """
+    xdot = protocol.loss == "xdot"
+    if xdot and (grouping is None or any(len(t) != 3 for t in tables)):
+        raise ValueError("protocol loss 'xdot' needs (z, Γ̄, W) tables and the entries' grouping (training_data.add_xdot_weights)")
     device = resolve_device(device)
     threads = resolve_threads(threads)
     workers = resolve_workers(workers, threads, len(specs), device)
@@ -620,8 +677,10 @@ def train_stack(
     torch.set_num_threads(max(1, threads // workers))
     try:
         start = time.perf_counter()
-        Z_table = torch.cat([torch.as_tensor(Z, dtype=torch.float32) for Z, _ in tables]).to(device)
-        Y_table = torch.cat([torch.as_tensor(Y, dtype=torch.float32) for _, Y in tables]).to(device)
+        Z_table = torch.cat([torch.as_tensor(t[0], dtype=torch.float32) for t in tables]).to(device)
+        Y_table = torch.cat([torch.as_tensor(t[1], dtype=torch.float32) for t in tables]).to(device)
+        W_table = torch.cat([torch.as_tensor(t[2], dtype=torch.float32) for t in tables]).to(device) if xdot else None
+        S = torch.as_tensor(grouping, dtype=torch.float32).to(device) if xdot else None
         parts = [list(range(w, len(specs), workers)) for w in range(workers)]
 
         def run(part: list[int]) -> list[TrainedWeights]:
@@ -629,7 +688,7 @@ def train_stack(
             torch.set_flush_denormal(True)
             return _train_stack(
                 [specs[i] for i in part], Z_table, Y_table, tables[0][0].shape[0], fit_rows, protocol, monitors or {}, device,
-                max_steps, progress,
+                max_steps, progress, W_table, S,
             )
 
         with ThreadPoolExecutor(workers, thread_name_prefix="dnn-train") as pool:
@@ -657,7 +716,7 @@ def train_stack(
 
 
 def _train_stack(
-    specs, Z_table, Y_table, n_rows, fit_rows, protocol, monitors, device, max_steps, progress
+    specs, Z_table, Y_table, n_rows, fit_rows, protocol, monitors, device, max_steps, progress, W_table=None, S=None
 ) -> list[TrainedWeights]:
     """Train one sub-stack on the shared device tables (threads already set); see `train_stack`."""
     dtype = Z_table.dtype
@@ -675,7 +734,14 @@ def _train_stack(
     spaces: dict[int, Workspace] = {}
     curves: dict[str, list[NDArray]] = {f"{k}_loss": [] for k in ["batch", *mon]}
     curves.update(lr=[], epoch_time=[])
-    initial = {f"{k}_loss": net.losses(*mon[k], protocol.eval_batch).cpu().numpy() for k in mon}
+    n_states = 0 if S is None else S.shape[1]
+
+    def mon_loss(name: str) -> torch.Tensor:
+        """The protocol's loss of every model on one monitored subset."""
+        Z_mon, Y_mon, *W_mon = mon[name]
+        return net.losses(Z_mon, Y_mon, protocol.eval_batch, W_mon[0] if S is not None else None, S)
+
+    initial = {f"{k}_loss": mon_loss(k).cpu().numpy() for k in mon}
     watch = "holdout" if protocol.early_stopping else None
     if protocol.early_stopping and watch not in mon:
         raise ValueError("early stopping needs a held-out monitor set")
@@ -706,17 +772,17 @@ def _train_stack(
             index = perm_t[:, a : a + B].reshape(-1)
             b = index.numel() // M
             if b not in spaces:
-                spaces[b] = Workspace(net, b, device, dtype)
+                spaces[b] = Workspace(net, b, device, dtype, n_states)
             if device.type == "cuda" and step == 0 and b == B and use_cuda_graph:
                 try:
-                    graph = CudaGraphStep(net, opt, spaces[b], Z_table, Y_table, loss_sum)
+                    graph = CudaGraphStep(net, opt, spaces[b], Z_table, Y_table, loss_sum, W_table=W_table, S=S)
                     graph_note = "captured"
                 except RuntimeError as error:
                     use_cuda_graph, graph_note = False, f"capture failed, eager steps: {error}"
             if graph is not None and b == B:
                 graph(index)
             else:
-                train_step(net, spaces[b], Z_table, Y_table, index, loss_sum)
+                train_step(net, spaces[b], Z_table, Y_table, index, loss_sum, W_table, S)
                 opt.step()
             step += 1
             seen += b
@@ -727,7 +793,7 @@ def _train_stack(
         epochs_run += 1
         curves["batch_loss"].append(loss_sum.to("cpu", torch.float64).numpy() / max(seen, 1))
         for name in mon:
-            curves[f"{name}_loss"].append(net.losses(*mon[name], protocol.eval_batch).cpu().numpy())
+            curves[f"{name}_loss"].append(mon_loss(name).cpu().numpy())
         curves["lr"].append(np.full(M, protocol.lr_at(max(step - 1, 0), total_steps)))
         curves["epoch_time"].append(np.full(M, time.perf_counter() - t_epoch))
         if watch:
