@@ -8,7 +8,9 @@ machine and thread split, see `engine`).
 
 Cell names are ``{method}/{norm}/n{n}``: method ``dnn`` trains with --protocol (default: the paper's),
 ``dnn-{preset}`` with that preset of `protocol.PROTOCOLS` (``dnn-fast``, ``dnn-paper-pca``,
-``dnn-paper-es``, ``dnn-fast-pca``, ``dnn-fast-es``), so protocol variants live beside the paper cells.
+``dnn-paper-es``, ``dnn-fast-pca``, ``dnn-fast-es``, ``dnn-xdot``, ``dnn-fast-xdot``), so protocol variants
+live beside the paper cells; ``--set`` overrides apply to every cell's protocol. Cells of a protocol with
+loss "xdot" are trained on the ẋ loss (the embedding's layout, `training_data.XdotLayout`).
 Each cell folder ``{out}/{method}/{norm}/n{n}/`` receives, in this order, ``request.json`` (what shaped
 the cell), ``training.json`` (per-epoch
 curves, timings, seeds, protocol, data sizes, final losses), ``model.mat`` / ``model.npz``
@@ -48,6 +50,11 @@ if TYPE_CHECKING:
 
 DESCENT_COLUMNS = ("descent_id", "descent")
 PROGRESS_SECONDS = 30.0  # between progress lines of a long training
+LOSS_TEXT = {
+    "gamma": "eq. 11 on normalized Γ: mean over rows of the squared 2-norm over the entries",
+    "xdot": "ẋ loss: mean over rows of sum over states i of ((ẋ̂_i - ẋ_i) / s_i)², ẋ = A(θ)x + B_u(θ)u, "
+    "s_i = std of ẋ_i (std cells) or max |ẋ_i| (minmax cells) on the fit rows, 1 where that is 0 (training.state_scale)",
+}
 DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], NORMALIZATION_KINDS, range(1, 11)))
 
 
@@ -235,7 +242,7 @@ def training_record(
             "normalization": reducer.normalization,
             "n_theta_hat": reducer.n_components_,
             "protocol": reducer.protocol_.to_dict(),
-            "loss": "eq. 11 on normalized Γ: mean over rows of the squared 2-norm over the entries; "
+            "loss": LOSS_TEXT[reducer.protocol_.loss] + "; "
             "batch_loss = running mean over the epoch's batches, the others at the epoch's end on their monitor rows",
             "l2_penalty": "lambda * sum of squared weights of every weight matrix, added to the loss (Adam weight_decay = 2 lambda)",
             "seed": reducer.random_state,
@@ -373,6 +380,7 @@ def train_cells(
     """
     from ..model_io import save_model
     from .estimator import DNNReducer, fit_many, from_dnn
+    from .training_data import XdotLayout
 
     names = tuple(embedding.names)
     need_descent = any(protocols[c].early_stopping for c in cells)
@@ -419,7 +427,11 @@ def train_cells(
             print(f"  epoch {epoch + 1}/{total}: {elapsed:.0f} s, {rate:,.0f} cell-samples/s, ETA {eta:.0f} s; median {losses}",
                   flush=True)
 
-        fit_many(reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers)
+        layout = XdotLayout.from_embedding(embedding) if protocol.loss == "xdot" else None
+        fit_many(
+            reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers,
+            layout=layout,
+        )
         n_validation = int(X_val.shape[0]) if X_val is not None else 0
         data = {
             "train": str(args.train),

@@ -14,6 +14,10 @@ added to that loss as λ·Σ‖W‖_F² over every weight matrix (hidden, output
 are not penalized), λ = 1e-4. With Adam this is classic L2 (its gradient 2λW passes through the
 adaptive scaling), not AdamW's decoupled decay. Weights start Glorot-uniform, biases at zero (Keras'
 defaults; our choice); Adam's β = (0.9, 0.999), ε = 1e-8 (PyTorch's defaults).
+
+With protocol loss "xdot" the data term is the ẋ loss instead, mean over rows of Σ_i ((ẋ̂_i - ẋ_i) / s_i)²
+with ẋ = A(θ)x + B_u(θ)u (`training_data.XdotLayout`, `training_data.state_scale`); `fit` then needs the
+embedding's layout (``layout=XdotLayout.from_embedding(embedding)``). The model is exported the same way.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from ..normalization import NormalizationKind, Normalizer, as_samples, check_kin
 from .forward import GPRV_ANGLE_COLUMNS, decode
 from .protocol import DNNProtocol, resolve_protocol
 from .scheduling_map import DNNSchedulingMap
-from .training_data import holdout_split, monitor_sets, prepare
+from .training_data import XdotLayout, add_xdot_weights, holdout_split, monitor_sets, prepare, xdot_weights
 from .weights import ModelSpec, TrainedWeights, pca_init
 
 __all__ = ["DNNReducer", "fit_many", "from_dnn"]
@@ -79,6 +83,10 @@ class DNNReducer(TransformerMixin, BaseEstimator):
         holdout_loss (at the epoch's end on seeded subsamples, where given), lr, epoch_time (s).
     training_info_ : dict
         Timings (s), epochs run, best epoch, seeds, device.
+    xdot_layout_ : XdotLayout or None
+        The entries' layout trained with (loss "xdot"), else None.
+    state_scale_ : ndarray, shape (n_x,), or None
+        The ẋ loss's per-state scale s_i (units of ẋ_i; loss "xdot"), else None.
     protocol_ : DNNProtocol
         The protocol trained with.
     n_components_ : int
@@ -125,6 +133,7 @@ class DNNReducer(TransformerMixin, BaseEstimator):
         names: Sequence[str] | None = None,
         X_val: ArrayLike | None = None,
         Gamma_val: ArrayLike | None = None,
+        layout: XdotLayout | None = None,
     ) -> DNNReducer:
         """Train on rows [x u] and their Γ.
 
@@ -142,13 +151,15 @@ class DNNReducer(TransformerMixin, BaseEstimator):
             Validation rows (the val_loss curve).
         Gamma_val : array_like, shape (N_val, n_Π), optional
             Their Γ.
+        layout : XdotLayout, optional
+            Positions of the Γ entries in [A B_u] and the constant part; needed with protocol loss "xdot".
 
         Returns
         -------
         DNNReducer
             self, fitted.
         """
-        fit_many([self], X, Gamma, groups=groups, names=names, X_val=X_val, Gamma_val=Gamma_val)
+        fit_many([self], X, Gamma, groups=groups, names=names, X_val=X_val, Gamma_val=Gamma_val, layout=layout)
         return self
 
     def set_fitted(
@@ -159,6 +170,8 @@ class DNNReducer(TransformerMixin, BaseEstimator):
         input_scale: NDArray[np.float64],
         n_inputs: int,
         protocol: DNNProtocol,
+        layout: XdotLayout | None = None,
+        state_scale: NDArray[np.float64] | None = None,
     ) -> DNNReducer:
         """Install trained weights and normalizers as the fitted state (what `fit_many` calls).
 
@@ -176,13 +189,21 @@ class DNNReducer(TransformerMixin, BaseEstimator):
             Number of columns of [x u].
         protocol : DNNProtocol
             The protocol trained with.
+        layout : XdotLayout, optional
+            The entries' layout (loss "xdot").
+        state_scale : ndarray, shape (n_x,), optional
+            The ẋ loss's s_i (loss "xdot"; units of ẋ_i).
 
         Returns
         -------
         DNNReducer
             self, fitted.
         """
+        if protocol.loss == "xdot" and (layout is None or state_scale is None):
+            raise ValueError("a reducer trained on the ẋ loss needs its layout and state scale")
         self.protocol_ = protocol
+        self.xdot_layout_ = layout if protocol.loss == "xdot" else None
+        self.state_scale_ = np.asarray(state_scale, dtype=np.float64) if protocol.loss == "xdot" else None
         self.normalizer_ = normalizer
         self.input_center_, self.input_scale_ = input_center, input_scale
         self.scheduling_map_ = DNNSchedulingMap(
@@ -257,7 +278,10 @@ class DNNReducer(TransformerMixin, BaseEstimator):
         return self.inverse_transform(self.transform(X))
 
     def loss(self, X: ArrayLike, Gamma: ArrayLike) -> float:
-        """Return the data term of eq. 11 on normalized Γ: mean over rows of ‖Γ̄̂ - Γ̄‖².
+        """Return the protocol's data term: eq. 11, mean over rows of ‖Γ̄̂ - Γ̄‖², or the ẋ loss.
+
+        The ẋ loss (protocol loss "xdot") is mean over rows of Σ_i ((ẋ̂_i - ẋ_i) / s_i)² with the s_i of
+        `state_scale_`, computed as Σ_i (Σ_{j in row i} (Γ̄̂_j - Γ̄_j) z_j)² (`training_data.xdot_weights`).
 
         Parameters
         ----------
@@ -273,6 +297,10 @@ class DNNReducer(TransformerMixin, BaseEstimator):
         """
         check_is_fitted(self, "decoder_weight_")
         residual = decode(self.transform(X), self.decoder_weight_, self.decoder_bias_) - self.normalizer_.transform(Gamma)
+        if self.protocol_.loss == "xdot":
+            layout = self.xdot_layout_
+            X = as_samples(X, "X")
+            residual = (residual * xdot_weights(X, layout, self.normalizer_.scale_, self.state_scale_)) @ layout.grouping()
         return float(np.mean(np.sum(residual**2, axis=1)))
 
 
@@ -287,6 +315,7 @@ def fit_many(
     max_steps: int | None = None,
     progress: Callable[[int, dict[str, NDArray]], None] | None = None,
     workers: int | None = None,
+    layout: XdotLayout | None = None,
 ) -> list[DNNReducer]:
     """Fit several DNNReducers on the same data as one stacked network; each ends as if fitted alone.
 
@@ -315,6 +344,9 @@ def fit_many(
         progress(epoch, curves), called after each epoch (from a worker thread).
     workers : int, optional
         Concurrent sub-stacks on CPU (`engine.train_stack`).
+    layout : XdotLayout, optional
+        Positions of the Γ entries in [A B_u] and the constant part (`XdotLayout.from_embedding`);
+        needed with protocol loss "xdot", ignored otherwise.
 
     Returns
     -------
@@ -335,6 +367,8 @@ def fit_many(
     shared = {(p, r.split_seed, tuple(r.angle_columns), r.threads, str(r.device)) for p, r in zip(protocols, reducers)}
     if len(shared) != 1:
         raise ValueError("reducers trained together must share protocol, split_seed, angle_columns, threads and device")
+    if protocol.loss == "xdot" and layout is None:
+        raise ValueError("protocol loss 'xdot' needs layout= (XdotLayout.from_embedding(embedding))")
     X, Gamma = check_X_y(X, Gamma, dtype=np.float64, multi_output=True, y_numeric=True, ensure_min_samples=2, estimator=reducers[0])
     Gamma = Gamma.reshape(Gamma.shape[0], -1)  # one entry may come as a 1-D array
     if (X_val is None) != (Gamma_val is None):
@@ -353,6 +387,8 @@ def fit_many(
         fit_rows, held_rows, held_ids = holdout_split(groups, protocol.holdout_fraction, first.split_seed)
     else:
         fit_rows, held_rows, held_ids = np.arange(X.shape[0]), np.zeros(0, dtype=np.int64), np.zeros(0)
+    if protocol.loss == "xdot":
+        data = add_xdot_weights(data, X, Gamma, layout, fit_rows, X_val)
     subsets, monitors = monitor_sets(data, fit_rows, held_rows, protocol.monitor_samples, first.split_seed)
     table_of = {k: i for i, k in enumerate(data.kinds)}
     hidden_last = protocol.hidden[-1] if protocol.hidden else data.tables[0][0].shape[1]
@@ -361,13 +397,14 @@ def fit_many(
         k = table_of[r.normalization]
         init = None
         if protocol.init == "pca":
-            Z, Y = data.tables[k]
+            Z, Y = data.tables[k][:2]
             init = pca_init(Z[fit_rows], Y[fit_rows], int(r.n_components), hidden_last)
         specs.append(ModelSpec(int(r.n_components), k, int(r.random_state), init))
     from .engine import train_stack  # torch: only to train
 
+    grouping = layout.grouping() if protocol.loss == "xdot" else None
     results = train_stack(
-        specs, data.tables, fit_rows, protocol, monitors, first.device, first.threads, max_steps, progress, workers
+        specs, data.tables, fit_rows, protocol, monitors, first.device, first.threads, max_steps, progress, workers, grouping
     )
     for r, res in zip(reducers, results):
         res.info.update(
@@ -377,7 +414,10 @@ def fit_many(
             monitor_rows={name: int(rows.size) for name, rows in subsets.items()},
         )
         c, s = data.inputs[r.normalization]
-        r.set_fitted(res, data.normalizers[r.normalization], c, s, X.shape[1], protocol)
+        scale = data.state_scales[r.normalization] if data.state_scales is not None else None
+        if scale is not None:
+            res.info["state_scale"] = scale.tolist()
+        r.set_fitted(res, data.normalizers[r.normalization], c, s, X.shape[1], protocol, layout, scale)
     return list(reducers)
 
 
@@ -420,7 +460,7 @@ def from_dnn(embedding: Any, reducer: DNNReducer, method: str = "dnn") -> Affine
     M = np.zeros((reducer.n_components_, *M0.shape))
     M[:, rows, cols] = reducer.decoder_weight_ / scale
     system = getattr(embedding, "system", None)
-    extra = {"dnn": {"protocol": reducer.protocol_.name, "normalization": reducer.normalization}}
+    extra = {"dnn": {"protocol": reducer.protocol_.name, "normalization": reducer.normalization, "loss": reducer.protocol_.loss}}
     return AffineLPV(
         M0,
         M,
