@@ -40,11 +40,11 @@ def independent_xdot(layout: XdotLayout, X: np.ndarray, Gamma: np.ndarray) -> np
 
 
 def test_loss_setting_presets_and_methods() -> None:
-    """Loss "gamma" is the default of every old preset; the xdot presets differ from their base in the loss only;
-    dnn-xdot and dnn-fast-xdot are sweep methods; a bad loss is a one-line ValueError."""
+    """Loss "gamma" is the default of every old preset; the xdot presets are paper-pca (at lr 3e-4) and fast-pca
+    with loss "xdot"; dnn-xdot and dnn-fast-xdot are sweep methods; a bad loss is a one-line ValueError."""
     assert DNNProtocol().loss == "gamma"
     assert all(p.loss == "gamma" for name, p in PROTOCOLS.items() if "xdot" not in name)
-    assert PROTOCOLS["xdot"] == PROTOCOLS["paper-pca"].replace(name="xdot", loss="xdot")
+    assert PROTOCOLS["xdot"] == PROTOCOLS["paper-pca"].replace(name="xdot", loss="xdot", lr=3e-4)
     assert PROTOCOLS["fast-xdot"] == PROTOCOLS["fast-pca"].replace(name="fast-xdot", loss="xdot")
     assert {"dnn-xdot", "dnn-fast-xdot"} <= set(methods())
     assert resolve_protocol("xdot", hidden="64,64").hidden == (64, 64)  # the smoke config's override

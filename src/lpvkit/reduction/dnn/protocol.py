@@ -187,7 +187,9 @@ PROTOCOLS: dict[str, DNNProtocol] = {
         name="fast-es", epochs=20, batch_size=512, lr=2e-3, schedule="onecycle", warmup_fraction=0.1,
         early_stopping=True, patience=4,
     ),
-    "xdot": DNNProtocol(name="xdot", init="pca", loss="xdot"),
+    # The ẋ loss from the PCA start at 30× the paper's rate: lr 1e-5 is still far from converged after 200 epochs
+    # (docs/reduction.md, "The ẋ loss"); from the Glorot start it ends above the PCA start's loss.
+    "xdot": DNNProtocol(name="xdot", lr=3e-4, init="pca", loss="xdot"),
     "fast-xdot": DNNProtocol(
         name="fast-xdot", epochs=20, batch_size=512, lr=2e-3, schedule="onecycle", warmup_fraction=0.1, init="pca",
         freeze_decoder_epochs=1, loss="xdot",
