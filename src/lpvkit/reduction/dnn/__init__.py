@@ -5,7 +5,8 @@
   bypass, affine decoder), once in NumPy and once in torch; every evaluation of a DNN map uses it.
 - `scheduling_map`: `DNNSchedulingMap`, the saved encoder (map kind "dnn"), NumPy only.
 - `weights`: one network's weights: its spec, the seeded Glorot or PCA start, the trained result.
-- `training_data`: normalized tables, held-out descents and monitored rows of a stack (NumPy).
+- `training_data`: normalized tables, held-out descents and monitored rows of a stack, and the ẋ
+  loss's layout and per-row weights (`XdotLayout`) (NumPy).
 - `engine`: the torch training engine (threads and device, the stacked network and its hand-written
   backward, fused Adam, the CUDA-graph step, `train_stack`).
 - `estimator`: `DNNReducer` (scikit-learn), `fit_many` (reducers trained as one stack), `from_dnn`.
@@ -23,6 +24,7 @@ from importlib import import_module
 _EXPORTS = {
     "DNNProtocol": "protocol",
     "INITS": "protocol",
+    "LOSSES": "protocol",
     "PROTOCOLS": "protocol",
     "SCHEDULES": "protocol",
     "cell_seed": "protocol",
@@ -31,6 +33,7 @@ _EXPORTS = {
     "features": "forward",
     "DNNSchedulingMap": "scheduling_map",
     "fit_input_normalizer": "training_data",
+    "XdotLayout": "training_data",
     "DNNReducer": "estimator",
     "fit_many": "estimator",
     "from_dnn": "estimator",
