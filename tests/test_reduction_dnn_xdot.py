@@ -198,6 +198,28 @@ def test_xdot_loss_beats_gamma_loss_in_e_xdot() -> None:
     assert errors["gamma"].rms_pi < errors["xdot"].rms_pi
 
 
+def test_xdot_cells_stacked_equal_each_alone_with_early_stopping() -> None:
+    """Two ẋ-loss cells (n 1 and 2, std and minmax) in one stack = each trained alone (θ̂ and decoder to 1e-5);
+    early stopping watches the held-out ẋ loss and restores the best epoch; s_i comes from the fit rows only."""
+    X, G, embedding = two_state_problem(600, 2)
+    groups = np.repeat(np.arange(6), 100)
+    layout = XdotLayout.from_embedding(embedding)
+    protocol = resolve_protocol("fast-xdot", epochs=6, hidden=(8,), batch_size=64, early_stopping=True, holdout_fraction=0.34, patience=2)
+    make = lambda n, norm: DNNReducer(n, norm, protocol, random_state=n, angle_columns=(), threads=1, device="cpu")  # noqa: E731
+    stacked = fit_many([make(1, "std"), make(2, "minmax")], X, G, groups=groups, layout=layout)
+    for r in stacked:
+        alone = make(r.n_components, r.normalization).fit(X, G, groups=groups, layout=layout)
+        np.testing.assert_allclose(alone.transform(X), r.transform(X), rtol=0, atol=1e-5 * np.abs(r.transform(X)).max())
+        np.testing.assert_allclose(alone.decoder_weight_, r.decoder_weight_, rtol=0, atol=1e-5)
+        held = np.isin(groups, r.training_info_["holdout_descents"])
+        xdot = layout.derivative(X[~held], G[~held])
+        want = xdot.std(axis=0) if r.normalization == "std" else np.abs(xdot).max(axis=0)
+        np.testing.assert_allclose(r.state_scale_, want, rtol=1e-12)
+        curve = np.concatenate([[r.training_info_["initial"]["holdout_loss"]], r.history_["holdout_loss"]])
+        assert curve[r.training_info_["best_epoch"]] == curve.min()  # epoch 0: the PCA start
+        assert r.loss(X[held], G[held]) == pytest.approx(curve.min(), rel=1e-4)
+
+
 def test_fit_needs_the_layout_for_xdot() -> None:
     """fit with loss "xdot" and no layout, or a layout of another size: a one-line ValueError."""
     X, G, embedding = two_state_problem(50, 0)

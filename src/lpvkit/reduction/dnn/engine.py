@@ -668,7 +668,7 @@ def train_stack(
         One per spec, in order: weights (float64), curves and timings.
     """
     xdot = protocol.loss == "xdot"
-    if xdot and (grouping is None or any(len(t) != 3 for t in tables)):
+    if xdot and (grouping is None or any(len(t) != 3 for t in [*tables, *(d for v in (monitors or {}).values() for d in v)])):
         raise ValueError("protocol loss 'xdot' needs (z, Γ̄, W) tables and the entries' grouping (training_data.add_xdot_weights)")
     device = resolve_device(device)
     threads = resolve_threads(threads)
