@@ -141,8 +141,25 @@ def test_ftc_route_refuses_systems_with_f0_nonzero(gprv_system):
 
 
 def test_unknown_route_is_rejected(gprv_system):
-    with pytest.raises(ValueError, match="allowed: \\('physical', 'ftc'\\)"):
+    with pytest.raises(ValueError, match="for system 'gprv'; allowed: \\('physical', 'gravity-attitude', 'ftc'\\)"):
         gprv_system.embedding("lft")
+
+
+def test_gravity_attitude_factorization_is_exact(gprv_system):
+    """A x + B_u u + B_w w = f to 1e-12 on 1e5 points of the paper's box (wind included), and gravity leaves r."""
+    x, u, w = sample_paper_box(100_000, seed=2)
+    embedding = gprv_system.embedding("gravity-attitude", wind=True)
+    backward, pointwise = _residual_ratio(embedding, x, u, w)
+    assert backward.max() < 1e-12
+    assert np.median(pointwise) < 1e-13
+    physical, alternative = gprv_system.embedding("physical"), gprv_system.embedding("gravity-attitude")
+    assert alternative.n_theta == physical.n_theta == 69
+    moved = sorted(set(alternative.names) ^ set(physical.names))
+    assert moved == ["A[6,2]", "A[6,4]", "A[7,2]", "A[7,3]"]  # u̇, v̇ leave r_z for θ, φ; ẇ keeps it
+    A = embedding.A(x[:5], u[:5])
+    g_z = 3.986004418e14 * x[:5, 2] / np.linalg.norm(x[:5, :3], axis=1) ** 3
+    np.testing.assert_allclose(A[:, 6, 4], -g_z * np.sinc(x[:5, 4] / np.pi), rtol=1e-13)  # −g_z sinc θ
+    np.testing.assert_allclose(A[:, 7, 3], g_z * np.cos(x[:5, 4]) * np.sinc(x[:5, 3] / np.pi), rtol=1e-13)
 
 
 def test_trim_point_is_an_equilibrium_of_the_embedding(gprv_system, gprv_embedding):

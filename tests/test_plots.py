@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from lpvkit.plots.errors import error_figure
+from lpvkit.plots.fitness import fitness_figure, load_cells
 from lpvkit.plots.flights import Track, flights_figure
 from lpvkit.plots.regions import panel_from_cell, regions_figure
 from lpvkit.plots.singular_values import Spectrum, singular_values_figure
@@ -79,12 +80,35 @@ def test_regions_figure_computes_ball_and_box_without_regions_json(tmp_path):
     assert_png(png, 2.1)
 
 
+def test_fitness_figure_from_cell_folders(tmp_path):
+    """Cells with and without flights (one not landed) and one folder without metrics: read, drawn at column width."""
+    folders = []
+    for method in ("pca", "pca-xdot-ls-ga"):
+        for n in (3, 5, 10):
+            folder = tmp_path / "sweep" / method / "minmax" / f"n{n}"
+            folder.mkdir(parents=True)
+            dynamics = {"descents": {"eig_excess_max": 0.2 / n if method == "pca" else 1e-4}}
+            (folder / "metrics.json").write_text(json.dumps({"dynamics": dynamics}))
+            landed = method != "pca" or n == 10
+            flight = {"survival_min_s": 1330.0 if landed else 40.0 * n, "touchdown_distance_max_m": 300.0 / n if landed else None,
+                      "descents": [{"reference_end_s": 1330.0}]}
+            (folder / "flight.json").write_text(json.dumps(flight))
+            folders.append(folder)
+    (tmp_path / "sweep" / "dnn" / "minmax" / "n3").mkdir(parents=True)
+    cells = load_cells([*folders, tmp_path / "sweep" / "dnn" / "minmax" / "n3"])
+    assert len(cells) == 6 and {c["method"] for c in cells} == {"pca", "pca-xdot-ls-ga"}
+    png, pdf = save_figure(fitness_figure(cells), tmp_path / "fitness")
+    assert_png(png, 5.2)
+    assert_pdf(pdf)
+
+
 def test_smoke_workflow_figures(smoke_run):
     """Every figure of the smoke config exists as a non-blank PNG of paper column width and a PDF."""
     results, config = smoke_run
     settings = yaml.safe_load(config.read_text())
     sweep = settings["sweep"]
-    stems = {"fig2_singular_values": 2.3, "fig3_errors_pi": 3.2, "fig3_errors_xdot": 3.2, "fig5_regions_minmax_n3": 2.1}
+    stems = {"fig2_singular_values": 2.3, "fig3_errors_pi": 3.2, "fig3_errors_xdot": 3.2, "fig5_regions_minmax_n3": 2.1,
+             "fig_fitness": 5.2}
     stems |= {f"fig4_flights_{m}_{norm}": 4.4 for m in sweep["methods"] for norm in sweep["normalizations"]}
     if len([m for m in settings["evaluation"]["regions_methods"] if m in sweep["methods"]]) == 1:
         stems["fig5_regions_minmax_n3"] = 3.2

@@ -54,10 +54,10 @@ def test_loss_setting_presets_and_methods() -> None:
 
 
 def test_state_scale_definition() -> None:
-    """s_i = population std ("std") or max |ẋ_i| ("minmax"); a state with ẋ_i ≡ 0 (or constant) gets 1."""
+    """s_i = sample std, ddof 1 ("std") or max |ẋ_i| ("minmax"); a state with ẋ_i ≡ 0 (or constant) gets 1."""
     xdot = np.array([[1.0, 0.0, 2.0], [3.0, 0.0, 2.0], [-5.0, 0.0, 2.0]])
     np.testing.assert_array_equal(state_scale(xdot, "minmax"), [5.0, 1.0, 2.0])
-    np.testing.assert_allclose(state_scale(xdot, "std"), [np.std([1.0, 3.0, -5.0]), 1.0, 1.0], rtol=1e-15)
+    np.testing.assert_allclose(state_scale(xdot, "std"), [np.std([1.0, 3.0, -5.0], ddof=1), 1.0, 1.0], rtol=1e-15)
 
 
 # --- the engine --------------------------------------------------------------------------------
@@ -147,7 +147,7 @@ def test_xdot_loss_equals_derivative_of_the_exported_model(gprv_embedding, small
     )
     model = from_dnn(gprv_embedding, reducer, method="dnn-fast-xdot")
     xdot = independent_xdot(layout, X, G)
-    s = xdot.std(axis=0) if norm == "std" else np.abs(xdot).max(axis=0)
+    s = xdot.std(axis=0, ddof=1) if norm == "std" else np.abs(xdot).max(axis=0)
     s[s == 0] = 1.0
     np.testing.assert_allclose(reducer.state_scale_, s, rtol=1e-12)
     want = np.mean(np.sum(((model.derivative(X[:, :12], X[:, 12:]) - xdot) / s) ** 2, axis=1))
@@ -213,7 +213,7 @@ def test_xdot_cells_stacked_equal_each_alone_with_early_stopping() -> None:
         np.testing.assert_allclose(alone.decoder_weight_, r.decoder_weight_, rtol=0, atol=1e-5)
         held = np.isin(groups, r.training_info_["holdout_descents"])
         xdot = layout.derivative(X[~held], G[~held])
-        want = xdot.std(axis=0) if r.normalization == "std" else np.abs(xdot).max(axis=0)
+        want = xdot.std(axis=0, ddof=1) if r.normalization == "std" else np.abs(xdot).max(axis=0)
         np.testing.assert_allclose(r.state_scale_, want, rtol=1e-12)
         curve = np.concatenate([[r.training_info_["initial"]["holdout_loss"]], r.history_["holdout_loss"]])
         assert curve[r.training_info_["best_epoch"]] == curve.min()  # epoch 0: the PCA start

@@ -10,7 +10,7 @@ from lpvkit.data.pi import PiTable
 from lpvkit.reduction.lpv_model import derivative_from_gamma
 from lpvkit.reduction.normalization import FixedNormalizer
 from lpvkit.reduction.pca import PCAReducer
-from lpvkit.reduction.pca_methods import PCA_REGISTRY
+from lpvkit.reduction.pca_methods import fit_cell
 from lpvkit.reduction.xdot_weighting import row_scales, xdot_weights
 from lpvkit.systems import get_system
 
@@ -92,11 +92,11 @@ def test_trim_preserving_pca_reproduces_f_at_the_trim(gprv_table, normalization:
     """pca-xdot-trim: θ̂ = 0 and f̂(x*, u*) = f(x*, u*) to 1e-10 at the 5.5 km trim; pca-xdot (mean-centred) is not at rest."""
     system, embedding, table = gprv_table
     x0, u0 = next(iter(system.trim_points(system).values()))
-    trim_model, _ = PCA_REGISTRY["pca-xdot-trim"].fit(embedding, system, table, 3, normalization)
+    trim_model, _ = fit_cell("pca-xdot-trim", system, table, 3, normalization)
     np.testing.assert_array_equal(trim_model.schedule(x0, u0), np.zeros(3))
     exact = system.f(x0, u0)
     assert np.abs(trim_model.derivative(x0, u0) - exact).max() <= 1e-10
-    mean_model, _ = PCA_REGISTRY["pca-xdot"].fit(embedding, system, table, 3, normalization)
+    mean_model, _ = fit_cell("pca-xdot", system, table, 3, normalization)
     assert np.abs(mean_model.derivative(x0, u0) - exact)[6:].max() > 1e-6
     assert trim_model.method == "pca-xdot-trim" and mean_model.method == "pca-xdot"
 
@@ -104,8 +104,8 @@ def test_trim_preserving_pca_reproduces_f_at_the_trim(gprv_table, normalization:
 def test_xdot_ls_keeps_the_xdot_map_and_does_not_raise_the_training_xdot_error(gprv_table) -> None:
     """pca-xdot-ls shares pca-xdot's map (and boxes) and its training e_ẋ is not above pca-xdot's."""
     system, embedding, table = gprv_table
-    base, _ = PCA_REGISTRY["pca-xdot"].fit(embedding, system, table, 3, "std")
-    refit, _ = PCA_REGISTRY["pca-xdot-ls"].fit(embedding, system, table, 3, "std")
+    base, _ = fit_cell("pca-xdot", system, table, 3, "std")
+    refit, _ = fit_cell("pca-xdot-ls", system, table, 3, "std")
     assert map_name("pca-xdot-ls") == "pca-xdot" and map_name("pca-xdot-trim") == "pca-xdot-trim"
     x, u = table.signals(system)
     np.testing.assert_array_equal(refit.schedule(x, u), base.schedule(x, u))

@@ -21,7 +21,9 @@ def add_embedding_options(parser: argparse.ArgumentParser) -> None:
     None
     """
     parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY), help="system name (default: gprv)")
-    parser.add_argument("--route", default="physical", choices=ROUTES, help="factorization route (default: physical)")
+    parser.add_argument("--route", default="physical", metavar="ROUTE",
+                        help=f"factorization route: {', '.join(ROUTES)} or one the system declares, e.g. the GPRV's "
+                        "gravity-attitude (default: physical)")
 
 
 def add_pi_options(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,8 @@
 """The paper's figures (Figs. 2-5) under results/figures/, one rule each, as PNG and PDF (config: figure_formats).
 
 Fig. 2 fig2_singular_values, Fig. 3a/3b fig3_errors_pi / fig3_errors_xdot, Fig. 4 fig4_flights_{method}_{norm},
-Fig. 5 fig5_regions_{norm}_n3 (one panel per evaluation.regions_methods entry in the sweep).
+Fig. 5 fig5_regions_{norm}_n3 (one panel per evaluation.regions_methods entry in the sweep), and ours:
+fig_fitness (shortest flight, worst touchdown, spurious eigenvalue against n_θ̂, docs/results.md).
 
 Each figure draws the cells the config's sweep lists; the plotting commands skip cells whose files are
 absent, so a partial sweep still draws what is there.
@@ -98,6 +99,30 @@ rule figure_flights:
         "--formats {params.formats} > {log} 2>&1"
 
 
+rule figure_fitness:
+    input:
+        metrics=sweep_files("metrics.json"),
+        flights=sweep_files("flight.json", FLIGHT_CELLS),
+    output:
+        [report(f, caption="../report/fig_fitness.rst", category="Figures", labels={"figure": "Fit to fly", "file": Path(f).name})
+         for f in figure("fig_fitness")],
+    params:
+        cells=[results("sweep", cell) for cell in SWEEP_CELLS],
+        stem=lambda wc, output: figure_stem(output),
+        formats=" ".join(EVALUATION["figure_formats"]),
+        code=code_digest("lpvkit.plots.cli"),
+    log:
+        results("logs", "figures", "fig_fitness.log"),
+    benchmark:
+        results("benchmarks", "figures", "fig_fitness.tsv")
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "{PLOT} fitness --cells {params.cells} --output {params.stem} --formats {params.formats} > {log} 2>&1"
+
+
 rule figure_regions:
     input:
         models=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}", "model.npz") for m in REGIONS_METHODS],
@@ -130,7 +155,7 @@ rule figure_regions:
 FIGURES = []
 if SPECTRUM_METHOD:
     FIGURES += figure("fig2_singular_values")
-FIGURES += figure("fig3_errors_pi") + figure("fig3_errors_xdot")
+FIGURES += figure("fig3_errors_pi") + figure("fig3_errors_xdot") + figure("fig_fitness")
 if FLIGHT_N:
     FIGURES += [f for m in SWEEP["methods"] for norm in SWEEP["normalizations"] for f in figure(f"fig4_flights_{m}_{norm}")]
 if REGIONS_METHODS and 3 in SWEEP["n"] and REGIONS_NORM in SWEEP["normalizations"]:

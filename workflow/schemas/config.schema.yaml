@@ -53,8 +53,8 @@ properties:
     properties:
       route:
         type: string
-        enum: [physical, ftc]
-        description: factorization route of the exact embedding
+        enum: [physical, ftc, gravity-attitude]
+        description: "factorization route of the exact embedding: physical (the paper's), ftc, or gravity-attitude (GPRV only: gravity through the attitude, not r)"
         default: "physical"
       region_samples:
         type: integer
@@ -181,7 +181,7 @@ properties:
         items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it); names checked against lpvkit.cells.methods()"
+        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), the dynamics-aware pca-xdot (ẋ-weighted PCA), pca-xdot-ls (its map, M̂ re-fitted on ẋ), pca-xdot-trim (ẋ-weighted, centred at the trim), the same on the gravity-attitude route (*-ga), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it, e.g. dnn-xdot: the ẋ loss); names checked against lpvkit.cells.methods(); docs/reduction.md"
         default: ["pca", "pca-ls", "dnn"]
       normalizations:
         type: array

@@ -59,6 +59,36 @@ class PiTable:
         """The (N, n_θ) block of scheduling columns."""
         return np.column_stack([self.columns[n] for n in self.metadata["gamma_names"]])
 
+    def in_route(self, embedding: Any, system: System) -> PiTable:
+        """This table with the Γ columns of ``embedding``: itself when it holds them, else a copy with Γ(x, u, w) evaluated.
+
+        For reductions on another factorization route than the one the table was built with (e.g.
+        `lpvkit.reduction.pca_methods`' "-ga" methods on the GPRV's "gravity-attitude" route).
+
+        Parameters
+        ----------
+        embedding : Embedding
+            The embedding whose Γ entries are wanted.
+        system : System
+            The system of the table (its signal columns).
+
+        Returns
+        -------
+        PiTable
+            The table with that embedding's Γ columns and metadata (route, names, names hash).
+        """
+        if tuple(self.metadata.get("gamma_names", ())) == tuple(embedding.names):
+            return self
+        x, u = self.signals(system)
+        w = np.column_stack([self.columns[n] for n in system.disturbance_names]) if self.metadata.get("wind") else None
+        gamma = embedding.gamma(x, u, w)
+        old = set(self.metadata.get("gamma_names", ()))
+        columns = {name: values for name, values in self.columns.items() if name not in old}
+        columns.update({name: gamma[:, k] for k, name in enumerate(embedding.names)})
+        metadata = {**self.metadata, "embedding_route": embedding.route, "n_theta": embedding.n_theta,
+                    "gamma_names": list(embedding.names), "names_hash": names_hash(embedding.names)}
+        return PiTable(columns=columns, metadata=metadata)
+
     def signals(self, system: System) -> tuple[np.ndarray, np.ndarray]:
         """The sampled states x (N, n_x) and inputs u (N, n_u), in the system's order."""
         x = np.column_stack([self.columns[name] for name in system.state_names])

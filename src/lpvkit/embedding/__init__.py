@@ -5,7 +5,9 @@ The classes are imported lazily (PEP 562): the command line names the routes wit
 
 from importlib import import_module
 
-ROUTES: tuple[str, ...] = ("physical", "ftc")  # factorization routes: the physical one, and the automatic FTC
+# The factorization routes every system may have: its physical one, and the automatic FTC; a system adds
+# its own alternatives (`System.routes`, e.g. the GPRV's "gravity-attitude").
+ROUTES: tuple[str, ...] = ("physical", "ftc")
 
 _EXPORTS = {"Embedding": "embedding", "Entry": "embedding", "ThetaBounds": "embedding"}
 

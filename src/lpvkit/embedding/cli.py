@@ -17,8 +17,25 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wind", action="store_true", help="include the B_w entries in the scheduling vector")
 
 
+def model_info(folder: str) -> int:
+    """Print what a reduced model is: its cell, method, system, factorization route, sizes and scheduling map."""
+    from lpvkit.reduction import load_model
+
+    model = load_model(folder)
+    route = model.embedding_route or "physical"
+    print(f"{folder}: method {model.method}, system {model.system_name}, n_theta_hat = {model.n_theta_hat} of n_theta = "
+          f"{len(model.names)}, n_x = {model.n_x}, n_u = {model.n_u}")
+    print(f"factorization: route {route}"
+          + (" (gravity through the attitude, not r: docs/embedding.md)" if route == "gravity-attitude" else ""))
+    kind = model.scheduling_map.kind if model.scheduling_map is not None else "none"
+    print(f"scheduling map: {kind}; model.npz holds M0 {model.M0.shape} and M {model.M.shape}")
+    return 0
+
+
 def info(args: argparse.Namespace) -> int:
-    """Print states, inputs, n_θ, the scheduling entries and the reference (trim) point."""
+    """Print states, inputs, n_θ, the scheduling entries and the reference (trim) point; or, with --model, a model's summary."""
+    if args.model:
+        return model_info(args.model)
     system = get_system(args.system)
     emb = system.embedding(args.route, wind=args.wind)
     print(f"{system.name}: {system.description}")
@@ -26,7 +43,8 @@ def info(args: argparse.Namespace) -> int:
         print(f"\n{title} ({len(signals)}):")
         for k, s in enumerate(signals):
             print(f"  {k:2d}  {s.name:<8} [{s.unit}]  {s.description}")
-    print(f"\nscheduling variables (route {emb.route}, wind {'in' if emb.wind else 'excluded'}): n_theta = {emb.n_theta}")
+    print(f"\nscheduling variables (route {emb.route} of {', '.join(system.routes)}; wind {'in' if emb.wind else 'excluded'}): "
+          f"n_theta = {emb.n_theta}")
     names = emb.names
     for start in range(0, len(names), 8):
         print("  " + "  ".join(f"{n:<9}" for n in names[start : start + 8]))
@@ -65,6 +83,7 @@ def register(subparsers) -> None:
     """Add ``info`` and ``embedding`` to the lpvkit command line."""
     parser = subparsers.add_parser("info", help="print a system's states, inputs, scheduling entries and trim point")
     _common(parser)
+    parser.add_argument("--model", help="a cell folder: print its model's method, factorization route and sizes instead")
     parser.set_defaults(handler=info)
     parser = subparsers.add_parser("embedding", help="write the embedding summary and Θ over the operating region")
     _common(parser)

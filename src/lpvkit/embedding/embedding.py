@@ -16,7 +16,6 @@ import numpy as np
 import sympy as sp
 from numpy.polynomial.legendre import leggauss
 
-from lpvkit.embedding import ROUTES
 from lpvkit.embedding.codegen import KernelSet, compile_kernels, substitute_auxiliaries
 from lpvkit.embedding.intervals import IntervalEvaluator
 from lpvkit.signal_checks import as_batch
@@ -130,7 +129,7 @@ class Embedding:
     def __init__(self, system: System, route: str = "physical", *, wind: bool = False, quadrature_nodes: int = 48):
         if route == "physical" and system.symbolic.factorization is None:
             raise ValueError(f"system {system.name!r} declares no physical factorization; use route='ftc'")
-        if route not in ROUTES and route not in system.routes:
+        if route not in system.routes:
             raise ValueError(f"unknown embedding route {route!r} for system {system.name!r}; allowed: {system.routes}")
         self.system = system
         self.route = route

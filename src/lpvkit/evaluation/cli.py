@@ -40,7 +40,7 @@ def evaluate_cell(args: argparse.Namespace) -> int:
         raise ValueError(f"{cell}/model.npz names no system: cannot rebuild the embedding it was reduced from")
     system = get_system(model.system_name)
     embedding = _embedding_of(model)
-    table = read_pi(args.pi_validation, system, model.names)
+    table = read_pi(args.pi_validation, system).in_route(embedding, system)  # Γ of the model's route
     constant = np.hstack(embedding.constant_part()[:2])
     record = evaluate_model(model, table, system, constant, cell=key.name, method=key.method, normalization=key.normalization,
                             n=key.n, model_method=model.method, pi_validation=str(args.pi_validation))

@@ -1,4 +1,4 @@
-"""The tables of docs/results.md from the sweep's cell folders: errors at chosen n_θ̂, conservatism, rank.
+"""The tables of docs/results.md from the sweep's cell folders: rank, conservatism, errors at chosen n_θ̂, fit to fly.
 
 The full summary (results/summary.md) has 27 columns; the results page shows the few a reader compares,
 rounded to three significant digits, so that `lpvkit results-tables` regenerates the page's tables.
@@ -46,6 +46,27 @@ def error_table(rows: Sequence[dict[str, Any]], n_values: Sequence[int]) -> str:
     return markdown_table(header, lines)
 
 
+FITNESS_COLUMNS = (
+    ("landed", None), ("shortest flight [s]", "flight_survival_min_s"), ("worst touchdown [m]", "flight_touchdown_distance_max_m"),
+    ("max Δλ [1/s]", "eig_excess_max"), ("λ̂ at 5.5 km [1/s]", "trim_5500m_max_real_eig"),
+    ("v̇ at 5.5 km [m/s²]", "trim_5500m_residual_m_s2"), ("v̇ at 500 m [m/s²]", "trim_500m_residual_m_s2"),
+    ("RMS e_ẋ", "rms_e_xdot"), ("RMS e_Π", "rms_e_pi"), ("conservatism (min-volume)", "conservatism_min-volume"),
+)
+
+
+def fitness_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Whether each flown cell can fly: descents landed, shortest flight, worst touchdown, spurious eigenvalue, trim residuals, errors."""
+    header = ["method", "norm", "n", *(title for title, _ in FITNESS_COLUMNS)]
+    lines = []
+    for r in rows:
+        if r.get("flight_descents_flown") is None:
+            continue
+        landed = f"{r['flight_descents_landed']}/{r['flight_descents_flown']}"
+        lines.append([r["method"], r["normalization"], str(r["n"]), landed,
+                      *(number(r.get(key)) for _, key in FITNESS_COLUMNS[1:])])
+    return markdown_table(header, lines)
+
+
 def conservatism_table(rows: Sequence[dict[str, Any]], n: int) -> str:
     """Conservatism of every box construction for the cells at n_θ̂ = ``n``."""
     header = ["method", "norm", *BOX_METHODS]
@@ -70,4 +91,5 @@ def results_tables(rows: Sequence[dict[str, Any]], n_values: Sequence[int], regi
         "### Rank\n\n" + rank_table(rows)
         + f"\n### Conservatism at n_θ̂ = {regions_n}\n\n" + conservatism_table(rows, regions_n)
         + f"\n### Errors at n_θ̂ ∈ {{{', '.join(map(str, n_values))}}}\n\n" + error_table(rows, n_values)
+        + "\n### Fit to fly (the flown cells, every validation descent)\n\n" + fitness_table(rows)
     )

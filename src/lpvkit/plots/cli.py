@@ -56,6 +56,15 @@ def plot_flights(args: argparse.Namespace) -> int:
     return _save(fig, args, f"flights of {len(tracks)} reduced models", start)
 
 
+def plot_fitness(args: argparse.Namespace) -> int:
+    """Shortest flight, worst touchdown and spurious eigenvalue against n_θ̂ from the cells' metrics.json and flight.json."""
+    from lpvkit.plots.fitness import fitness_figure, load_cells
+
+    start = time.perf_counter()
+    cells = load_cells(args.cells)
+    return _save(fitness_figure(cells), args, f"fit-to-fly figure of {len(cells)} cells", start)
+
+
 def plot_regions(args: argparse.Namespace) -> int:
     """Fig. 5 from n = 3 cells: θ̂ of the Π tables, the minimum enclosing ball and the minimum-volume box."""
     import json
@@ -79,7 +88,7 @@ def plot_regions(args: argparse.Namespace) -> int:
         if model.n_theta_hat != 3:
             raise ValueError(f"{cell}: Fig. 5 draws n_theta_hat = 3 models, this one has {model.n_theta_hat}")
         system = get_system(model.system_name or args.system)
-        tables = [read_pi(p, system, model.names) for p in args.pi]
+        tables = [read_pi(p, system) for p in args.pi]  # θ̂ = ψ̂(x, u): the signals are what is read
         theta = np.vstack([model.schedule(*table_signals(t, system)) for t in tables])
         title = f"{key.method.upper()}, {key.normalization}"
         regions = cell / "regions.json"
@@ -112,6 +121,9 @@ def register(subparsers) -> None:
     sub.add_argument("--reference", required=True, help="reference flight (.npz from fly-reference)")
     sub.add_argument("--flights", nargs="*", default=[], help="flight.npz of the cells (missing ones are skipped)")
     sub.add_argument("--title", default="", help="figure caption line (default: the cells' method and normalization)")
+    sub = figure("fitness", "can the models fly: shortest flight, worst touchdown, spurious eigenvalue against n_theta_hat",
+                 plot_fitness)
+    sub.add_argument("--cells", nargs="+", required=True, help="cell folders (those without metrics.json are skipped)")
     sub = figure("regions", "Fig. 5: theta_hat points, minimum enclosing ball and box at n_theta_hat = 3", plot_regions)
     sub.add_argument("--cells", nargs="+", required=True, help="n = 3 cell folders (missing ones are skipped)")
     sub.add_argument("--pi", nargs="+", required=True,

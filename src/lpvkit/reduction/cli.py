@@ -17,16 +17,17 @@ def reduce_pca(args: argparse.Namespace) -> int:
     # heavy imports here: every lpvkit command imports this module
     from lpvkit.data.pi import read_pi
     from lpvkit.reduction import save_model
-    from lpvkit.reduction.pca_methods import PCA_REGISTRY
+    from lpvkit.reduction.pca_methods import PCA_REGISTRY, fit_cell
 
     system = get_system(args.system)
-    embedding = system.embedding(args.route)
-    train = read_pi(args.pi_train, system, embedding.names)
-    validation = read_pi(args.pi_validation, system, embedding.names)
+    table_embedding = system.embedding(args.route)
+    embedding = system.embedding(PCA_REGISTRY[args.method].route or args.route)
+    train = read_pi(args.pi_train, system, table_embedding.names)
+    validation = read_pi(args.pi_validation, system, table_embedding.names)
     if not 1 <= args.n <= embedding.n_theta:
         raise ValueError(f"--n must be in 1..{embedding.n_theta} (n_theta), got {args.n}")
     start = time.perf_counter()
-    model, reducer = PCA_REGISTRY[args.method].fit(embedding, system, train, args.n, args.normalization)
+    model, reducer = fit_cell(args.method, system, train, args.n, args.normalization, args.route)
     fit_seconds = time.perf_counter() - start
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)

@@ -92,9 +92,21 @@ def derivative_from_gamma(
     constant = np.asarray(constant, dtype=np.float64)
     n_x = constant.shape[0]
     rows, cols = entry_positions(entries, n_x, xu.shape[1] - n_x)
-    scatter = np.zeros((rows.size, n_x))
-    scatter[np.arange(rows.size), rows] = 1.0
-    return xu @ constant.T + (as_samples(gamma, "gamma") * xu[:, cols]) @ scatter
+    return assemble_derivative(rows, cols, as_samples(gamma, "gamma"), xu, constant)
+
+
+def state_grouping(rows: NDArray[np.intp], n_x: int) -> NDArray[np.float64]:
+    """The 0/1 matrix S (n_Π, n_x) with S[j, i] = 1 where Γ entry j sits in state row i."""
+    S = np.zeros((rows.size, n_x))
+    S[np.arange(rows.size), rows] = 1.0
+    return S
+
+
+def assemble_derivative(
+    rows: NDArray[np.intp], cols: NDArray[np.intp], gamma: NDArray[np.float64], xu: NDArray[np.float64], constant: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """ẋ = [A_0 B_0] xu + Σ_j Γ_j xu_{c_j} e_{r_j} on rows, for entries at (rows, cols) of M = [A B_u]."""
+    return xu @ constant.T + (gamma * xu[:, cols]) @ state_grouping(rows, constant.shape[0])
 
 
 class AffineLPV:

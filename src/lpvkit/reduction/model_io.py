@@ -176,7 +176,9 @@ def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV
     directory : str or os.PathLike
         A folder written by `save_model`.
     embedding : Embedding, optional
-        The embedding the scheduling map needs; None to rebuild it from the saved system name and route.
+        The embedding the scheduling map needs (used when it is on the model's route, e.g. the sweep's
+        embedding for its cells); None, or one on another route, to rebuild it from the saved system name
+        and route.
 
     Returns
     -------
@@ -211,6 +213,8 @@ def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV
     if kind:
         map_arrays = {k[len(_MAP) :]: v for k, v in arrays.items() if k.startswith(_MAP)}
         needs = kind in SCHEDULING_MAPS and SCHEDULING_MAPS[kind].needs_embedding
+        if needs and embedding is not None and route and getattr(embedding, "route", route) != route:
+            embedding = None  # the model was reduced on another factorization route than the one given
         if needs and embedding is None:
             if system_name is None:
                 raise ModelFormatError(f"{path} has no system name to rebuild its embedding from: pass embedding=")

@@ -53,7 +53,7 @@ def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalizatio
     return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
 
 
-def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str, method: str, center: Any = None) -> Fit:
+def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str, center: Any = None) -> Fit:
     """PCA of (Γ − Π_c)·w with the ẋ weights w of `lpvkit.reduction.xdot_weighting`, and the model of its decoder."""
     import numpy as np
 
@@ -67,7 +67,7 @@ def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization
     xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
     weighting = FixedNormalizer(xdot_weights(embedding.entries, x, u, xdot, normalization), center)
     reducer = PCAReducer(n_components=n, normalization=normalization, normalizer=weighting).fit(gamma, names=embedding.names)
-    return Fit(from_pca(embedding, reducer, method), reducer)
+    return Fit(from_pca(embedding, reducer), reducer)
 
 
 def trim_gamma(embedding: Any, system: Any) -> Any:
@@ -80,12 +80,12 @@ def trim_gamma(embedding: Any, system: Any) -> Any:
 
 def fit_pca_xdot(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """ẋ-weighted PCA (ours): entry j scaled by RMS(signal it multiplies) / size of its ẋ row, centred at the mean."""
-    return _xdot_pca(embedding, system, train, n, normalization, "pca-xdot")
+    return _xdot_pca(embedding, system, train, n, normalization)
 
 
 def fit_pca_xdot_trim(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """ẋ-weighted PCA centred at the trim's Γ (ours): θ̂ = 0 and Γ̂ = Γ exactly there, so f̂(x*, u*) = f(x*, u*)."""
-    return _xdot_pca(embedding, system, train, n, normalization, "pca-xdot-trim", trim_gamma(embedding, system))
+    return _xdot_pca(embedding, system, train, n, normalization, trim_gamma(embedding, system))
 
 
 def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
@@ -100,17 +100,57 @@ def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normali
 
 @dataclass(frozen=True)
 class PCAMethod:
-    """A reduction method fitted by reduce-pca: its fit and, if it keeps another method's map, that method."""
+    """A reduction method fitted by reduce-pca: its fit, the method whose map it keeps (if any), its embedding route.
+
+    `route` None fits the sweep's embedding (config ``embedding.route``); a route name fits that
+    factorization instead (its Γ evaluated from the Π table's x, u: `PiTable.in_route`).
+    """
 
     fit: Callable[..., Fit]
     shares_map_of: str | None = None
+    route: str | None = None
 
 
+GRAVITY_ATTITUDE = "gravity-attitude"
 PCA_REGISTRY: dict[str, PCAMethod] = {
     "pca": PCAMethod(fit_pca),
     "pca-ls": PCAMethod(fit_pca_ls, shares_map_of="pca"),
     "pca-xdot": PCAMethod(fit_pca_xdot),
     "pca-xdot-ls": PCAMethod(fit_pca_xdot_ls, shares_map_of="pca-xdot"),
     "pca-xdot-trim": PCAMethod(fit_pca_xdot_trim),
+    # The same reductions of the GPRV's "gravity-attitude" factorization (gravity through the attitude, not r).
+    "pca-ga": PCAMethod(fit_pca, route=GRAVITY_ATTITUDE),
+    "pca-ls-ga": PCAMethod(fit_pca_ls, shares_map_of="pca-ga", route=GRAVITY_ATTITUDE),
+    "pca-xdot-ga": PCAMethod(fit_pca_xdot, route=GRAVITY_ATTITUDE),
+    "pca-xdot-ls-ga": PCAMethod(fit_pca_xdot_ls, shares_map_of="pca-xdot-ga", route=GRAVITY_ATTITUDE),
 }
 PCA_METHODS: tuple[str, ...] = tuple(PCA_REGISTRY)
+
+
+def fit_cell(method: str, system: Any, train: PiTable, n: int, normalization: str, route: str = "physical") -> Fit:
+    """Fit one cell of a registered method: on its own route if it has one (else ``route``), the model named ``method``.
+
+    Parameters
+    ----------
+    method : str
+        A key of `PCA_REGISTRY`.
+    system : System
+        The system reduced.
+    train : PiTable
+        The training Π table (its Γ columns are re-evaluated when the method's route is another).
+    n : int
+        n_θ̂, the number of components kept.
+    normalization : {"std", "minmax"}
+        The cell's normalization.
+    route : str
+        The sweep's embedding route (config ``embedding.route``), used unless the method names its own.
+
+    Returns
+    -------
+    Fit
+        The model (method ``method``, on its embedding) and the fitted reducer.
+    """
+    entry = PCA_REGISTRY[method]
+    embedding = system.embedding(entry.route or route)
+    model, reducer = entry.fit(embedding, system, train.in_route(embedding, system), n, normalization)
+    return Fit(model if model.method == method else model.replace(model.M0, model.M, method), reducer)

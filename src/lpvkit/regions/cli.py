@@ -31,7 +31,8 @@ REGION_DATA = "θ̂ of the training and validation Π tables"
 def scheduling_data(model: AffineLPV, tables: list[PiTable], system: System) -> np.ndarray:
     """θ̂ (N, n) of every row of the Π tables, in table order.
 
-    A PCA map reads each table's Γ columns (exactly what its reduction transformed); any other map
+    A PCA map reads each table's Γ columns (exactly what its reduction transformed; evaluated from x, u
+    when the map's embedding is on another route than the table, `PiTable.in_route`); any other map
     evaluates ψ̂(x, u) on the stacked rows of every table.
     """
     from lpvkit.reduction.scheduling_map import PCASchedulingMap
@@ -40,7 +41,7 @@ def scheduling_data(model: AffineLPV, tables: list[PiTable], system: System) -> 
     if smap is None:
         raise ValueError("the model has no scheduling map ψ̂: its θ̂ cannot be computed from the Π tables")
     if isinstance(smap, PCASchedulingMap):
-        return np.vstack([smap.of_gamma(table.gamma()) for table in tables])
+        return np.vstack([smap.of_gamma(table.in_route(smap.embedding, system).gamma()) for table in tables])
     x, u = (np.vstack(parts) for parts in zip(*(table.signals(system) for table in tables)))
     return smap(x, u)
 

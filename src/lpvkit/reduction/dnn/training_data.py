@@ -101,9 +101,9 @@ class XdotLayout:
         ndarray, shape (n_Π, n_x)
             The grouping of the entries by state.
         """
-        S = np.zeros((self.entry_rows.size, self.n_x))
-        S[np.arange(self.entry_rows.size), self.entry_rows] = 1.0
-        return S
+        from ..lpv_model import state_grouping
+
+        return state_grouping(self.entry_rows, self.n_x)
 
     def derivative(self, X: ArrayLike, Gamma: ArrayLike) -> NDArray[np.float64]:
         """Return ẋ = M(Γ) xu of each row (`evaluation.metrics.derivative_from_gamma`'s formula).
@@ -120,16 +120,18 @@ class XdotLayout:
         ndarray, shape (N, n_x)
             ẋ in the states' units per second.
         """
-        X, Gamma = as_samples(X, "X"), as_samples(Gamma, "Gamma")
-        return X @ self.constant.T + (Gamma * X[:, self.entry_cols]) @ self.grouping()
+        from ..lpv_model import assemble_derivative
+
+        return assemble_derivative(self.entry_rows, self.entry_cols, as_samples(Gamma, "Gamma"), as_samples(X, "X"), self.constant)
 
 
 def state_scale(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
     """Return the per-state scale s of the ẋ loss: std of ẋ_i ("std") or max |ẋ_i| ("minmax") over the rows.
 
-    s_i = sqrt(mean_rows (ẋ_i - mean ẋ_i)²) (population std, ddof 0) for kind "std" and s_i = max_rows |ẋ_i|
-    for kind "minmax", on the rows given (the fit rows); a state whose s_i is 0 (ẋ_i constant, e.g.
-    identically 0) gets s_i = 1.
+    The row sizes d_i of the ẋ-weighted PCA (`lpvkit.reduction.xdot_weighting.row_scales`): the sample
+    standard deviation (ddof 1, as the std normalization of Γ) for kind "std" and max_rows |ẋ_i| for kind
+    "minmax", on the rows given (the fit rows); a state whose s_i is 0 (ẋ_i constant, e.g. identically 0)
+    gets s_i = 1.
 
     Parameters
     ----------
@@ -143,9 +145,9 @@ def state_scale(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
     ndarray, shape (n_x,)
         s_i, in the units of ẋ_i.
     """
-    xdot = as_samples(xdot, "xdot")
-    s = xdot.std(axis=0) if kind == "std" else np.abs(xdot).max(axis=0)
-    return np.where(s > 0, s, 1.0)
+    from ..xdot_weighting import row_scales
+
+    return row_scales(xdot, kind)
 
 
 def xdot_weights(X: NDArray[np.float64], layout: XdotLayout, gamma_scale: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
