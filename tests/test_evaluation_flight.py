@@ -15,7 +15,7 @@ from lpvkit.configuration import load_config
 from lpvkit.evaluation.cli import main as evaluation_main
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
 from lpvkit.evaluation.flight import earth_radius, fly, inputs_from_shard, save_reference
-from lpvkit.evaluation.flight_metrics import compare_flights
+from lpvkit.evaluation.flight_metrics import compare_flights, descents_record
 from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.reduction.dnn.forward import features
 from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
@@ -120,12 +120,31 @@ def test_a_diverging_model_is_recorded_by_the_cli(smoke_run, system, tmp_path):
     inputs = inputs_from_shard(results / "data" / "shards" / "validation" / "traj-0000.parquet", system, overrun=10.0)
     reference = fly(compile_nonlinear(system), inputs, earth_radius(system), "nonlinear")
     save_reference(tmp_path / "reference.npz", reference, inputs, earth_radius(system))
-    assert evaluation_main(["fly", "--cell", str(cell), "--reference", str(tmp_path / "reference.npz")]) == 0
+    short = inputs_from_shard(results / "data" / "shards" / "validation" / "traj-0000.parquet", system, duration=5.0)
+    save_reference(tmp_path / "short.npz", fly(compile_nonlinear(system), short, earth_radius(system)), short, earth_radius(system))
+    references = [str(tmp_path / "reference.npz"), str(tmp_path / "short.npz")]
+    assert evaluation_main(["fly", "--cell", str(cell), "--reference", *references]) == 0
     record = json.loads((cell / "flight.json").read_text())
     assert record["diverged"] and record["status"] in ("blow-up", "non-finite", "euler-singularity")
-    assert record["end_s"] < 20.0
+    assert record["end_s"] < 20.0 and record["reference"] == references[0]  # the top level is the first reference's
+    assert record["descents_flown"] == 2 and [d["end_s"] for d in record["descents"]][0] == record["end_s"]
+    assert record["survival_min_s"] == min(d["end_s"] for d in record["descents"])
+    assert not record["all_landed"] and record["touchdown_distance_max_m"] is None
     with np.load(cell / "flight.npz") as data:
         assert np.all(np.isfinite(data["x"]))
+
+
+def test_descents_record_aggregates_every_descent() -> None:
+    """Counts, the shortest flight, the worst errors; the worst touchdown only when every descent landed."""
+    outcome = lambda end, landed, touchdown, error: {"end_s": end, "landed": landed, "touchdown_distance_m": touchdown,  # noqa: E731
+                                                      "position_error_max_m": error}
+    landed = descents_record([outcome(1330.0, True, 12.0, 40.0), outcome(1320.0, True, 30.0, 20.0)])
+    assert (landed["descents_flown"], landed["descents_landed"], landed["all_landed"]) == (2, 2, True)
+    assert landed["survival_min_s"] == 1320.0 and landed["touchdown_distance_max_m"] == 30.0
+    assert landed["position_error_max_all_m"] == 40.0
+    partial = descents_record([outcome(1330.0, True, 12.0, 40.0), outcome(35.0, False, None, 900.0)])
+    assert partial["descents_landed"] == 1 and not partial["all_landed"] and partial["touchdown_distance_max_m"] is None
+    assert partial["survival_min_s"] == 35.0 and partial["position_error_max_all_m"] == 900.0
 
 
 def test_workflow_flights_of_the_smoke_cells(smoke_run):
@@ -140,4 +159,5 @@ def test_workflow_flights_of_the_smoke_cells(smoke_run):
             for n in flown:
                 record = json.loads((results / "sweep" / method / norm / f"n{n}" / "flight.json").read_text())
                 assert record["cell"] == f"{method}/{norm}/n{n}" and record["compared_until_s"] > 0
+                assert record["descents_flown"] == settings["simulation"]["validation_descents"]  # every validation descent
                 assert record["status"] in ("landed", "time-up", "blow-up", "non-finite", "euler-singularity")

@@ -74,6 +74,19 @@ def fly_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def write_track(path: Path, reference, flight, inputs, record_hz: float) -> None:
+    """flight.npz: the reduced flight's states and its position error against the reference, decimated to record_hz."""
+    from lpvkit.evaluation.flight import decimation
+    from lpvkit.evaluation.flight_metrics import position_error
+    from lpvkit.io import write_npz
+
+    rows = decimation(flight.t.size, inputs.dt, record_hz)
+    t_error, error = position_error(reference, flight)
+    keep = decimation(t_error.size, inputs.dt, record_hz)
+    write_npz(path, t=flight.t[rows], x=flight.x[rows], error_t=t_error[keep], position_error=error[keep],
+              status=np.str_(flight.status), source=np.str_(inputs.source))
+
+
 def fly_cell(args: argparse.Namespace) -> int:
     """Fly a cell's reduced model self-scheduled with each reference's inputs; write flight.json and flight.npz.
 
@@ -84,9 +97,9 @@ def fly_cell(args: argparse.Namespace) -> int:
     from lpvkit.cells import CellKey
     from lpvkit.reduction import load_model
     from lpvkit.evaluation.compiled import check_against, compile_model
-    from lpvkit.evaluation.flight import decimation, earth_radius, fly, load_reference
-    from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary, position_error
-    from lpvkit.io import write_json, write_npz
+    from lpvkit.evaluation.flight import earth_radius, fly, load_reference
+    from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary
+    from lpvkit.io import write_json
 
     cell = Path(args.cell)
     key = CellKey.from_folder(cell)
@@ -94,24 +107,19 @@ def fly_cell(args: argparse.Namespace) -> int:
     system = get_system(model.system_name or args.system)
     radius = earth_radius(system)
     compiled = compile_model(model)
-    record, outcomes = None, []
+    record, outcomes = {}, []
     for path in args.reference:
         reference, inputs = load_reference(path)
         check_against(compiled, model, reference.x[:64:8], inputs.u[:64:8])
         flight = fly(compiled, inputs, radius, f"{key.name} {inputs.source}", log=lambda s: print(s, flush=True))
         comparison = compare_flights(reference, flight, system, radius)
         outcomes.append(descent_outcome(inputs.source, comparison))
-        if record is None:
+        if not record:  # the first reference: the top level of flight.json, and flight.npz
             record = {"cell": key.name, "method": key.method, "normalization": key.normalization, "n": key.n,
                       "source": inputs.source, "reference": str(path), "dt": inputs.dt,
                       "replayed_s": inputs.replayed_steps * inputs.dt, **comparison, "flight": flight_summary(flight, radius),
                       "nonlinear": flight_summary(reference, radius)}
-            rows = decimation(flight.t.size, inputs.dt, args.record_hz)
-            t_error, error = position_error(reference, flight)
-            keep = decimation(t_error.size, inputs.dt, args.record_hz)
-            write_npz(Path(args.output_npz) if args.output_npz else cell / "flight.npz", t=flight.t[rows], x=flight.x[rows],
-                      error_t=t_error[keep], position_error=error[keep], status=np.str_(flight.status),
-                      source=np.str_(inputs.source))
+            write_track(Path(args.output_npz) if args.output_npz else cell / "flight.npz", reference, flight, inputs, args.record_hz)
         touchdown = comparison["touchdown_distance_m"]
         print(f"{key.name} {inputs.source}: {flight.status} at t = {flight.t[-1]:.2f} s; max position error "
               f"{comparison['position_error_max_m']:.4g} m over {comparison['compared_until_s']:.1f} s"
@@ -119,9 +127,9 @@ def fly_cell(args: argparse.Namespace) -> int:
               + f"; {flight.steps:,} steps at {flight.steps_per_s:,.0f} steps/s", flush=True)
     record.update(descents_record(outcomes))
     write_json(Path(args.output_json) if args.output_json else cell / "flight.json", record)
+    worst = record["touchdown_distance_max_m"]
     print(f"{key.name}: {record['descents_landed']} of {record['descents_flown']} descents landed; shortest flight "
-          f"{record['survival_min_s']:.1f} s" + (f", largest touchdown distance {record['touchdown_distance_max_m']:.4g} m"
-                                                 if record["touchdown_distance_max_m"] is not None else ""))
+          f"{record['survival_min_s']:.1f} s" + (f", largest touchdown distance {worst:.4g} m" if worst is not None else ""))
     return 0
 
 

@@ -30,6 +30,7 @@ COLUMNS = (
 )
 """The fixed columns; each trim point of the system adds its own after them (`table_columns`)."""
 TRIM_PREFIX = "trim_"  # the trim points' names (System.trim_points) start with it, and so do their columns
+TRIM_KEYS = ("_s2", "max_real_eig")  # per trim: the rate residuals (v̇, ω̇) and the eigenvalues, reduced and exact
 
 
 def fit_seconds(cell: dict[str, Any], training: dict[str, Any]) -> float | None:
@@ -61,7 +62,8 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
     for name in DESCENT_DYNAMICS:
         row[name] = dynamics.get("descents", {}).get(name)
     for trim, values in dynamics.get("trims", {}).items():
-        row.update({f"{trim}_{key}": value for key, value in values.items() if trim.startswith(TRIM_PREFIX)})
+        if trim.startswith(TRIM_PREFIX):
+            row.update({f"{trim}_{key}": value for key, value in values.items() if key.endswith(TRIM_KEYS)})
     return row
 
 
