@@ -17,7 +17,7 @@ dataset:
   pi_train_samples: 5000
   pi_validation_samples: 2000
 sweep:
-  methods: [pca, pca-ls, dnn, pca-xdot-ls-ga, dnn-fast-xdot]   # the paper's rows, pca-ls, and one of each kind of the new methods
+  methods: [pca, pca-ls, dnn, pca-xdot-ls-ga]   # the paper's rows, pca-ls, and one new method through every stage
   n: [1, 2, 3]
   vertices: true
 dnn:

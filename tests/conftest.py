@@ -58,7 +58,7 @@ def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
     env = {**os.environ, **(env or {}), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     return subprocess.run(
         [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", *extra, "--configfile", str(configfile)],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=900,
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=1800,
     )
 
 

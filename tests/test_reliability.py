@@ -56,7 +56,7 @@ def apply(config: dict, changes: dict[tuple[str, ...], object]) -> dict:
 BAD_CONFIGS = {
     "n as text": ({("sweep", "n"): "3"}, ["'3' is not of type 'array'", "['sweep']['n']"]),
     "dt as text": ({("simulation", "dt"): "fast"}, ["'fast' is not of type 'number'", "['simulation']['dt']"]),
-    "unknown method": ({("sweep", "methods"): ["pca", "svd"]}, ["sweep.methods: unknown name 'svd'", "allowed: pca, pca-ls, dnn"]),
+    "unknown method": ({("sweep", "methods"): ["pca", "svd"]}, ["sweep.methods: unknown name 'svd'", "allowed: pca, pca-ls, pca-xdot"]),
     "misspelt method": ({("sweep", "methods"): ["pca-lss"]}, ["sweep.methods: unknown name 'pca-lss' (did you mean 'pca-ls'?)"]),
     "unknown normalization": ({("sweep", "normalizations"): ["std", "zscore"]},
                               ["sweep.normalizations: unknown name 'zscore'", "allowed: std, minmax"]),

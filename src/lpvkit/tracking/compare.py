@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 # Summary columns that hold integers (MLflow keeps every metric as a float).
-INTEGER_COLUMNS = ("n", "n_samples", "numerical_rank", "n_theta")
+INTEGER_COLUMNS = ("n", "n_samples", "numerical_rank", "n_theta", "flight_descents_flown", "flight_descents_landed")
 FORMATS = ("table", "csv", "markdown")
 KEY_COLUMNS = ("method", "normalization", "n")
 
