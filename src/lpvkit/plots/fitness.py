@@ -16,6 +16,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -60,7 +61,8 @@ def fitness_figure(cells: list[dict[str, Any]]) -> Figure:
     """Three rows (shortest flight, worst touchdown, spurious eigenvalue) × one column per normalization."""
     norms = sorted({c["normalization"] for c in cells}) or ["minmax"]
     methods = sorted({c["method"] for c in cells}, key=lambda m: (m not in PAPER_METHODS, m))
-    colors = {m: f"C{k % 10}" for k, m in enumerate(methods)}
+    palette = matplotlib.colormaps["tab20"].colors
+    colors = {m: palette[(2 * k) % 20 + (2 * k) // 20 % 2] for k, m in enumerate(methods)}  # the dark shades first
     fig = new_figure(5.2)
     axes = np.atleast_2d(fig.subplots(3, len(norms), sharex=True, sharey="row").reshape(3, len(norms)))
     rows = (("survival_min_s", "shortest flight [s]", _flight("survival_min_s")),
@@ -88,6 +90,7 @@ def fitness_figure(cells: list[dict[str, Any]]) -> Figure:
     axes[0, 0].set_yscale("log")
     axes[1, 0].set_yscale("log")
     axes[2, 0].set_yscale("symlog", linthresh=1e-3)
+    axes[2, 0].set_ylim(bottom=max(axes[2, 0].get_ylim()[0], -1e-3))  # a negative excess is no concern: keep it small
     if not cells:
         axes[0, 0].text(0.5, 0.5, "no evaluated cells", transform=axes[0, 0].transAxes, ha="center", va="center")
     else:
