@@ -110,7 +110,8 @@ def fly_cell(args: argparse.Namespace) -> int:
     record, outcomes = {}, []
     for path in args.reference:
         reference, inputs = load_reference(path)
-        check_against(compiled, model, reference.x[:64:8], inputs.u[:64:8])
+        if not record:  # the kernel against the model's NumPy derivative, once
+            check_against(compiled, model, reference.x[:64:8], inputs.u[:64:8])
         flight = fly(compiled, inputs, radius, f"{key.name} {inputs.source}", log=lambda s: print(s, flush=True))
         comparison = compare_flights(reference, flight, system, radius)
         outcomes.append(descent_outcome(inputs.source, comparison))

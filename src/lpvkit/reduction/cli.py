@@ -20,14 +20,14 @@ def reduce_pca(args: argparse.Namespace) -> int:
     from lpvkit.reduction.pca_methods import PCA_REGISTRY, fit_cell
 
     system = get_system(args.system)
-    table_embedding = system.embedding(args.route)
     embedding = system.embedding(PCA_REGISTRY[args.method].route or args.route)
+    table_embedding = embedding if embedding.route == args.route else system.embedding(args.route)
     train = read_pi(args.pi_train, system, table_embedding.names)
     validation = read_pi(args.pi_validation, system, table_embedding.names)
     if not 1 <= args.n <= embedding.n_theta:
         raise ValueError(f"--n must be in 1..{embedding.n_theta} (n_theta), got {args.n}")
     start = time.perf_counter()
-    model, reducer = fit_cell(args.method, system, train, args.n, args.normalization, args.route)
+    model, reducer = fit_cell(args.method, system, train, args.n, args.normalization, args.route, embedding)
     fit_seconds = time.perf_counter() - start
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)

@@ -127,7 +127,8 @@ PCA_REGISTRY: dict[str, PCAMethod] = {
 PCA_METHODS: tuple[str, ...] = tuple(PCA_REGISTRY)
 
 
-def fit_cell(method: str, system: Any, train: PiTable, n: int, normalization: str, route: str = "physical") -> Fit:
+def fit_cell(method: str, system: Any, train: PiTable, n: int, normalization: str, route: str = "physical",
+             embedding: Any = None) -> Fit:
     """Fit one cell of a registered method: on its own route if it has one (else ``route``), the model named ``method``.
 
     Parameters
@@ -144,6 +145,8 @@ def fit_cell(method: str, system: Any, train: PiTable, n: int, normalization: st
         The cell's normalization.
     route : str
         The sweep's embedding route (config ``embedding.route``), used unless the method names its own.
+    embedding : Embedding, optional
+        The embedding on the method's route, if the caller has it already (None: built here).
 
     Returns
     -------
@@ -151,6 +154,7 @@ def fit_cell(method: str, system: Any, train: PiTable, n: int, normalization: st
         The model (method ``method``, on its embedding) and the fitted reducer.
     """
     entry = PCA_REGISTRY[method]
-    embedding = system.embedding(entry.route or route)
+    if embedding is None:
+        embedding = system.embedding(entry.route or route)
     model, reducer = entry.fit(embedding, system, train.in_route(embedding, system), n, normalization)
     return Fit(model if model.method == method else model.replace(model.M0, model.M, method), reducer)
