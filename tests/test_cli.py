@@ -19,7 +19,7 @@ def test_info_prints_states_inputs_entries_and_trim(capsys):
 
 
 def test_info_for_the_robot_arm_ftc_route(capsys):
-    assert main(["info", "--system", "robot-arm", "--route", "ftc"]) == 0
+    assert main(["info", "--system", "robot_arm", "--route", "ftc"]) == 0
     assert "n_theta = 12" in capsys.readouterr().out
 
 

@@ -17,7 +17,7 @@ from lpvkit.systems import get_system
 @pytest.fixture(scope="module")
 def arm():
     """The two-link arm, its embedding and rows (x, u) over its operating region."""
-    system = get_system("robot-arm")
+    system = get_system("robot_arm")
     rng = np.random.default_rng(3)
     x = rng.uniform([-1.5, -1.5, -2.0, -2.0], [1.5, 1.5, 2.0, 2.0], size=(40, 4))
     u = rng.uniform(-1.0, 1.0, size=(40, 2))
@@ -26,7 +26,10 @@ def arm():
 
 def symbolic_jacobian(expressions, system):
     """d(expressions)/dx as a NumPy function of (x, u), from SymPy (the independent reference)."""
+    from lpvkit.embedding.codegen import substitute_auxiliaries
+
     x, u, _ = system.symbols
+    expressions = substitute_auxiliaries(list(expressions), system.symbolic.auxiliaries)  # in x and u only
     fun = sp.lambdify([x, u], sp.Matrix(expressions).jacobian(sp.Matrix(x)), "numpy")
     return lambda xs, us: np.array([np.asarray(fun(a, b), dtype=float) for a, b in zip(xs, us)])
 

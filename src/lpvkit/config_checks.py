@@ -73,7 +73,12 @@ def available_samples(config: Config, split: str, system: System | None = None) 
     count says nothing about this config; an unreadable shard is reported by the job that reads it.
     """
     system = system or get_system(config["system"])
-    simulation = json.loads(json.dumps(SimulationConfig.from_mapping(_descent_settings(config)).to_dict()))
+    if system.trajectories == "excitation":
+        from lpvkit.simulation.excitation import ExcitationSettings
+
+        simulation = {"excitation": ExcitationSettings.from_mapping(config["simulation"].get("excitation", {})).to_dict()}
+    else:
+        simulation = json.loads(json.dumps(SimulationConfig.from_mapping(_descent_settings(config)).to_dict()))
     total = 0
     for descent in range(config["simulation"][f"{split}_descents"]):
         path = shard_path(config["results"], split, descent)

@@ -33,7 +33,7 @@ additionalProperties: false
 properties:
   system:
     type: string
-    enum: [gprv, robot-arm]
+    enum: [gprv, robot_arm]
     description: the nonlinear system to embed and reduce
     default: "gprv"
   results:
@@ -99,6 +99,17 @@ properties:
         exclusiveMinimum: 0
         description: a descent not landed by then is an error [s]
         default: 2400.0
+      excitation:
+        type: object
+        default: {}
+        description: "excitation trajectories of a system without guidance (the arm: trajectories 'excitation'): random-step inputs; train_descents/validation_descents count them"
+        additionalProperties: false
+        properties:
+          duration: {type: number, exclusiveMinimum: 0, description: "length of a trajectory [s]", default: 20.0}
+          dt: {type: number, exclusiveMinimum: 0, description: "RK4 step and sample period [s]", default: 0.01}
+          hold: {$ref: "#/$defs/positive_range", description: "time each input level is held [s]", default: [0.2, 2.0]}
+          amplitude: {type: number, exclusiveMinimum: 0, maximum: 1, description: "input levels within this fraction of the input bounds", default: 1.0}
+          initial_fraction: {type: number, minimum: 0, maximum: 1, description: "initial state within this fraction of the operating region", default: 0.5}
       programme:
         type: object
         default: {}

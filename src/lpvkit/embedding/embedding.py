@@ -28,7 +28,11 @@ _MATRIX_PREFIX = {"A": "A", "B_u": "B", "B_w": "Bw"}
 
 @dataclass(frozen=True)
 class Entry:
-    """One matrix entry: ``matrix`` is "A", "B_u" or "B_w"; indices are 0-based.
+    """One scheduling entry: its matrix position and the other positions that hold multiples of it.
+
+    ``matrix`` is "A", "B_u" or "B_w"; indices are 0-based. ``copies`` lists the further positions
+    whose value is a constant multiple of this entry (the factorization's `Factorization.shared`),
+    so one scheduling function that appears several times in [A B_u] is one column of Γ.
 
     Parameters
     ----------
@@ -38,11 +42,14 @@ class Entry:
         Its 0-based row.
     col : int
         Its 0-based column.
+    copies : tuple of (str, int, int, float)
+        (matrix, row, col, coefficient): each further position holds coefficient × this entry.
     """
 
     matrix: str
     row: int
     col: int
+    copies: tuple[tuple[str, int, int, float], ...] = ()
 
     @property
     def name(self) -> str:
@@ -142,12 +149,16 @@ class Embedding:
         self._constants = {k: np.zeros(shapes[k]) for k in shapes}
         varying: dict[str, list[tuple[Entry, sp.Expr]]] = {k: [] for k in shapes}
         dependent = set().union(*system.symbols) | {a.symbol for a in system.symbolic.auxiliaries}
+        shared = self._shared_positions(matrices, dependent)
         for key, matrix in matrices.items():
             for col in range(matrix.shape[1]):  # column-major: the paper's vec()
                 for row in range(matrix.shape[0]):
+                    if (key, row, col) in shared:
+                        continue  # a multiple of another entry: that entry's column of Γ
                     expr = sp.sympify(matrix[row, col])
                     if expr.free_symbols & dependent:
-                        varying[key].append((Entry(key, row, col), expr))
+                        copies = tuple((*pos, coef) for pos, (primary, coef) in shared.items() if primary == (key, row, col))
+                        varying[key].append((Entry(key, row, col, copies), expr))
                     else:
                         self._constants[key][row, col] = float(expr)
         self._scheduled = varying["A"] + varying["B_u"]
@@ -163,6 +174,27 @@ class Embedding:
         f = sp.Matrix(substitute_auxiliaries(list(model.f), model.auxiliaries))
         jac = lambda v: f.jacobian(sp.Matrix(v)) if len(v) else sp.zeros(self.system.n_x, 0)  # noqa: E731
         return {"A": jac(x), "B_u": jac(u), "B_w": jac(w)}
+
+    def _shared_positions(self, matrices: dict[str, sp.Matrix], dependent: set) -> dict[tuple[str, int, int], tuple[tuple[str, int, int], float]]:
+        """The factorization's shared positions {copy: (primary, coefficient)}, each checked to be exact."""
+        if self.route == "ftc":
+            return {}
+        model = self.system.symbolic
+        fac = model.factorization if self.route == "physical" else model.alternatives[self.route]
+        shared = {tuple(copy): (tuple(primary), float(coef)) for copy, (primary, coef) in fac.shared.items()}
+        aux = model.auxiliaries
+        for copy, (primary, coef) in shared.items():
+            if primary in shared or "B_w" in (primary[0], copy[0]):
+                raise ValueError(f"shared entry {copy} -> {primary}: both must be A or B_u entries, the primary unshared")
+            primary_expr, copy_expr = (sp.sympify(matrices[m][r, c]) for m, r, c in (primary, copy))
+            if not primary_expr.free_symbols & dependent:
+                raise ValueError(f"shared entry {copy} -> {primary}: the primary {primary} is constant")
+            ratio = sp.simplify(copy_expr / primary_expr)
+            if ratio.free_symbols:
+                ratio = sp.simplify(substitute_auxiliaries([copy_expr / primary_expr], aux)[0])
+            if ratio.free_symbols or abs(float(ratio) - coef) > 1e-12 * max(abs(coef), 1e-300):
+                raise ValueError(f"shared entry {copy} is not {coef} × {primary}: their ratio is {ratio}")
+        return shared
 
     def _check_origin(self) -> None:
         zeros = (np.zeros(self.system.n_x), np.zeros(self.system.n_u), np.zeros(self.system.n_w))
@@ -286,6 +318,8 @@ class Embedding:
         out = {k: np.broadcast_to(c, (X.shape[0], *c.shape)).copy() for k, c in self._constants.items()}
         for k, (entry, _) in enumerate(self._scheduled + self._wind_scheduled):
             out[entry.matrix][:, entry.row, entry.col] = values[:, k]
+            for matrix, row, col, coef in entry.copies:
+                out[matrix][:, row, col] = coef * values[:, k]
         result = (out["A"], out["B_u"], out["B_w"])
         return tuple(m[0] for m in result) if single else result
 
@@ -379,6 +413,9 @@ class Embedding:
         rows = np.array([e.row for e in self.entries], dtype=int)
         cols = np.array([offset[e.matrix] + e.col for e in self.entries], dtype=int)
         M[:, rows, cols] = gamma
+        for k, entry in enumerate(self.entries):
+            for matrix, row, col, coef in entry.copies:
+                M[:, row, offset[matrix] + col] = coef * gamma[:, k]
         return M
 
     # --- the hypercube Θ ----------------------------------------------------------------------

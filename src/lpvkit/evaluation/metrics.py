@@ -41,7 +41,7 @@ def cell_error_measures(model: AffineLPV, table: PiTable, system: System, consta
     x, u, w = table_signals(table, system)
     gamma = table.gamma()
     theta = model.schedule(x, u, w)
-    xdot = derivative_from_gamma(model.entries, gamma, x, u, constant)
+    xdot = derivative_from_gamma(model.entries, gamma, x, u, constant, model.copies)
     return error_measures(gamma, model.gamma_hat(theta), xdot, model.derivative(x, u, theta_hat=theta))
 
 

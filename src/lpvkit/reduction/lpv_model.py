@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
@@ -17,18 +19,29 @@ from .samples import as_samples
 from .scheduling_map import PCASchedulingMap, SchedulingMap
 
 Entry = tuple[str, int, int]
+Copy = tuple[str, int, int, float]
 
 
-def as_entry(entry: Any) -> Entry:
-    """Return an entry as ("A" | "B", row, col) from a tuple or an object with matrix/row/col ("B_u" means B)."""
-    matrix, row, col = (entry.matrix, entry.row, entry.col) if hasattr(entry, "matrix") else entry
+def _matrix_key(matrix: Any) -> str:
+    """"A" or "B" for an entry's matrix name ("B_u" means B); ValueError for B_w or anything else."""
     key = {"A": "A", "B": "B", "B_u": "B"}.get(str(matrix))
     if key is None:
         raise ValueError(
             f"entry matrix must be 'A' or 'B'/'B_u', got {matrix!r}: the reduced model is [A B_u]; "
             "reduce the embedding built with wind=False (B_w entries are not scheduled)"
         )
-    return key, int(row), int(col)
+    return key
+
+
+def as_entry(entry: Any) -> Entry:
+    """Return an entry as ("A" | "B", row, col) from a tuple or an object with matrix/row/col ("B_u" means B)."""
+    matrix, row, col = (entry.matrix, entry.row, entry.col) if hasattr(entry, "matrix") else entry
+    return _matrix_key(matrix), int(row), int(col)
+
+
+def entry_copies(entry: Any) -> tuple[Copy, ...]:
+    """Return the further positions of an entry, ((“A” | “B”, row, col, coefficient), ...): its ``copies``, else ()."""
+    return tuple((_matrix_key(m), int(r), int(c), float(k)) for m, r, c, k in getattr(entry, "copies", ()))
 
 
 def entry_positions(entries: Sequence[Any], n_x: int, n_u: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -65,8 +78,92 @@ def entry_positions(entries: Sequence[Any], n_x: int, n_u: int) -> tuple[NDArray
     return np.asarray(rows, dtype=np.intp), np.asarray(cols, dtype=np.intp)
 
 
+@dataclass(frozen=True)
+class EntryLayout:
+    """Every position of M = [A B_u] that holds a multiple of a Γ column: the Γ entries, then their copies.
+
+    A Γ column j sits at its entry's position with coefficient 1 and, where the factorization shares it
+    (`lpvkit.systems.Factorization.shared`), at further positions with their coefficients. Positions
+    0 .. n_Π − 1 are the entries themselves, in Γ order.
+
+    Parameters
+    ----------
+    rows : ndarray of intp, shape (P,)
+        The rows of the positions in M.
+    cols : ndarray of intp, shape (P,)
+        Their columns in M (B columns offset by n_x).
+    source : ndarray of intp, shape (P,)
+        The Γ column each position holds a multiple of.
+    coefficient : ndarray, shape (P,)
+        The multiple (1 for the entries themselves).
+    n_gamma : int
+        The number n_Π of Γ columns.
+    """
+
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+    source: NDArray[np.intp]
+    coefficient: NDArray[np.float64]
+    n_gamma: int
+
+    @property
+    def shared(self) -> bool:
+        """True when some Γ column sits at more than one position."""
+        return self.rows.size > self.n_gamma
+
+    def expand(self, gamma: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return the values at every position, (N, P), from Γ rows (N, n_Π): Γ itself when nothing is shared."""
+        return gamma if not self.shared else gamma[..., self.source] * self.coefficient
+
+    def scatter(self, values: NDArray[np.float64], out: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Write Γ-space values (..., n_Π) into ``out`` (..., n_x, n_x + n_u) at every position; return ``out``."""
+        out[..., self.rows, self.cols] = self.expand(values)
+        return out
+
+
+def entry_layout(entries: Sequence[Any], n_x: int, n_u: int, copies: Sequence[Sequence[Copy]] | None = None) -> EntryLayout:
+    """Return the `EntryLayout` of the Γ entries: their positions in M = [A B_u] and their copies'.
+
+    Parameters
+    ----------
+    entries : sequence of Entry or tuple
+        The n_Π Γ entries, as for `entry_positions`; their ``copies`` (`lpvkit.embedding.Entry`) unless
+        `copies` is given.
+    n_x : int
+        The number of states.
+    n_u : int
+        The number of inputs.
+    copies : sequence of sequence of (str, int, int, float), optional
+        Per entry, its further positions (matrix, row, col, coefficient).
+
+    Returns
+    -------
+    EntryLayout
+        The positions, entries first.
+
+    Raises
+    ------
+    ValueError
+        If a position lies outside its matrix or two positions coincide.
+    """
+    rows, cols = entry_positions(entries, n_x, n_u)
+    copies = [entry_copies(e) for e in entries] if copies is None else [tuple(c) for c in copies]
+    if len(copies) != rows.size:
+        raise ValueError(f"{len(copies)} copy lists for {rows.size} entries")
+    extra = [(j, _matrix_key(m), int(r), int(c), float(k)) for j, group in enumerate(copies) for m, r, c, k in group]
+    if extra:
+        e_rows, e_cols = entry_positions([(m, r, c) for _, m, r, c, _ in extra], n_x, n_u)
+        rows, cols = np.concatenate([rows, e_rows]), np.concatenate([cols, e_cols])
+        if len(set(zip(rows.tolist(), cols.tolist()))) != rows.size:
+            raise ValueError("a copy of a Γ entry coincides with another position")
+    source = np.concatenate([np.arange(len(copies)), [j for j, *_ in extra]]).astype(np.intp)
+    coefficient = np.concatenate([np.ones(len(copies)), [k for *_, k in extra]])
+    return EntryLayout(rows, cols, source, coefficient, len(copies))
+
+
 def derivative_from_gamma(
-    entries: Sequence[Any], gamma: ArrayLike, x: ArrayLike, u: ArrayLike, constant: ArrayLike
+    entries: Sequence[Any], gamma: ArrayLike, x: ArrayLike, u: ArrayLike, constant: ArrayLike,
+    copies: Sequence[Sequence[Copy]] | None = None,
 ) -> NDArray[np.float64]:
     """Return ẋ = A(θ)x + B_u(θ)u on rows from the Γ rows and the constant part [A_0 B_0].
 
@@ -82,6 +179,8 @@ def derivative_from_gamma(
         Inputs.
     constant : array_like, shape (n_x, n_x + n_u)
         [A_0 B_0], the constant part of the embedding.
+    copies : sequence of sequence of (str, int, int, float), optional
+        Per entry, its further positions, as for `entry_layout` (default: the entries' own ``copies``).
 
     Returns
     -------
@@ -91,8 +190,8 @@ def derivative_from_gamma(
     xu = np.hstack([as_samples(x, "x"), as_samples(u, "u")])
     constant = np.asarray(constant, dtype=np.float64)
     n_x = constant.shape[0]
-    rows, cols = entry_positions(entries, n_x, xu.shape[1] - n_x)
-    return assemble_derivative(rows, cols, as_samples(gamma, "gamma"), xu, constant)
+    layout = entry_layout(entries, n_x, xu.shape[1] - n_x, copies)
+    return assemble_derivative(layout.rows, layout.cols, layout.expand(as_samples(gamma, "gamma")), xu, constant)
 
 
 def state_grouping(rows: NDArray[np.intp], n_x: int) -> NDArray[np.float64]:
@@ -136,6 +235,9 @@ class AffineLPV:
         The embedding's factorization route, "physical" or "ftc".
     extra : Mapping of str to Any, optional
         Free-form metadata saved with the model.
+    copies : sequence of sequence of (str, int, int, float), optional
+        Per entry, the further positions of M that hold multiples of it (`entry_layout`); default: the
+        entries' own ``copies`` (none for plain tuples).
 
     Raises
     ------
@@ -154,6 +256,7 @@ class AffineLPV:
         system_name: str | None = None,
         embedding_route: str | None = None,
         extra: Mapping[str, Any] | None = None,
+        copies: Sequence[Sequence[Copy]] | None = None,
     ) -> None:
         self.M0 = np.array(M0, dtype=np.float64)
         self.M = np.array(M, dtype=np.float64)
@@ -167,7 +270,9 @@ class AffineLPV:
         self.entries = tuple(map(as_entry, entries))
         if len(self.names) != len(self.entries):
             raise ValueError(f"{len(self.names)} names for {len(self.entries)} entries")
-        self._rows, self._cols = entry_positions(self.entries, self.n_x, self.n_u)
+        self.layout = entry_layout(entries, self.n_x, self.n_u, copies)
+        self.copies = tuple(entry_copies(e) for e in entries) if copies is None else tuple(tuple(c) for c in copies)
+        self._rows, self._cols = self.layout.rows[: len(self.entries)], self.layout.cols[: len(self.entries)]
         if scheduling_map is not None and scheduling_map.n_theta_hat != self.n_theta_hat:
             raise ValueError(f"scheduling map gives {scheduling_map.n_theta_hat} variables, the model has {self.n_theta_hat}")
         self.scheduling_map = scheduling_map
@@ -206,7 +311,8 @@ class AffineLPV:
             The new model.
         """
         return AffineLPV(
-            M0, M, self.names, self.entries, self.scheduling_map, method, self.system_name, self.embedding_route, self.extra
+            M0, M, self.names, self.entries, self.scheduling_map, method, self.system_name, self.embedding_route, self.extra,
+            self.copies,
         )
 
     def _theta(self, theta_hat: ArrayLike) -> NDArray[np.float64]:
@@ -347,11 +453,10 @@ def from_pca(embedding: Any, reducer: Any, method: str = "pca") -> AffineLPV:
     A0, B0 = (np.asarray(a, dtype=np.float64) for a in embedding.constant_part()[:2])
     M0 = np.hstack([A0, B0])
     n_x, n_u = A0.shape[0], B0.shape[1]
-    rows, cols = entry_positions(embedding.entries, n_x, n_u)
+    layout = entry_layout(embedding.entries, n_x, n_u)
     center, scale = reducer.normalizer_.center_, reducer.normalizer_.scale_
-    M0[rows, cols] += center
-    M = np.zeros((reducer.n_components_, *M0.shape))
-    M[:, rows, cols] = (reducer.components_ / scale[:, None]).T
+    M0[layout.rows, layout.cols] += layout.expand(center)
+    M = layout.scatter((reducer.components_ / scale[:, None]).T, np.zeros((reducer.n_components_, *M0.shape)))
     system = getattr(embedding, "system", None)
     return AffineLPV(
         M0,
@@ -405,12 +510,12 @@ def _refit_derivative(
     """
     from .pca import tsqr_r
 
-    rows, cols = model._rows, model._cols
+    rows, cols = model.layout.rows, model.layout.cols  # every position: a copy is re-fitted as an entry of its own
     slopes, offsets = model.M[:, rows, cols].copy(), model.M0[rows, cols].copy()
     n_samples, n = theta.shape
     theta1 = np.hstack([np.ones((n_samples, 1)), theta])
     norms_sq = (xu**2).T @ theta1**2
-    contribution = (Gamma - (offsets + theta @ slopes)) * xu[:, cols]
+    contribution = (model.layout.expand(Gamma) - (offsets + theta @ slopes)) * xu[:, cols]
     eps = np.finfo(np.float64).eps
     for i in np.unique(rows):
         sel = np.flatnonzero(rows == i)
@@ -486,9 +591,11 @@ def refit_least_squares(
     theta = model._theta(theta_hat)
     if Gamma.shape != (theta.shape[0], len(model.names)):
         raise ValueError(f"Gamma must be ({theta.shape[0]}, {len(model.names)}), got {Gamma.shape}")
-    rows, cols = model._rows, model._cols
+    layout = model.layout
     if target == "gamma":
+        rows, cols = model._rows, model._cols
         slopes, offsets = _refit_gamma(theta, Gamma, model.M[:, rows, cols], model.M0[rows, cols])
+        slopes, offsets = layout.expand(slopes), layout.expand(offsets)  # a copy follows its entry
     else:
         if x is None or u is None:
             raise ValueError('target="derivative" needs the states x and inputs u of the samples')
@@ -497,6 +604,6 @@ def refit_least_squares(
             raise ValueError(f"x and u must be ({theta.shape[0]}, {model.n_x}) and ({theta.shape[0]}, {model.n_u})")
         slopes, offsets = _refit_derivative(model, theta, Gamma, xu, int(block_rows))
     M0, M = model.M0.copy(), model.M.copy()
-    M0[rows, cols] = offsets
-    M[:, rows, cols] = slopes
+    M0[layout.rows, layout.cols] = offsets
+    M[:, layout.rows, layout.cols] = slopes
     return model.replace(M0, M, f"{model.method}-ls")

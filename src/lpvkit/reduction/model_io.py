@@ -88,6 +88,12 @@ def _npz_payload(model: AffineLPV, extra: Mapping[str, Any]) -> dict[str, np.nda
         "entry_matrix": np.array([m for m, _, _ in model.entries], dtype=str),
         "entry_row": np.array([r for _, r, _ in model.entries], dtype=np.int64),
         "entry_col": np.array([c for _, _, c in model.entries], dtype=np.int64),
+        # the shared positions (copies) of the entries: Γ column, matrix, row, col, coefficient
+        "copy_source": np.array([j for j, group in enumerate(model.copies) for _ in group], dtype=np.int64),
+        "copy_matrix": np.array([m for group in model.copies for m, _, _, _ in group], dtype=str).reshape(-1),
+        "copy_row": np.array([r for group in model.copies for _, r, _, _ in group], dtype=np.int64),
+        "copy_col": np.array([c for group in model.copies for _, _, c, _ in group], dtype=np.int64),
+        "copy_coefficient": np.array([k for group in model.copies for *_, k in group], dtype=np.float64),
         "method": np.str_(model.method),
         "system_name": np.str_(model.system_name or ""),
         "embedding_route": np.str_(model.embedding_route or ""),
@@ -206,6 +212,9 @@ def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV
         )
     names = tuple(str(s) for s in arrays["names"])
     entries = tuple(zip(map(str, arrays["entry_matrix"]), map(int, arrays["entry_row"]), map(int, arrays["entry_col"])))
+    copies: list[list[tuple[str, int, int, float]]] = [[] for _ in entries]
+    for j, m, r, c, k in zip(*(arrays.get(f"copy_{f}", ()) for f in ("source", "matrix", "row", "col", "coefficient"))):
+        copies[int(j)].append((str(m), int(r), int(c), float(k)))
     system_name = str(arrays["system_name"]) or None
     route = str(arrays["embedding_route"]) or None
     kind = str(arrays["map_kind"])
@@ -235,4 +244,5 @@ def load_model(directory: str | os.PathLike, embedding: Any = None) -> AffineLPV
         system_name,
         route,
         _unflatten(arrays, _EXTRA),
+        copies,
     )

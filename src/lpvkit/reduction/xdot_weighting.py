@@ -9,6 +9,9 @@ by its mean over the data (exact when ΔΓ_j² and s_{c_j}² are uncorrelated) g
 
     w_j = RMS(s_{c_j}) / d_{i_j},
 
+and, for an entry the factorization shares (it also sits at positions p with coefficients k_p, e.g. the
+arm's B = n M⁻¹(q)), the root sum of squares over its positions, w_j = (Σ_p k_p² RMS(s_{c_p})² / d_{i_p}²)^½,
+
 which is what PCA minimizes when it is run on (Γ − Π_c)·w instead of the paper's normalized Γ. The row
 size d_i follows the cell's normalization: the sample standard deviation of ẋ_i for "std", max |ẋ_i| for
 "minmax" (the scale e_ẋ divides by, paper eq. 14); a row whose ẋ never varies gets d_i = 1.
@@ -23,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lpvkit.reduction import check_kind
-from lpvkit.reduction.lpv_model import entry_positions
+from lpvkit.reduction.lpv_model import entry_layout
 from lpvkit.reduction.samples import as_samples
 
 
@@ -75,9 +78,12 @@ def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: Array
         If an entry multiplies a signal that is zero on every row (its weight would be 0).
     """
     x, u = as_samples(x, "x"), as_samples(u, "u")
-    rows, cols = entry_positions(entries, x.shape[1], u.shape[1])
-    rms = np.sqrt(np.mean(np.hstack([x, u]) ** 2, axis=0))[cols]
-    if not (rms > 0).all():
-        raise ValueError(f"{int(np.count_nonzero(rms <= 0))} Γ entries multiply a signal that is 0 on every row: "
+    layout = entry_layout(entries, x.shape[1], u.shape[1])
+    rms = np.sqrt(np.mean(np.hstack([x, u]) ** 2, axis=0))[layout.cols]
+    weights = np.abs(layout.coefficient) * rms / row_scales(xdot, kind)[layout.rows]  # per position
+    if layout.shared:  # an entry with copies moves several ẋ rows: the root sum of squares of its positions' weights
+        weights = np.sqrt(np.bincount(layout.source, weights=weights**2, minlength=layout.n_gamma))
+    if not (weights > 0).all():
+        raise ValueError(f"{int(np.count_nonzero(weights <= 0))} Γ entries multiply a signal that is 0 on every row: "
                          "they cannot change ẋ on this data; drop them from the embedding or use more data")
-    return rms / row_scales(xdot, kind)[rows]
+    return weights

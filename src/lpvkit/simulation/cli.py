@@ -11,10 +11,12 @@ from lpvkit.configuration import load_config
 from lpvkit.io import atomic_write
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.simulation.seeds import SPLITS
+
+TRAJECTORY_KINDS = ("guided-descent", "excitation")
 from lpvkit.systems import REGISTRY, get_system
 
 
-def _simulation_settings(args: argparse.Namespace) -> tuple[SimulationConfig, int, str]:
+def _simulation_settings(args: argparse.Namespace) -> tuple[dict, int, str]:
     config = load_config(*args.config) if args.config else {}
     section = dict(config.get("simulation", {}))
     if args.settings:
@@ -22,15 +24,26 @@ def _simulation_settings(args: argparse.Namespace) -> tuple[SimulationConfig, in
     seed = args.seed if args.seed is not None else config.get("seed")
     if seed is None:
         raise ValueError("give --seed or a --config with a seed")
-    return SimulationConfig.from_mapping(section), int(seed), args.system or config.get("system", "gprv")
+    return section, int(seed), args.system or config.get("system", "gprv")
 
 
 def simulate(args: argparse.Namespace) -> int:
-    """Simulate one descent and write its shard (progress line and envelope report on stdout)."""
-    from lpvkit.simulation.runner import run_descent
+    """Simulate one trajectory of the system's kind (a guided descent, an excitation) and write its shard."""
+    section, seed, system_name = _simulation_settings(args)
+    system = get_system(system_name)
+    log = lambda line: print(line, flush=True)  # noqa: E731
+    if system.trajectories == "guided-descent":
+        from lpvkit.simulation.runner import run_descent
 
-    config, seed, system_name = _simulation_settings(args)
-    run_descent(get_system(system_name), config, seed, args.split, args.descent, Path(args.output), log=lambda line: print(line, flush=True))
+        run_descent(system, SimulationConfig.from_mapping(section), seed, args.split, args.descent, Path(args.output), log=log)
+    elif system.trajectories == "excitation":
+        from lpvkit.simulation.excitation import ExcitationSettings, run_excitation
+
+        run_excitation(system, ExcitationSettings.from_mapping(section.get("excitation", {})), seed, args.split, args.descent,
+                       Path(args.output), log=log)
+    else:
+        raise ValueError(f"system {system.name!r} declares no typical trajectories (System.trajectories = {system.trajectories!r}): "
+                         f"it cannot be simulated; give it one of {TRAJECTORY_KINDS}")
     return 0
 
 
@@ -48,6 +61,8 @@ def check_descents(args: argparse.Namespace) -> int:
         section = config.get("simulation", {})
         for split in args.split:
             paths += [shard_path(config.get("results", "results"), split, k) for k in range(int(section.get(f"{split}_descents", 0)))]
+    if system.trajectories != "guided-descent":
+        return _check_trajectories(system, paths, args.output)
     summaries = [summarize_shard(system, p) for p in paths]
     for line in summary_table(summaries):
         print(line)
@@ -75,6 +90,22 @@ def check_descents(args: argparse.Namespace) -> int:
     for line in failures:
         print(f"out of spec: {line}")
     return 1 if args.strict and failures else 0
+
+
+def _check_trajectories(system, paths: list[Path], output: str | None) -> int:
+    """The report of a system's non-descent trajectories: length, state and input ranges, share inside the region."""
+    from lpvkit.simulation.excitation import trajectory_row
+
+    rows = [trajectory_row(system, p) for p in paths]
+    for row in rows:
+        print(f"{row['name']}: {row['samples']:,} samples, {row['duration']:.1f} s, {100 * row['inside_region']:.1f} % inside the "
+              "operating region; " + ", ".join(f"{n} [{row[f'min_{n}']:.2f}, {row[f'max_{n}']:.2f}]" for n in system.state_names))
+    if output:
+        with atomic_write(Path(output), "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["name"])
+            writer.writeheader()
+            writer.writerows(rows)
+    return 0
 
 
 def register(subparsers) -> None:

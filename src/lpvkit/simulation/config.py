@@ -91,7 +91,7 @@ COUNT_KEYS = ("train_descents", "validation_descents")
 
 def _from_mapping(cls, mapping: Mapping[str, Any], where: str):
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(mapping) - set(fields) - (set(COUNT_KEYS) if cls is SimulationConfig else set()))
+    unknown = sorted(set(mapping) - set(fields) - (set(COUNT_KEYS) | {"excitation"} if cls is SimulationConfig else set()))
     if unknown:
         raise ValueError(f"unknown key(s) {unknown} in {where}; allowed: {sorted(fields)}")
     values = {}

@@ -29,7 +29,7 @@ def _robot_arm() -> System:
     return robot_arm.system()
 
 
-REGISTRY: dict[str, Callable[[], System]] = {"gprv": _gprv, "robot-arm": _robot_arm}
+REGISTRY: dict[str, Callable[[], System]] = {"gprv": _gprv, "robot_arm": _robot_arm}
 
 
 def get_system(name: str) -> System:
@@ -38,7 +38,7 @@ def get_system(name: str) -> System:
     Parameters
     ----------
     name : str
-        A key of `REGISTRY`, e.g. "gprv" or "robot-arm".
+        A key of `REGISTRY`, e.g. "gprv" or "robot_arm".
 
     Returns
     -------

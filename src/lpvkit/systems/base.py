@@ -97,12 +97,18 @@ class Factorization:
         The disturbance matrix.
     description : str
         How the factorization was chosen.
+    shared : Mapping, optional
+        {(matrix, row, col): ((matrix, row, col), coefficient)}: positions whose entry is the coefficient
+        times another varying entry (the primary), e.g. the two-link arm's B = n M⁻¹(q) with
+        B[3,0] = B[2,1]. A shared position is not a column of Γ of its own: it follows its primary's
+        (`lpvkit.embedding.Entry.copies`). The embedding checks each one symbolically.
     """
 
     A: sp.Matrix
     B_u: sp.Matrix
     B_w: sp.Matrix
     description: str
+    shared: Mapping[tuple[str, int, int], tuple[tuple[str, int, int], float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -195,6 +201,11 @@ class System:
         ``trim_points(system)`` returns the named equilibria {name: (x, u)} at which reduced models are
         checked for rest and stability (`lpvkit.evaluation.dynamics_metrics`); names start with "trim_"
         (the summary's columns); the first is the one trim-preserving reductions keep. None if there are none.
+    trajectories : str, optional
+        How the system's typical trajectories (the data Π is sampled from) are made, a key of
+        `lpvkit.simulation.TRAJECTORY_KINDS`: "guided-descent" (the GPRV's guided descents to touchdown),
+        "excitation" (seeded random-step inputs over the operating region, e.g. the robot arm); None
+        if the system declares none.
     """
 
     name: str
@@ -209,6 +220,7 @@ class System:
     variant: str = "default"
     reference_point: Callable[[System], str] | None = None
     trim_points: Callable[[System], Mapping[str, tuple[np.ndarray, np.ndarray]]] | None = None
+    trajectories: str | None = None
 
     @property
     def n_x(self) -> int:

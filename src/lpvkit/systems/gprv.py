@@ -331,6 +331,7 @@ def system(parameters: Mapping[str, Parameter] | None = None, *, variant: str | 
         variant=variant or ("custom" if parameters else "default"),
         reference_point=lambda gprv: "trim at 5.5 km: " + trim(gprv, 5500.0).summary(),
         trim_points=trim_points,
+        trajectories="guided-descent",
     )
 
 

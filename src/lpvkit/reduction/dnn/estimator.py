@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, check_X_y, validate_data
 
-from ..lpv_model import AffineLPV, entry_positions
+from ..lpv_model import AffineLPV, entry_layout
 from ..normalization import NormalizationKind, Normalizer, as_samples, check_kind
 from .forward import GPRV_ANGLE_COLUMNS, decode
 from .protocol import DNNProtocol, resolve_protocol
@@ -454,11 +454,10 @@ def from_dnn(embedding: Any, reducer: DNNReducer, method: str = "dnn") -> Affine
     n_x, n_u = A0.shape[0], B0.shape[1]
     if reducer.n_features_in_ != n_x + n_u:
         raise ValueError(f"the reducer takes {reducer.n_features_in_} inputs, the embedding has n_x + n_u = {n_x + n_u}")
-    rows, cols = entry_positions(embedding.entries, n_x, n_u)
+    layout = entry_layout(embedding.entries, n_x, n_u)
     center, scale = reducer.normalizer_.center_, reducer.normalizer_.scale_
-    M0[rows, cols] += center + reducer.decoder_bias_ / scale
-    M = np.zeros((reducer.n_components_, *M0.shape))
-    M[:, rows, cols] = reducer.decoder_weight_ / scale
+    M0[layout.rows, layout.cols] += layout.expand(center + reducer.decoder_bias_ / scale)
+    M = layout.scatter(reducer.decoder_weight_ / scale, np.zeros((reducer.n_components_, *M0.shape)))
     system = getattr(embedding, "system", None)
     extra = {"dnn": {"protocol": reducer.protocol_.name, "normalization": reducer.normalization, "loss": reducer.protocol_.loss}}
     return AffineLPV(

@@ -77,11 +77,16 @@ class XdotLayout:
         XdotLayout
             The layout.
         """
-        from ..lpv_model import entry_positions
+        from ..lpv_model import entry_layout
 
         A0, B0 = (np.asarray(a, dtype=np.float64) for a in embedding.constant_part()[:2])
-        rows, cols = entry_positions(embedding.entries, A0.shape[0], B0.shape[1])
-        return cls(rows, cols, np.hstack([A0, B0]))
+        layout = entry_layout(embedding.entries, A0.shape[0], B0.shape[1])
+        if layout.shared:
+            raise ValueError(
+                f"the DNN ẋ loss needs one position per Γ entry, but {getattr(embedding.system, 'name', 'this system')}'s "
+                "factorization shares entries (Factorization.shared): reduce it with the Γ loss (method dnn) or a PCA ẋ method"
+            )
+        return cls(layout.rows, layout.cols, np.hstack([A0, B0]))
 
     @property
     def n_x(self) -> int:

@@ -1,0 +1,28 @@
+# The two-link robot arm (lpvkit.systems.robot_arm) through the whole workflow: its own data, sweep and MLflow experiment.
+# An overlay: `snakemake --cores 2 --configfile config/robot_arm.yaml` merges it over config/config.yaml; its outputs go
+# under results/robot_arm/ (the GPRV's stay in results/). docs/results-robot-arm.md reports this run.
+system: robot_arm
+results: results/robot_arm
+embedding:
+  region_samples: 20000
+simulation:
+  train_descents: 20          # excitation trajectories (simulation.excitation), 2,001 samples each
+  validation_descents: 4
+  excitation:
+    duration: 20.0
+    dt: 0.01
+    hold: [0.2, 2.0]
+dataset:
+  pi_train_samples: 20000
+  pi_validation_samples: 8000
+sweep:
+  # the paper's rows, pca-ls and the ẋ-weighted PCAs; dnn-xdot needs one position per entry (the arm shares two)
+  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim]
+  n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
+dnn:
+  protocol: fast
+evaluation:
+  flight_n: []                # open-loop flights are defined for descent systems (touchdown); none for the arm
+  figure_formats: [png]
+mlflow:
+  experiment: lpvkit-robot-arm
