@@ -12,6 +12,12 @@ simulation:
   start_altitude: 5500.0
   start_offset: 2000.0
   max_duration: 2400.0
+  excitation:             # trajectories of a system without guidance (the robot arm), not the GPRV's descents
+    duration: 20.0
+    dt: 0.01
+    hold: [0.2, 2.0]
+    amplitude: 1.0
+    initial_fraction: 0.5
   programme:
     homing_duration: [30.0, 120.0]
     dither: 0.05

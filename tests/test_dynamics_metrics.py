@@ -50,7 +50,9 @@ def test_jacobian_of_a_self_scheduled_pca_model_includes_the_map(arm) -> None:
     gamma = embedding.gamma(x, u)
     reducer = PCAReducer(2, "std").fit(gamma, names=embedding.names)
     model = from_pca(embedding, reducer)
-    expressions = embedding.expressions()
+    from lpvkit.embedding.codegen import substitute_auxiliaries
+
+    expressions = dict(zip(embedding.names, substitute_auxiliaries(list(embedding.expressions().values()), system.symbolic.auxiliaries)))
     gamma_of = sp.lambdify([*system.symbols[:2]], list(expressions.values()), "numpy")
     np.testing.assert_allclose([gamma_of(a, b) for a, b in zip(x, u)], gamma, rtol=1e-12, atol=1e-14)  # the reference is Γ
     d_gamma = symbolic_jacobian(list(expressions.values()), system)(x, u)  # (N, n_Π, n_x)
