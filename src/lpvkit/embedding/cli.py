@@ -48,6 +48,10 @@ def info(args: argparse.Namespace) -> int:
     names = emb.names
     for start in range(0, len(names), 8):
         print("  " + "  ".join(f"{n:<9}" for n in names[start : start + 8]))
+    prefix = {"A": "A", "B_u": "B"}
+    for entry in emb.entries:
+        for matrix, row, col, coef in entry.copies:
+            print(f"  shared: {prefix[matrix]}[{row},{col}] = {coef:.12g} × {entry.name} (not a column of Γ of its own)")
     if system.reference_point is not None:
         print(f"\n{system.reference_point(system)}")
     return 0
