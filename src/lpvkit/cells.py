@@ -94,7 +94,7 @@ def check_method(method: str) -> str:
 
 @dataclass(frozen=True, order=True)
 class CellKey:
-    """A sweep cell's key: method (pca, pca-ls, dnn, dnn-{preset}), normalization (std, minmax), n_θ̂ ≥ 1."""
+    """A sweep cell's key: method (pca, pca-ls, dnn, dnn-{preset}), normalization (std, minmax, none), n_θ̂ ≥ 1."""
 
     method: str
     normalization: str

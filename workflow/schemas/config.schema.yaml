@@ -188,7 +188,7 @@ properties:
         items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: "normalization of Π (paper Remark 1): std, minmax (lpvkit.reduction.NORMALIZATION_KINDS)"
+        description: "normalization of Π (paper Remark 1): std, minmax, none (raw entries, centred; lpvkit.reduction.NORMALIZATION_KINDS)"
         default: ["std", "minmax"]
       n:
         type: array

@@ -2,6 +2,10 @@
 
 f^N = A(θ)x + B_u(θ)u is built from the table's true Γ columns, f̂^N = Â(θ̂)x + B̂_u(θ̂)u from
 θ̂ = ψ̂(x, u) (the cell's own scheduling map), Π̂ = Γ̂(θ̂); samples are the table's rows.
+
+Beside the paper's e_Π, e_Π in the metric of each normalization (`errors.PI_METRICS`): e_pi_raw (the raw
+‖Π_i − Π̂_i‖₂, RMS = ‖Γ − Γ̂‖_F), e_pi_std and e_pi_minmax (× the normalization's scale of the validation
+Γ), the same for every cell, so that cells of different normalizations compare in one metric.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import numpy as np
 
 from lpvkit.data.pi import PiTable
 from lpvkit.evaluation.dynamics_metrics import dynamics_record
-from lpvkit.evaluation.errors import ErrorMeasures, error_measures
+from lpvkit.evaluation.errors import PI_METRICS, ErrorMeasures, error_measures
 from lpvkit.reduction.lpv_model import AffineLPV, derivative_from_gamma
 from lpvkit.systems.base import System
 
@@ -22,7 +26,10 @@ DEFINITIONS = (
     "e_pi[i] = ||Pi_i - Pi_hat_i||_2 / ||Pi_i||_inf per scheduling entry (eq. 13); "
     "e_xdot[i] = ||f_i - f_hat_i||_2 / ||f_i||_inf per state with f = A(theta)x + B_u(theta)u from the true Gamma and "
     "f_hat = A_hat(theta_hat)x + B_hat(theta_hat)u, theta_hat = psi_hat(x, u) (eq. 14); rms = sqrt(sum_i e_i^2) "
-    "(the paper's RMS); *_per_sample = value / sqrt(N)"
+    "(the paper's RMS); *_per_sample = value / sqrt(N); "
+    "e_pi_raw[i] = ||Pi_i - Pi_hat_i||_2 in the entry's own units (rms_e_pi_raw = ||Gamma - Gamma_hat||_F, the metric of "
+    "normalization none); e_pi_std[i] = ||Pi_i - Pi_hat_i||_2 / std(Pi_i) (ddof 1) and e_pi_minmax[i] = "
+    "||Pi_i - Pi_hat_i||_2 / (max - min)(Pi_i), std and range of the validation Pi (the metrics of normalizations std and minmax)"
 )
 
 
@@ -58,6 +65,7 @@ def metrics_record(measures: ErrorMeasures, model: AffineLPV, system: System, **
         "e_pi": measures.per_entry.tolist(),
         "states": list(system.state_names),
         "e_xdot": measures.per_state.tolist(),
+        **{f"e_pi_{PI_METRICS[kind]}": errors.tolist() for kind, errors in measures.per_entry_in.items()},
         "definitions": DEFINITIONS,
     }
 

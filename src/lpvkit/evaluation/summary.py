@@ -15,16 +15,20 @@ from pathlib import Path
 from typing import Any
 
 from lpvkit.cells import CELL_JSON, CellKey
+from lpvkit.evaluation.errors import PI_METRICS
 from lpvkit.io import atomic_write, read_optional_json
 from lpvkit.regions.build import METHODS as BOX_METHODS
 
 MEASURES = ("max_e_pi", "rms_e_pi", "max_e_xdot", "rms_e_xdot")
+PI_METRIC_MEASURES = tuple(f"{stat}_e_pi_{label}" for label in PI_METRICS.values() for stat in ("max", "rms"))
+"""e_Π in the metric of each normalization (raw, std, minmax: `lpvkit.evaluation.errors.PI_METRICS`), one metric for every cell."""
 FLIGHT_FIELDS = ("status", "position_error_max_m", "position_error_final_m", "compared_until_s", "touchdown_distance_m",
                  "touchdown_time_error_s", "descents_flown", "descents_landed", "survival_min_s", "position_error_max_all_m",
                  "touchdown_distance_max_m")
 DESCENT_DYNAMICS = ("max_real_eig", "exact_max_real_eig", "eig_excess_max", "eig_excess_fraction")
 COLUMNS = (
-    "method", "normalization", "n", "n_samples", *MEASURES, *(f"{m}_per_sample" for m in MEASURES), "numerical_rank", "n_theta",
+    "method", "normalization", "n", "n_samples", *MEASURES, *(f"{m}_per_sample" for m in MEASURES),
+    *PI_METRIC_MEASURES, *(f"{m}_per_sample" for m in PI_METRIC_MEASURES), "numerical_rank", "n_theta",
     "fit_s", *(f"conservatism_{b}" for b in BOX_METHODS), *(f"volume_{b}" for b in BOX_METHODS),
     *(f"flight_{f}" for f in FLIGHT_FIELDS), *DESCENT_DYNAMICS,
 )
@@ -49,7 +53,7 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
     regions = cell.get("regions") or read_optional_json(directory / "regions.json").get("regions", {})
     row: dict[str, Any] = {"method": key.method, "normalization": key.normalization, "n": key.n}
     row["n_samples"] = metrics.get("n_samples")
-    for name in MEASURES:
+    for name in (*MEASURES, *PI_METRIC_MEASURES):
         row[name], row[f"{name}_per_sample"] = metrics.get(name), metrics.get(f"{name}_per_sample")
     row["numerical_rank"], row["n_theta"] = cell.get("numerical_rank"), cell.get("n_theta")
     row["fit_s"] = fit_seconds(cell, read_optional_json(directory / "training.json"))

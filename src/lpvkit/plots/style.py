@@ -29,7 +29,7 @@ PAPER_RC = {
     "grid.linewidth": 0.5, "legend.frameon": False, "savefig.dpi": DPI, "figure.dpi": DPI, "pdf.fonttype": 42,
     "mathtext.fontset": "dejavuserif", "font.family": "DejaVu Serif",
 }
-NORM_COLORS = {"minmax": "tab:blue", "std": "tab:orange"}
+NORM_COLORS = {"minmax": "tab:blue", "std": "tab:orange", "none": "tab:green"}
 N_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 MARKERS = ("o", "s", "^", "v", "D", "x", "+")
 

@@ -7,7 +7,8 @@ scikit-learn and scipy load only when a reducer or model is used; torch only whe
 from importlib import import_module
 
 # The vocabularies other stages name cells by (lpvkit.cells), defined here so that naming them is cheap.
-NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax")  # normalization of Π (paper Remark 1)
+NORMALIZATION_KINDS: tuple[str, ...] = ("std", "minmax", "none")  # normalization of Π (paper Remark 1; "none": raw)
+PAPER_NORMALIZATIONS: tuple[str, ...] = ("std", "minmax")  # the paper's two (the default sweep and DNN cells)
 
 
 def check_kind(kind: str, parameter: str | None = None) -> str:
@@ -61,7 +62,7 @@ _EXPORTS = {
     "PCAReducer": "pca",
 }
 
-__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "check_kind"])
+__all__ = sorted([*_EXPORTS, "NORMALIZATION_KINDS", "PAPER_NORMALIZATIONS", "check_kind"])
 
 
 def __getattr__(name: str):

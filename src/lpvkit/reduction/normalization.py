@@ -16,7 +16,7 @@ from lpvkit.reduction.samples import as_samples
 
 __all__ = ["NORMALIZATION_KINDS", "FixedNormalizer", "NormalizationKind", "Normalizer", "as_samples", "check_kind"]
 
-NormalizationKind = Literal["std", "minmax"]
+NormalizationKind = Literal["std", "minmax", "none"]
 
 
 def fit_samples(Pi: ArrayLike) -> NDArray[np.float64]:
@@ -44,13 +44,45 @@ def _list_entries(names: tuple[str, ...], mask: NDArray[np.bool_], limit: int = 
     return shown + (f", ... ({len(picked) - limit} more)" if len(picked) > limit else "")
 
 
+def scale_of(Pi: NDArray[np.float64], kind: str, spread: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Return the diagonal of S for a normalization kind: 1/std (ddof 1), 1/(max - min), or 1 ("none").
+
+    Parameters
+    ----------
+    Pi : ndarray, shape (N, n_Π)
+        The data, one sample per row.
+    kind : {"std", "minmax", "none"}
+        The normalization.
+    spread : ndarray, shape (n_Π,), optional
+        max - min per entry, if the caller has it.
+
+    Returns
+    -------
+    ndarray, shape (n_Π,)
+        The scale per entry (inf where a "std" or "minmax" entry does not vary).
+    """
+    check_kind(kind, "kind")
+    if kind == "none":
+        return np.ones(Pi.shape[1])
+    if kind == "std":
+        return 1.0 / Pi.std(axis=0, ddof=1)
+    return 1.0 / (Pi.max(axis=0) - Pi.min(axis=0) if spread is None else spread)
+
+
 class Normalizer(TransformerMixin, BaseEstimator):
     """Affine map N(Γ) = S (Γ - Π_c) of paper Remark 1, so PCA sees entries of comparable size.
 
-    The centre Π_c is the per-entry sample mean for both kinds. The scale S = diag(scale_) is
+    The centre Π_c is the per-entry sample mean for every kind. The scale S = diag(scale_) is
     1/std with the sample standard deviation (ddof=1, "square root of the sample variance" as in
-    the paper; scikit-learn's StandardScaler uses ddof=0) for kind "std", and 1/(max - min) for
-    kind "minmax" (then every normalized entry lies in [-1, 1] with zero mean).
+    the paper; scikit-learn's StandardScaler uses ddof=0) for kind "std", 1/(max - min) for
+    kind "minmax" (then every normalized entry lies in [-1, 1] with zero mean), and 1 for kind
+    "none" (S = I: the entries in their own units).
+
+    Kind "none" still centres, on purpose: PCA of the centred raw Γ gives the best affine rank-n
+    approximation Γ ≈ Π_c + U_s θ̂ in the raw Frobenius norm ‖Γ - Γ̂‖_F (Eckart–Young on Γ - mean;
+    the mean is the optimal offset of any affine rank-n fit), so a "none" cell is the PCA optimal in
+    the raw metric, as "std" and "minmax" cells are in theirs. Without centring the rank-n subspace
+    would also have to carry the mean and waste a component on it.
 
     An entry that does not vary over the data (max - min <= constant_rtol * max|value|) belongs to
     the constant part A_0 of the embedding, not to Γ: fitting on it is an error that names it.
@@ -59,8 +91,8 @@ class Normalizer(TransformerMixin, BaseEstimator):
 
     Parameters
     ----------
-    kind : {"minmax", "std"}
-        The scaling: 1/(max - min) or 1/(sample standard deviation) per entry.
+    kind : {"minmax", "std", "none"}
+        The scaling: 1/(max - min), 1/(sample standard deviation) or 1 per entry.
     constant_rtol : float
         Relative spread (of max|value|, ≥ 0) at or below which an entry counts as constant.
 
@@ -128,7 +160,7 @@ class Normalizer(TransformerMixin, BaseEstimator):
                 f"{_list_entries(names_t, constant)}"
             )
         self.center_ = Pi.mean(axis=0)
-        self.scale_ = 1.0 / (Pi.std(axis=0, ddof=1) if self.kind == "std" else spread)
+        self.scale_ = scale_of(Pi, self.kind, spread)
         self.names_ = names_t
         self.n_features_in_ = n_entries
         return self

@@ -108,8 +108,8 @@ class PCAReducer(TransformerMixin, BaseEstimator):
     n_components : int or "rank"
         The number n of components kept: an int in 1..n_Π, or "rank" for `numerical_rank_` (not with
         solver "gram").
-    normalization : {"minmax", "std"}
-        The normalization of Π before the decomposition (see `Normalizer`).
+    normalization : {"minmax", "std", "none"}
+        The normalization of Π before the decomposition (see `Normalizer`; "none": the raw, centred Γ).
     solver : {"qr", "svd", "gram"}
         The decomposition route (see the module docstring).
     block_rows : int

@@ -141,7 +141,7 @@ def fit_cell(method: str, system: Any, train: PiTable, n: int, normalization: st
         The training Π table (its Γ columns are re-evaluated when the method's route is another).
     n : int
         n_θ̂, the number of components kept.
-    normalization : {"std", "minmax"}
+    normalization : {"std", "minmax", "none"}
         The cell's normalization.
     route : str
         The sweep's embedding route (config ``embedding.route``), used unless the method names its own.

@@ -11,7 +11,8 @@ by its mean over the data (exact when ΔΓ_j² and s_{c_j}² are uncorrelated) g
 
 which is what PCA minimizes when it is run on (Γ − Π_c)·w instead of the paper's normalized Γ. The row
 size d_i follows the cell's normalization: the sample standard deviation of ẋ_i for "std", max |ẋ_i| for
-"minmax" (the scale e_ẋ divides by, paper eq. 14); a row whose ẋ never varies gets d_i = 1.
+"minmax" (the scale e_ẋ divides by, paper eq. 14), and d_i = 1 for "none" (the raw ẋ error in the states'
+own units per second, as "none" leaves Γ in its own units); a row whose ẋ never varies gets d_i = 1.
 """
 
 from __future__ import annotations
@@ -28,13 +29,13 @@ from lpvkit.reduction.samples import as_samples
 
 
 def row_scales(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
-    """The size d_i of each ẋ row: std (ddof=1) for "std", max |ẋ_i| for "minmax"; 1 where that is 0.
+    """The size d_i of each ẋ row: std (ddof=1) for "std", max |ẋ_i| for "minmax", 1 for "none"; 1 where that is 0.
 
     Parameters
     ----------
     xdot : array_like, shape (N, n_x)
         ẋ on the data rows, in the states' units per second.
-    kind : {"std", "minmax"}
+    kind : {"std", "minmax", "none"}
         The cell's normalization.
 
     Returns
@@ -44,6 +45,8 @@ def row_scales(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
     """
     check_kind(kind, "kind")
     xdot = as_samples(xdot, "xdot")
+    if kind == "none":
+        return np.ones(xdot.shape[1])
     size = xdot.std(axis=0, ddof=1) if kind == "std" else np.abs(xdot).max(axis=0)
     return np.where(np.isfinite(size) & (size > 0), size, 1.0)
 
@@ -61,7 +64,7 @@ def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: Array
         Inputs of the data rows.
     xdot : array_like, shape (N, n_x)
         ẋ on the same rows.
-    kind : {"std", "minmax"}
+    kind : {"std", "minmax", "none"}
         The normalization that sets the row sizes d_i (`row_scales`).
 
     Returns

@@ -39,7 +39,7 @@ import numpy as np
 
 from lpvkit.cells import REDUCTION_JSON, CellKey, is_dnn, sweep_keys, write_reduction_json
 from lpvkit.io import atomic_write, jsonable, write_json
-from lpvkit.reduction import NORMALIZATION_KINDS
+from lpvkit.reduction import PAPER_NORMALIZATIONS
 
 from .protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
 from .stack import REQUEST_JSON, cell_request, take_from_stack, write_manifest
@@ -51,11 +51,12 @@ if TYPE_CHECKING:
 DESCENT_COLUMNS = ("descent_id", "descent")
 PROGRESS_SECONDS = 30.0  # between progress lines of a long training
 LOSS_TEXT = {
-    "gamma": "eq. 11 on normalized Γ: mean over rows of the squared 2-norm over the entries",
+    "gamma": "eq. 11 on normalized Γ (raw Γ, centred, for none cells): mean over rows of the squared 2-norm over the entries",
     "xdot": "ẋ loss: mean over rows of sum over states i of ((ẋ̂_i - ẋ_i) / s_i)², ẋ = A(θ)x + B_u(θ)u, "
-    "s_i = std of ẋ_i (std cells) or max |ẋ_i| (minmax cells) on the fit rows, 1 where that is 0 (training.state_scale)",
+    "s_i = std of ẋ_i (std cells) or max |ẋ_i| (minmax cells) on the fit rows, 1 where that is 0, 1 for none cells "
+    "(training.state_scale)",
 }
-DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], NORMALIZATION_KINDS, range(1, 11)))
+DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], PAPER_NORMALIZATIONS, range(1, 11)))
 
 
 def parse_cell(cell: str) -> tuple[str, str, int]:

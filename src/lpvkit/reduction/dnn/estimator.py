@@ -51,8 +51,10 @@ class DNNReducer(TransformerMixin, BaseEstimator):
     ----------
     n_components : int, default 3
         Number of reduced scheduling variables n_θ̂, 1..n_Π.
-    normalization : {"std", "minmax"}, default "minmax"
-        Normalization of the input features and of Γ, fitted on all training rows.
+    normalization : {"std", "minmax", "none"}, default "minmax"
+        Normalization of the input features and of Γ, fitted on all training rows. With "none" Γ is only
+        centred (S = I), so the Γ̄ loss is the raw ‖Γ̂ - Γ‖² and the ẋ loss has s_i = 1; the inputs are
+        then scaled as with "std" (`training_data.fit_input_normalizer`).
     protocol : str, DNNProtocol or mapping, default "paper"
         A preset name from PROTOCOLS, a DNNProtocol, or a mapping of settings with an optional "preset".
     random_state : int, default 0

@@ -28,6 +28,7 @@ __all__ = [
     "prepare", "state_scale",
 ]
 
+INPUT_KIND = {"none": "std"}  # the input normalization of a cell kind where it is not the kind itself
 Table = tuple[NDArray[np.float64], ...]  # (z, Γ̄), or (z, Γ̄, Z) with the ẋ-loss weights
 
 
@@ -126,18 +127,18 @@ class XdotLayout:
 
 
 def state_scale(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
-    """Return the per-state scale s of the ẋ loss: std of ẋ_i ("std") or max |ẋ_i| ("minmax") over the rows.
+    """Return the per-state scale s of the ẋ loss: std of ẋ_i ("std"), max |ẋ_i| ("minmax") over the rows, or 1 ("none").
 
     The row sizes d_i of the ẋ-weighted PCA (`lpvkit.reduction.xdot_weighting.row_scales`): the sample
     standard deviation (ddof 1, as the std normalization of Γ) for kind "std" and max_rows |ẋ_i| for kind
-    "minmax", on the rows given (the fit rows); a state whose s_i is 0 (ẋ_i constant, e.g. identically 0)
-    gets s_i = 1.
+    "minmax", on the rows given (the fit rows), and s_i = 1 for kind "none" (the raw ẋ loss, in the states'
+    units per second); a state whose s_i is 0 (ẋ_i constant, e.g. identically 0) gets s_i = 1.
 
     Parameters
     ----------
     xdot : array_like, shape (N, n_x)
         ẋ of the fit rows (states' units per second).
-    kind : {"std", "minmax"}
+    kind : {"std", "minmax", "none"}
         Normalization kind of the cell.
 
     Returns
@@ -218,12 +219,16 @@ def add_xdot_weights(
 def fit_input_normalizer(F: ArrayLike, kind: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return the center and scale of the input features; a feature constant over the data keeps scale 1.
 
+    Kind "none" scales the inputs as "std" does: "none" leaves Γ (and so the loss) in raw units, but the
+    network's inputs are only conditioned by their normalization (it is undone in ψ̂), and raw inputs of
+    very different sizes (an altitude in m beside an angle in rad) would saturate the tanh layers.
+
     Parameters
     ----------
     F : array_like, shape (N, n_features)
         Features φ of the training rows.
-    kind : {"std", "minmax"}
-        Normalization kind (`Normalizer`).
+    kind : {"std", "minmax", "none"}
+        Normalization kind of the cell (`Normalizer`; "none" scales the inputs as "std").
 
     Returns
     -------
@@ -237,7 +242,7 @@ def fit_input_normalizer(F: ArrayLike, kind: str) -> tuple[NDArray[np.float64], 
     varying = spread > 1e-12 * np.maximum(np.abs(F).max(axis=0), 1e-300)
     center, scale = F.mean(axis=0), np.ones(F.shape[1])
     if varying.any():
-        fitted = Normalizer(kind).fit(F[:, varying])
+        fitted = Normalizer(INPUT_KIND.get(kind, kind)).fit(F[:, varying])
         center[varying], scale[varying] = fitted.center_, fitted.scale_
     return center, scale
 
