@@ -128,7 +128,7 @@ def test_layout_derivative_is_the_evaluation_one(gprv_embedding, small_pi) -> No
     np.testing.assert_allclose(layout.derivative(X, G), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
-@pytest.mark.parametrize("norm", ["std", "minmax"])
+@pytest.mark.parametrize("norm", ["std", "minmax", "none"])
 def test_xdot_loss_equals_derivative_of_the_exported_model(gprv_embedding, small_pi, norm) -> None:
     """The engine's ẋ loss (float64) and DNNReducer.loss = mean Σ_i ((Â(θ̂)x + B̂(θ̂)u - ẋ)_i / s_i)², with ẋ̂ from
     the exported AffineLPV's `derivative` and ẋ built entry by entry (rtol 1e-9): the identity holds."""
@@ -147,7 +147,7 @@ def test_xdot_loss_equals_derivative_of_the_exported_model(gprv_embedding, small
     )
     model = from_dnn(gprv_embedding, reducer, method="dnn-fast-xdot")
     xdot = independent_xdot(layout, X, G)
-    s = xdot.std(axis=0, ddof=1) if norm == "std" else np.abs(xdot).max(axis=0)
+    s = {"std": xdot.std(axis=0, ddof=1), "minmax": np.abs(xdot).max(axis=0), "none": np.ones(xdot.shape[1])}[norm]
     s[s == 0] = 1.0
     np.testing.assert_allclose(reducer.state_scale_, s, rtol=1e-12)
     want = np.mean(np.sum(((model.derivative(X[:, :12], X[:, 12:]) - xdot) / s) ** 2, axis=1))

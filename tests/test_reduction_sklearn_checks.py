@@ -38,8 +38,8 @@ def expected_failures(estimator) -> dict[str, str]:
     return dict(NOT_APPLICABLE)
 
 
-@parametrize_with_checks([Normalizer(), Normalizer("std"), FixedNormalizer(2.0), FixedNormalizer(0.5, center=1.0), PCAReducer(),
-                          PCAReducer(2, "std", "svd"), PCAReducer(2, normalizer=FixedNormalizer(3.0))],
+@parametrize_with_checks([Normalizer(), Normalizer("std"), Normalizer("none"), FixedNormalizer(2.0), FixedNormalizer(0.5, center=1.0),
+                          PCAReducer(), PCAReducer(2, "std", "svd"), PCAReducer(2, "none"), PCAReducer(2, normalizer=FixedNormalizer(3.0))],
                          expected_failed_checks=expected_failures)
 def test_sklearn_estimator_checks(estimator, check) -> None:
     """Each applicable scikit-learn estimator check passes."""

@@ -87,7 +87,7 @@ def gprv_table():
     return system, embedding, PiTable(columns, {"gamma_names": list(embedding.names), "wind": False})
 
 
-@pytest.mark.parametrize("normalization", ["std", "minmax"])
+@pytest.mark.parametrize("normalization", ["std", "minmax", "none"])
 def test_trim_preserving_pca_reproduces_f_at_the_trim(gprv_table, normalization: str) -> None:
     """pca-xdot-trim: θ̂ = 0 and f̂(x*, u*) = f(x*, u*) to 1e-10 at the 5.5 km trim; pca-xdot (mean-centred) is not at rest."""
     system, embedding, table = gprv_table
