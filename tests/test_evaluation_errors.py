@@ -89,3 +89,7 @@ def test_cell_metrics_match_an_independent_numpy_computation(smoke_run, cell):
         assert metrics[f"max_e_{key}"] == pytest.approx(values.max(), rel=1e-9)
         assert metrics[f"rms_e_{key}"] == pytest.approx(np.sqrt(np.sum(values**2)), rel=1e-9)
         assert metrics[f"rms_e_{key}_per_sample"] == pytest.approx(np.sqrt(np.sum(values**2)) / root_n, rel=1e-9)
+    raw = np.linalg.norm(gamma - gamma_hat, axis=0)  # e_Π in the raw metric (normalization none) and in std's
+    np.testing.assert_allclose(metrics["e_pi_raw"], raw, rtol=1e-9)
+    np.testing.assert_allclose(metrics["e_pi_std"], raw / gamma.std(axis=0, ddof=1), rtol=1e-9)
+    assert metrics["rms_e_pi_raw"] == pytest.approx(np.linalg.norm(gamma - gamma_hat), rel=1e-9)
