@@ -22,7 +22,7 @@ NOT_APPLICABLE = {
 
 
 @parametrize_with_checks(
-    [DNNReducer(n_components=1, normalization="std", protocol=TINY, angle_columns=(), threads=1, device="cpu")],
+    [DNNReducer(n_components=1, normalization=norm, protocol=TINY, angle_columns=(), threads=1, device="cpu") for norm in ("std", "none")],
     expected_failed_checks=lambda estimator: NOT_APPLICABLE,
 )
 def test_dnn_reducer_passes_the_scikit_learn_estimator_checks(estimator, check):

@@ -245,3 +245,18 @@ def test_dnn_fits_with_none_and_its_loss_is_the_raw_loss() -> None:
                                  "constant_part": staticmethod(lambda: (np.zeros((12, 12)), np.zeros((12, 2)), np.zeros((12, 0))))})()
     model = from_dnn(embedding, reducer)
     np.testing.assert_allclose(model.gamma_hat(reducer.transform(X)), G_hat, rtol=1e-9, atol=1e-9 * np.abs(G).max())
+
+
+def test_config_accepts_none_and_the_paper_default_is_unchanged() -> None:
+    """sweep.normalizations and evaluation.regions_normalization accept "none"; the defaults stay the paper's two."""
+    from lpvkit.config_checks import check_config
+    from lpvkit.configuration import defaults, merge, with_defaults
+    from lpvkit.reduction import PAPER_NORMALIZATIONS
+    from lpvkit.reduction.dnn.cli import DEFAULT_CELLS
+
+    assert defaults()["sweep"]["normalizations"] == list(PAPER_NORMALIZATIONS)
+    assert len(DEFAULT_CELLS) == 20 and not any("/none/" in c for c in DEFAULT_CELLS)
+    overlay = {"sweep": {"normalizations": ["std", "minmax", "none"]}, "evaluation": {"regions_normalization": "none"}}
+    check_config(with_defaults(merge(defaults(), overlay)))
+    with pytest.raises(ValueError, match="raw"):
+        check_config(with_defaults(merge(defaults(), {"sweep": {"normalizations": ["raw"]}})))
