@@ -16,8 +16,9 @@ dataset:
   pi_train_samples: 20000
   pi_validation_samples: 8000
 sweep:
-  # the paper's rows, pca-ls and the ẋ-weighted PCAs; dnn-xdot needs one position per entry (the arm shares two)
-  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim]
+  # the paper's rows, pca-ls and the ẋ-weighted PCA re-fitted; dnn-xdot needs one position per entry (the arm shares two)
+  methods: [pca, pca-ls, dnn, pca-xdot-ls]
+  normalizations: [std, minmax, none]   # none: the raw Frobenius metric, where "DNN vs PCA" is decided differently
   n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
 dnn:
   protocol: fast

@@ -108,7 +108,7 @@ def test_xdot_row_sizes_are_one_for_none() -> None:
 
 def arm_table(n: int, seed: int):
     """The robot arm, its physical embedding and an n-row Π table of random states and inputs."""
-    system = get_system("robot-arm")
+    system = get_system("robot_arm")
     embedding = system.embedding("physical")
     rng = np.random.default_rng(seed)
     x = np.hstack([rng.uniform(-np.pi, np.pi, (n, 2)), rng.uniform(-2 * np.pi, 2 * np.pi, (n, 2))])
