@@ -1,8 +1,10 @@
 """lpvkit workflow: nonlinear GPRV model -> exact LPV embedding -> descents -> Pi_N -> reduced LPV models."""
 
-from snakemake.utils import min_version, validate
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import min_version
 
-from lpvkit.config_checks import check_config
+from lpvkit.config_checks import ConfigError, check_config
+from lpvkit.configuration import ConfigFileError, fill_defaults, located, workflow_sources
 
 min_version("9.0")
 
@@ -12,8 +14,17 @@ min_version("9.0")
 configfile: "config/config.yaml"
 
 
-validate(config, schema="workflow/schemas/config.schema.yaml", set_default=True)
-check_config(config)
+# The schema (workflow/schemas/config.schema.yaml) fills in the defaults and types every key, then lpvkit checks
+# what depends on several keys; a bad config stops here with one line per problem: the file that set the key,
+# the key path, what is wrong, what is allowed (and "did you mean" for a misspelt key).
+CONFIG_SOURCES = workflow_sources("config/config.yaml", workflow.config_settings.configfiles, workflow.config_settings.config)
+try:
+    fill_defaults(config, CONFIG_SOURCES)
+    check_config(config)
+except ConfigFileError as error:
+    raise WorkflowError("\n".join(error.problems)) from None
+except ConfigError as error:
+    raise WorkflowError("\n".join(located(error.problems, CONFIG_SOURCES))) from None
 
 
 report: "workflow/report/workflow.rst"

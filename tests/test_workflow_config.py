@@ -76,19 +76,65 @@ def test_snakemake_sees_the_same_config_as_load_config(tmp_path):
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"system": "x38"}, "system: 'x38' is not one of"),
-        ({"seed": -1}, "seed: -1 is less than the minimum"),
-        ({"embedding": {"route": "lft"}}, "embedding.route: 'lft' is not one of"),
-        ({"simulation": {"trian_descents": 3}}, "simulation: Additional properties are not allowed ('trian_descents'"),
-        ({"unknown_key": 1}, "(top level): Additional properties are not allowed"),
+        ({"system": "x38"}, "system = 'x38': not an allowed value; allowed: 'gprv', 'robot-arm'"),
+        ({"system": "robotarm"}, "system = 'robotarm': not an allowed value (did you mean 'robot-arm'?)"),
+        ({"seed": -1}, "seed = -1: below the minimum 0; allowed: an integer >= 0"),
+        ({"seed": "abc"}, "seed = 'abc': not an integer; allowed: an integer >= 0"),
+        ({"simulation": {"dt": 0.1}}, "simulation.dt = 0.1: above the maximum 0.05; allowed: a number > 0 and <= 0.05"),
+        ({"embedding": {"route": "lft"}}, "embedding.route = 'lft': not an allowed value (did you mean 'ftc'?); allowed: 'physical', 'ftc', 'gravity-attitude'"),
+        ({"evaluation": {"figure_formats": ["png", "jpg"]}}, "evaluation.figure_formats[1] = 'jpg': not an allowed value"),
+        ({"sweep": {"n": "3"}}, "sweep.n = '3': not a list; allowed: a list (at least 1 item, no repeats)"),
+        ({"sweep": {"methds": ["pca"]}}, "unknown key sweep.methds; did you mean sweep.methods? (keys of sweep: methods,"),
+        ({"simulation": {"trian_descents": 3}}, "unknown key simulation.trian_descents; did you mean simulation.train_descents?"),
+        ({"simulation": {"programme": {"dithr": 0.1}}}, "unknown key simulation.programme.dithr; did you mean simulation.programme.dither?"),
+        ({"sweeep": {"n": [1]}}, "unknown key sweeep; did you mean sweep? (top-level keys: system, results,"),
+        ({"methods": ["pca"]}, "unknown key methods; did you mean sweep.methods?"),  # a key of a section, given at the top
+        ({"unknown_key": 1}, "unknown key unknown_key (top-level keys: system,"),
     ],
 )
-def test_bad_values_are_rejected_with_the_file_and_key_named(tmp_path, change, message):
+def test_bad_values_are_rejected_in_one_line_with_the_file_and_key_named(tmp_path, change, message):
     overlay = tmp_path / "bad.yaml"
     overlay.write_text(yaml.safe_dump(change))
     with pytest.raises(ConfigFileError) as raised:
         load_config(ROOT / "config" / "smoke.yaml", overlay)
-    assert message in str(raised.value) and str(overlay) in str(raised.value) and "\n" not in str(raised.value)
+    assert str(raised.value) == f"config error in {overlay}: " + str(raised.value).split(": ", 1)[1]  # the file that set it
+    assert message in str(raised.value) and "\n" not in str(raised.value)
+
+
+def test_the_error_names_the_file_that_set_the_key(tmp_path):
+    first, second = tmp_path / "first.yaml", tmp_path / "second.yaml"
+    first.write_text(yaml.safe_dump({"seed": -1}))
+    second.write_text(yaml.safe_dump({"sweep": {"n": [2]}}))
+    with pytest.raises(ConfigFileError) as raised:
+        load_config(first, second)
+    assert str(raised.value).startswith(f"config error in {first}: seed = -1")
+    second.write_text(yaml.safe_dump({"seed": -1, "sweep": {"vertice": True}}))
+    with pytest.raises(ConfigFileError) as raised:  # every problem, one line each
+        load_config(first, second)
+    assert raised.value.problems == [f"config error in {second}: seed = -1: below the minimum 0; allowed: an integer >= 0",
+                                     f"config error in {second}: unknown key sweep.vertice; did you mean sweep.vertices? "
+                                     "(keys of sweep: methods, normalizations, n, regions, vertices)"]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"sweep": {"methds": ["pca"]}}, "config error in bad.yaml: unknown key sweep.methds; did you mean sweep.methods?"),
+        ({"system": "x38"}, "config error in bad.yaml: system = 'x38': not an allowed value; allowed: 'gprv', 'robot-arm'"),
+        ({"sweep": {"methods": ["pca-lss"]}}, "config error in bad.yaml: sweep.methods: unknown name 'pca-lss' (did you mean 'pca-ls'?)"),
+    ],
+)
+def test_snakemake_reports_a_bad_config_in_a_few_lines(tmp_path, change, message):
+    """`snakemake -n --configfile bad.yaml`: the one-line problem, no schema dump, nothing planned."""
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(change))
+    result = subprocess.run([sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(tmp_path), "-n",
+                             "--configfile", "bad.yaml"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert message in output, output
+    problem = [line for line in output.splitlines() if line.startswith("config error in")]
+    assert len(problem) == 1 and "Failed validating" not in output and "Building DAG" not in output
+    assert len(output.splitlines()) <= 6, output
 
 
 def test_unreadable_config_files_are_named(tmp_path):

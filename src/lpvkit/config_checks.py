@@ -46,12 +46,16 @@ Config = Mapping[str, Any]
 class ConfigError(ValueError):
     """A workflow config that passes the schema but cannot run: the message lists every problem found."""
 
+    def __init__(self, message: str, problems: list[str] | None = None):
+        super().__init__(message)
+        self.problems = problems if problems is not None else [message]
+
 
 def check_config(config: Config) -> None:
     """Raise ConfigError naming each offending key and its allowed values; return None when the config can run."""
     problems = [problem for check in CHECKS for problem in check(config)]
     if problems:
-        raise ConfigError("invalid workflow config:\n" + "\n".join(f"  - {p}" for p in problems))
+        raise ConfigError("invalid workflow config:\n" + "\n".join(f"  - {p}" for p in problems), problems)
 
 
 def scheduling_entries(config: Config) -> int:
