@@ -1,10 +1,15 @@
 """lpvkit workflow: nonlinear GPRV model -> exact LPV embedding -> descents -> Pi_N -> reduced LPV models."""
 
+import time
+
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version
 
 from lpvkit.config_checks import ConfigError, check_config
 from lpvkit.configuration import ConfigFileError, fill_defaults, located, workflow_sources
+from lpvkit.run_summary import on_error, on_success
+
+RUN_STARTED = time.time()
 
 min_version("9.0")
 
@@ -30,6 +35,15 @@ except ConfigError as error:
 report: "workflow/report/workflow.rst"
 
 
+# A failed (or interrupted) job never deletes a good earlier output. Snakemake removes a job's outputs before it
+# runs and again when it fails; flagged `update`, every output of every rule below is kept instead: Snakemake
+# backs an existing output up under .snakemake/backups before its job runs and puts it back if the job fails.
+# Every lpvkit command writes atomically (lpvkit.io: a temporary file renamed into place once complete), so the
+# file at an output path is always a complete result: the earlier one until the job succeeds.
+outputflags:
+    update
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/embedding.smk"
 include: "workflow/rules/simulate.smk"
@@ -41,7 +55,18 @@ include: "workflow/rules/report.smk"
 include: "workflow/rules/track.smk"
 
 
+
 rule all:
     default_target: True
     input:
         ALL_TARGETS,
+
+
+# The end of a run (lpvkit.run_summary): on success the wall time, the best cell per method and where the
+# summary, figures, report and MLflow UI are; on error the failed jobs, their logs' last lines, the rerun command.
+onsuccess:
+    on_success(workflow, config, RUN_STARTED, FIGURES)
+
+
+onerror:
+    on_error(workflow, log)

@@ -1,14 +1,20 @@
 """``lpvkit <command>``: the command line the Snakemake rules and users call.
 
 Each pipeline stage contributes its subcommands through a ``register(subparsers)`` function in its own
-``cli`` module, so this file only lists the stages.
+``cli`` module, so this file only lists the stages. ``lpvkit --help`` lists the user commands apart from
+the workflow stage commands (those the rules run; each also runs by hand). A Ctrl-C ends a command with
+one line and exit status 130; once a command has done its work, a Ctrl-C during the interpreter's exit
+no longer turns it into a failure.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import shutil
+import signal
 import sys
+import textwrap
 from collections.abc import Sequence
 
 from lpvkit import __version__
@@ -27,11 +33,35 @@ STAGE_MODULES = (
 )
 
 
+USER_COMMANDS = ("info", "embedding", "check-descents", "summarize", "results-tables", "stage-times", "plot", "compare")
+"""What a user runs: inspect a system, the data, the results; draw figures; compare runs in MLflow."""
+DESCRIPTION = "From a nonlinear model to a reduced LPV model: the commands of lpvkit and of its Snakemake workflow."
+STAGE_TITLE = "workflow stage commands (what the Snakemake rules run; each also runs by hand)"
+
+
+def command_listing(choices: Sequence[argparse.Action], width: int | None = None) -> str:
+    """The help's command listing: the user commands, then the workflow stage commands, each with its help."""
+    width = width or min(shutil.get_terminal_size((100, 24)).columns, 120)
+    helps = {action.dest: action.help or "" for action in choices}
+    user = [name for name in USER_COMMANDS if name in helps]
+    stage = [name for name in helps if name not in USER_COMMANDS]
+    column = max(map(len, helps), default=0) + 4
+    sections = []
+    for title, names in (("user commands", user), (STAGE_TITLE, stage)):
+        lines = [f"{title}:"]
+        for name in names:
+            wrapped = textwrap.wrap(helps[name], max(width - column, 30)) or [""]
+            lines.append(f"  {name.ljust(column - 2)}{wrapped[0]}")
+            lines += [" " * column + more for more in wrapped[1:]]
+        sections.append("\n".join(lines))
+    return "\n\n".join(sections) + "\n\n`lpvkit COMMAND --help` gives a command's arguments."
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every stage's subcommands."""
-    parser = argparse.ArgumentParser(prog="lpvkit", description=__doc__.splitlines()[0])
+    """The argument parser with every stage's subcommands, listed in two groups by ``--help``."""
+    parser = argparse.ArgumentParser(prog="lpvkit", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"lpvkit {__version__}")
-    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", help="one of the commands above")
     for name in STAGE_MODULES:
         try:
             module = importlib.import_module(name)
@@ -40,17 +70,34 @@ def build_parser() -> argparse.ArgumentParser:
                 raise  # a missing dependency inside a stage, not a stage that is not installed
             continue
         module.register(subparsers)
+    # The grouped listing replaces argparse's single one; every command stays a choice of `subparsers`.
+    parser.description = f"{DESCRIPTION}\n\n{command_listing(subparsers._choices_actions)}"
+    subparsers._choices_actions = []
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``lpvkit`` console script."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``lpvkit`` console script.
+
+    Exit status 0 on success, 2 on a bad input (one line naming it), 130 on Ctrl-C (one line, no traceback).
+    """
+    command = "COMMAND"
     try:
-        return int(args.handler(args) or 0)
+        args = build_parser().parse_args(argv)
+        command = args.command
+        status = int(args.handler(args) or 0)
+    except KeyboardInterrupt:
+        print(f"lpvkit {command}: interrupted", file=sys.stderr)
+        return 130
     except (ValueError, FileNotFoundError, TrackingWriteError) as error:
-        print(f"lpvkit {args.command}: error: {error}", file=sys.stderr)
+        print(f"lpvkit {command}: error: {error}", file=sys.stderr)
         return 2
+    if status == 0 and argv is None:
+        # Run as the console script, the work is done and its outputs are written (atomically): a Ctrl-C that
+        # reaches the process while the interpreter exits (library exit hooks, threads joining) must not make a
+        # finished job fail. (Called with argv, from Python, the caller's own Ctrl-C handling is left alone.)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
 
 
 if __name__ == "__main__":
