@@ -119,3 +119,48 @@ def test_smoke_workflow_figures(smoke_run):
     assert not leftovers  # no temporary files from the atomic writes
     reference = json.loads((results / "flights" / "validation-0000" / "reference.json").read_text())
     assert reference["status"] == "landed"
+
+
+def test_coinciding_error_curves_stay_visible_and_the_legend_is_out_of_the_data(tmp_path):
+    """The DNN's curves equal PCA's: drawn beside them (shifted in n), named in the legend, which covers no panel."""
+    from lpvkit.plots.errors import MAX_SHIFT, coinciding
+
+    records = [metrics(m, norm, n, (5.0 if m == "pca-ls" else 1.0) * (2.0 if norm == "std" else 1.0))
+               for m in ("pca", "dnn", "pca-ls") for norm in ("std", "minmax") for n in (1, 2, 3)]
+    assert coinciding(records, "xdot") == {"dnn": "pca"}
+    fig = error_figure(records, "xdot")
+    fig.canvas.draw()
+    lines = {}
+    for line in fig.axes[0].get_lines():
+        lines.setdefault(tuple(np.round(line.get_ydata(), 12)), []).append(np.asarray(line.get_xdata()))
+    pca_dnn = [xs for xs in lines.values() if len(xs) == 2]  # same values: the pca and dnn curves of one normalization
+    assert len(pca_dnn) == 2 and all(0 < abs(a - b).min() and abs(a - b).max() <= 2 * MAX_SHIFT for a, b in pca_dnn)
+    legend = fig.legends[0]
+    assert "dnn (= pca)" in [t.get_text() for t in legend.get_texts()]
+    box = legend.get_window_extent()
+    assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)
+    png, _ = save_figure(fig, tmp_path / "errors")
+    assert_png(png, 3.2)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1 / 70])
+def test_regions_figure_tick_labels_do_not_collide(scale):
+    """At most three ticks per 3-D axis; no tick label or axis label overlaps another or leaves the figure."""
+    theta = np.random.default_rng(1).normal(size=(500, 3)) * [300.0, 100.0, 50.0] * scale
+    fig = regions_figure([panel_from_cell("pca", theta, None)])
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+
+    def shown(axis):  # the tick labels drawn: those inside the axis' view interval
+        low, high = sorted(axis.get_view_interval())
+        return [tick.label1 for tick in axis.get_major_ticks() if low <= tick.get_loc() <= high and tick.label1.get_text()]
+
+    ax = fig.axes[0]
+    axes3d = (ax.xaxis, ax.yaxis, ax.zaxis)
+    assert all(2 <= len(shown(axis)) <= 3 for axis in axes3d)
+    boxes = [t.get_window_extent(renderer) for axis in axes3d for t in shown(axis)]
+    boxes += [a.label.get_window_extent(renderer) for a in axes3d]  # the axis labels too
+    overlapping = [(i, j) for i in range(len(boxes)) for j in range(i) if boxes[i].overlaps(boxes[j])]
+    assert not overlapping, [(boxes[i], boxes[j]) for i, j in overlapping]
+    width, height = fig.canvas.get_width_height()
+    assert all(b.x0 >= 0 and b.y0 >= 0 and b.x1 <= width and b.y1 <= height for b in boxes)  # nothing cut off

@@ -145,11 +145,25 @@ def log_tail(path: Path | str, count: int = LOG_LINES) -> list[str]:
     return lines[-count:]
 
 
-def error_text(jobs: Sequence[FailedJob], rerun: str, snakemake_log: str | None = None) -> str:
-    """The end of a failed run: each failed job with its log's last lines, the rerun command."""
+CONFIGFILE_HINT = " (with the run's --configfile, if any)"
+"""What lpvkit's rerun hints end with (the command does not know the run's config files; the workflow does)."""
+
+
+def error_text(jobs: Sequence[FailedJob], rerun: str, snakemake_log: str | Sequence[str] | None = None,
+               configfiles: Sequence[str] = (), stopped: Sequence[FailedJob] = ()) -> str:
+    """The end of a failed run: each failed job with its log's last lines, the rerun command.
+
+    A rerun hint in a log (``rerun: snakemake ... -R <file>``, lpvkit's bad-input errors) is repeated with the
+    run's config files. `stopped`: the jobs still running when the run was interrupted (Ctrl-C), when none failed.
+    """
     lines = []
     if jobs:
         lines.append(f"lpvkit: {len(jobs)} job{'s' * (len(jobs) != 1)} failed:")
+    elif stopped:
+        lines.append(f"lpvkit: interrupted; {len(stopped)} running job{'s' * (len(stopped) != 1)} stopped (their earlier outputs, "
+                     "if any, are kept and rebuilt by the next run): "
+                     + "; ".join(job.rule + (f" ({', '.join(f'{k}={v}' for k, v in job.wildcards.items())})" if job.wildcards else "")
+                                 for job in stopped))
     else:
         lines.append("lpvkit: the workflow stopped before it completed, with no failed job (interrupted?)")
     suggested = []
@@ -160,12 +174,18 @@ def error_text(jobs: Sequence[FailedJob], rerun: str, snakemake_log: str | None 
             for line in log_tail(log):
                 lines.append(f"    | {line}")
                 if "rerun: snakemake" in line:
-                    suggested.append(line[line.index("rerun: snakemake") + len("rerun: "):])
+                    command = line[line.index("rerun: snakemake") + len("rerun: "):]
+                    if command.endswith(CONFIGFILE_HINT):
+                        command = command.removesuffix(CONFIGFILE_HINT)
+                        if configfiles:
+                            command += " --configfile " + " ".join(map(shlex.quote, configfiles))
+                    suggested.append(command)
     for command in dict.fromkeys(suggested):
         lines.append(f"fix the input first: {command}")
-    lines.append(f"rerun: {rerun}   (reruns the failed jobs and what depends on them; finished jobs are kept)")
+    lines.append(f"rerun: {rerun}   (finished jobs are kept)")
     if snakemake_log:
-        lines.append(f"Snakemake's log: {snakemake_log}")
+        logs = [snakemake_log] if isinstance(snakemake_log, str) else list(snakemake_log)
+        lines.append(f"Snakemake's log: {', '.join(map(str, logs))}")
     return "\n".join(lines)
 
 
@@ -192,10 +212,17 @@ def on_success(workflow: Any, config: Mapping[str, Any], started: float, figures
     print(text, file=sys.stderr)
 
 
-def failed_jobs(workflow: Any) -> list[Any]:
-    """The jobs of this run that failed (Snakemake's scheduler keeps them; none when it cannot be asked)."""
+def failed_jobs(workflow: Any, which: str = "failed") -> list[Any]:
+    """The jobs of this run that failed, or (which="running") were running when it stopped: Snakemake's scheduler
+    keeps both sets; none when it cannot be asked."""
     scheduler = getattr(workflow, "scheduler", None)
-    return sorted(getattr(scheduler, "failed", ()) or (), key=lambda job: str(job))
+    return sorted(getattr(scheduler, which, ()) or (), key=lambda job: str(job))
+
+
+def describe(job: Any) -> FailedJob:
+    """A Snakemake job as FailedJob."""
+    return FailedJob(rule=job.rule.name, wildcards=dict(job.wildcards_dict), logs=[str(f) for f in job.log],
+                     outputs=[str(f) for f in job.output])
 
 
 def mark_incomplete(workflow: Any, jobs: Iterable[Any]) -> None:
@@ -217,7 +244,7 @@ def on_error(workflow: Any, log: str | None = None) -> None:
     """``onerror:``: mark the failed jobs' outputs incomplete and print what failed and how to rerun."""
     jobs = failed_jobs(workflow)
     mark_incomplete(workflow, jobs)
-    described = [FailedJob(rule=job.rule.name, wildcards=dict(job.wildcards_dict), logs=[str(f) for f in job.log],
-                           outputs=[str(f) for f in job.output]) for job in jobs]
+    stopped = [] if jobs else failed_jobs(workflow, "running")  # Ctrl-C: these stay marked incomplete themselves
     rerun = " ".join(shlex.quote(a) for a in ["snakemake", *sys.argv[1:]]) if sys.argv[1:] else snakemake_command(run_configfiles(workflow))
-    print(error_text(described, rerun, log), file=sys.stderr)
+    print(error_text([describe(j) for j in jobs], rerun, log, run_configfiles(workflow), [describe(j) for j in stopped]),
+          file=sys.stderr)

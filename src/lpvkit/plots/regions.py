@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from lpvkit.plots.style import COLUMN_WIDTH_IN, new_figure, styled
 from lpvkit.regions.ball import minimum_enclosing_ball
@@ -51,11 +52,25 @@ def box_edges(box: Box) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(corners[a], corners[a | (1 << i)]) for a in range(8) for i in range(3) if not a & (1 << i)]
 
 
+def _legible_ticks(ax) -> None:
+    """At most three ticks per axis, the one where the θ̂_1 and θ̂_2 axes meet left out, labels clear of them.
+
+    In the default view the θ̂_1 axis ends where the θ̂_2 axis starts, so their end labels would print on
+    top of each other; three ticks leave room for the axis labels beside the tick labels.
+    """
+    for axis, prune in ((ax.xaxis, "upper"), (ax.yaxis, "lower"), (ax.zaxis, None)):
+        axis.set_major_locator(MaxNLocator(nbins=3, prune=prune))
+    ax.tick_params(pad=-3, labelsize=5)
+    ax.set_xlabel(r"$\hat\theta_1$ [-]", labelpad=-4)
+    ax.set_ylabel(r"$\hat\theta_2$ [-]", labelpad=-4)
+    ax.set_zlabel(r"$\hat\theta_3$ [-]", labelpad=-7)
+
+
 @styled
 def regions_figure(panels: Sequence[RegionPanel], seed: int = 0) -> Figure:
     """Side-by-side 3-D panels: θ̂ in blue, the minimum enclosing ball in green, the box in red."""
     fig = new_figure(2.1 if len(panels) > 1 else 3.2, COLUMN_WIDTH_IN, layout=None)  # constrained layout cramps 3-D axes
-    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.86, wspace=0.15)
+    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.1, top=0.97, wspace=0.15)
     rng = np.random.default_rng(seed)
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
     sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
@@ -68,10 +83,7 @@ def regions_figure(panels: Sequence[RegionPanel], seed: int = 0) -> Figure:
         ax.plot_wireframe(*ball, color="tab:green", linewidth=0.3, alpha=0.6)
         for a, b in box_edges(panel.box):
             ax.plot(*np.stack([a, b]).T, color="tab:red", linewidth=0.8)
-        ax.set_xlabel(r"$\hat\theta_1$ [-]", labelpad=-9)
-        ax.set_ylabel(r"$\hat\theta_2$ [-]", labelpad=-9)
-        ax.set_zlabel(r"$\hat\theta_3$ [-]", labelpad=-9)
-        ax.tick_params(pad=-4, labelsize=5)
+        _legible_ticks(ax)
         ax.set_box_aspect(None, zoom=0.95)
         ax.set_aspect("equal")  # after the zoom: set_box_aspect(None) would reset the aspect to 4:4:3
         ax.set_title(panel.title)

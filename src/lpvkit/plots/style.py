@@ -31,7 +31,7 @@ PAPER_RC = {
 }
 NORM_COLORS = {"minmax": "tab:blue", "std": "tab:orange"}
 N_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
-MARKERS = ("o", "s", "^", "v", "D", "x", "+")
+MARKERS = ("o", "s", "^", "v", "D", "x", "+", "P", "*", "<", ">", "h", "d", "X")
 
 
 def method_linestyle(method: str) -> str:
