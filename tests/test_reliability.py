@@ -127,13 +127,16 @@ def test_corrupt_shard_names_the_file_and_its_rerun(computed, tmp_path):
     configfile = copy_config(computed[1], results, tmp_path)
     shard = results / "data" / "shards" / "train" / "traj-0001.parquet"
     shard.write_bytes(shard.read_bytes()[: shard.stat().st_size // 2])  # newer than pi_train: the Π job reruns
+    table = results / "data" / "pi_train.parquet"
+    good = table.read_bytes()
     before = snapshot(results, RUN_RECORDS)
     run = run_snakemake(configfile, *targets(results))
     assert run.returncode != 0
     assert f"corrupt trajectory shard {shard}" in run.stderr, run.stderr[-3000:]
     assert f"rerun: snakemake --cores 2 -R {shard}" in run.stderr, run.stderr[-3000:]
+    assert table.read_bytes() == good  # the failed job's output is kept as it was (Snakemake restores it: a new mtime)
     after = snapshot(results, RUN_RECORDS)
-    rerun = {"data/pi_train.parquet"}  # the failed job's output, its input having changed
+    rerun = {"data/pi_train.parquet"}
     assert {k: v for k, v in after.items() if k not in rerun} == {k: v for k, v in before.items() if k not in rerun}
     plan = run_snakemake(configfile, *targets(results), extra=("--dry-run", "-R", str(shard)))
     assert plan.returncode == 0, plan.stderr[-3000:]
