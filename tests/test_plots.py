@@ -147,7 +147,8 @@ def test_coinciding_error_curves_stay_visible_and_the_legend_is_out_of_the_data(
 def test_regions_figure_tick_labels_do_not_collide(scale):
     """At most three ticks per 3-D axis; no tick label or axis label overlaps another or leaves the figure."""
     theta = np.random.default_rng(1).normal(size=(500, 3)) * [300.0, 100.0, 50.0] * scale
-    fig = regions_figure([panel_from_cell("pca", theta, None)])
+    titles = ("PCA, minmax\nconservatism 0.55", "DNN, minmax\nconservatism 0.79")  # two lines, as the workflow's
+    fig = regions_figure([panel_from_cell(titles[0], theta, None), panel_from_cell(titles[1], theta / 2, None)])
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
 
@@ -155,11 +156,12 @@ def test_regions_figure_tick_labels_do_not_collide(scale):
         low, high = sorted(axis.get_view_interval())
         return [tick.label1 for tick in axis.get_major_ticks() if low <= tick.get_loc() <= high and tick.label1.get_text()]
 
-    ax = fig.axes[0]
+    ax = fig.axes[0]  # the left panel (the right one's tick label extents are not reliable in mplot3d)
     axes3d = (ax.xaxis, ax.yaxis, ax.zaxis)
     assert all(2 <= len(shown(axis)) <= 3 for axis in axes3d)
     boxes = [t.get_window_extent(renderer) for axis in axes3d for t in shown(axis)]
     boxes += [a.label.get_window_extent(renderer) for a in axes3d]  # the axis labels too
+    boxes += [a.title.get_window_extent(renderer) for a in fig.axes]  # and both titles
     overlapping = [(i, j) for i in range(len(boxes)) for j in range(i) if boxes[i].overlaps(boxes[j])]
     assert not overlapping, [(boxes[i], boxes[j]) for i, j in overlapping]
     width, height = fig.canvas.get_width_height()

@@ -70,7 +70,7 @@ def _legible_ticks(ax) -> None:
 def regions_figure(panels: Sequence[RegionPanel], seed: int = 0) -> Figure:
     """Side-by-side 3-D panels: θ̂ in blue, the minimum enclosing ball in green, the box in red."""
     fig = new_figure(2.1 if len(panels) > 1 else 3.2, COLUMN_WIDTH_IN, layout=None)  # constrained layout cramps 3-D axes
-    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.1, top=0.97, wspace=0.15)
+    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.12, top=0.86, wspace=0.15)
     rng = np.random.default_rng(seed)
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
     sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
@@ -86,7 +86,7 @@ def regions_figure(panels: Sequence[RegionPanel], seed: int = 0) -> Figure:
         _legible_ticks(ax)
         ax.set_box_aspect(None, zoom=0.95)
         ax.set_aspect("equal")  # after the zoom: set_box_aspect(None) would reset the aspect to 4:4:3
-        ax.set_title(panel.title)
+        ax.set_title(panel.title, pad=2)
     if not panels:
         fig.text(0.5, 0.5, "no n = 3 cells", ha="center", va="center")
     return fig
