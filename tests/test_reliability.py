@@ -54,23 +54,23 @@ def apply(config: dict, changes: dict[tuple[str, ...], object]) -> dict:
 # case: (changes, fragments the error must contain). A callable value gets the run's training samples (rows);
 # fragments are formatted with rows and more = rows + 1.
 BAD_CONFIGS = {
-    "n as text": ({("sweep", "n"): "3"}, ["'3' is not of type 'array'", "['sweep']['n']"]),
-    "dt as text": ({("simulation", "dt"): "fast"}, ["'fast' is not of type 'number'", "['simulation']['dt']"]),
+    "n as text": ({("sweep", "n"): "3"}, ["sweep.n = '3': not a list", "bad.yaml"]),
+    "dt as text": ({("simulation", "dt"): "fast"}, ["simulation.dt = 'fast': not a number; allowed: a number > 0 and <= 0.05"]),
     "unknown method": ({("sweep", "methods"): ["pca", "svd"]}, ["sweep.methods: unknown name 'svd'", "allowed: pca, pca-ls, pca-xdot"]),
     "misspelt method": ({("sweep", "methods"): ["pca-lss"]}, ["sweep.methods: unknown name 'pca-lss' (did you mean 'pca-ls'?)"]),
     "unknown normalization": ({("sweep", "normalizations"): ["std", "zscore"]},
                               ["sweep.normalizations: unknown name 'zscore'", "allowed: std, minmax"]),
     "unknown box": ({("sweep", "regions"): ["min-volum"]}, ["sweep.regions: unknown name 'min-volum' (did you mean 'min-volume'?)"]),
     "unknown preset": ({("dnn", "protocol"): "quick"}, ["dnn.protocol: unknown name 'quick'", "allowed: paper, "]),
-    "n below 1": ({("sweep", "n"): [0, 2]}, ["0 is less than the minimum of 1", "['sweep']['n']"]),
+    "n below 1": ({("sweep", "n"): [0, 2]}, ["sweep.n[0] = 0: below the minimum 1"]),
     "n above n_Pi": ({("sweep", "n"): [2, N_PI + 1]}, [f"sweep.n = [2, {N_PI + 1}]", f"allowed: integers 1..{N_PI}", f"n_Π = {N_PI}"]),
     "N above the samples": ({("dataset", "pi_train_samples"): lambda rows: rows + 1},
                             ["dataset.pi_train_samples = {more} is more than the {rows} samples", "allowed: 1..{rows}"]),
     "negative max_duration": ({("simulation", "max_duration"): -10.0},
-                              ["-10.0 is less than or equal to the minimum of 0", "['simulation']['max_duration']"]),
-    "negative overrun": ({("evaluation", "flight_overrun"): -1.0}, ["-1.0 is less than the minimum of 0", "['evaluation']['flight_overrun']"]),
+                              ["simulation.max_duration = -10.0: not above 0"]),
+    "negative overrun": ({("evaluation", "flight_overrun"): -1.0}, ["evaluation.flight_overrun = -1.0: below the minimum 0"]),
     "negative hold": ({("simulation", "programme", "hold"): [-5.0, 10.0]},
-                      ["-5.0 is less than or equal to the minimum of 0", "['simulation']['programme']['hold']"]),
+                      ["simulation.programme.hold[0] = -5.0: not above 0"]),
     "reversed range": ({("simulation", "programme", "hold"): [15.0, 5.0]}, ["simulation.programme.hold", "[15.0, 5.0]", "low <= high"]),
     "record_hz off the RK4 grid": ({("evaluation", "record_hz"): 7.0}, ["evaluation.record_hz = 7.0", "1/(k·dt)", "7.01754 Hz (k = 57)"]),
     "flight_duration off the RK4 grid": ({("evaluation", "flight_duration"): 10.001},
@@ -127,13 +127,16 @@ def test_corrupt_shard_names_the_file_and_its_rerun(computed, tmp_path):
     configfile = copy_config(computed[1], results, tmp_path)
     shard = results / "data" / "shards" / "train" / "traj-0001.parquet"
     shard.write_bytes(shard.read_bytes()[: shard.stat().st_size // 2])  # newer than pi_train: the Π job reruns
+    table = results / "data" / "pi_train.parquet"
+    good = table.read_bytes()
     before = snapshot(results, RUN_RECORDS)
     run = run_snakemake(configfile, *targets(results))
     assert run.returncode != 0
     assert f"corrupt trajectory shard {shard}" in run.stderr, run.stderr[-3000:]
     assert f"rerun: snakemake --cores 2 -R {shard}" in run.stderr, run.stderr[-3000:]
+    assert table.read_bytes() == good  # the failed job's output is kept as it was (Snakemake restores it: a new mtime)
     after = snapshot(results, RUN_RECORDS)
-    rerun = {"data/pi_train.parquet"}  # the failed job's output, its input having changed
+    rerun = {"data/pi_train.parquet"}
     assert {k: v for k, v in after.items() if k not in rerun} == {k: v for k, v in before.items() if k not in rerun}
     plan = run_snakemake(configfile, *targets(results), extra=("--dry-run", "-R", str(shard)))
     assert plan.returncode == 0, plan.stderr[-3000:]
