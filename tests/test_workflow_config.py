@@ -76,8 +76,8 @@ def test_snakemake_sees_the_same_config_as_load_config(tmp_path):
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"system": "x38"}, "system = 'x38': not an allowed value; allowed: 'gprv', 'robot-arm'"),
-        ({"system": "robotarm"}, "system = 'robotarm': not an allowed value (did you mean 'robot-arm'?)"),
+        ({"system": "x38"}, "system = 'x38': not an allowed value; allowed: 'gprv', 'robot_arm'"),
+        ({"system": "robotarm"}, "system = 'robotarm': not an allowed value (did you mean 'robot_arm'?)"),
         ({"seed": -1}, "seed = -1: below the minimum 0; allowed: an integer >= 0"),
         ({"seed": "abc"}, "seed = 'abc': not an integer; allowed: an integer >= 0"),
         ({"simulation": {"dt": 0.1}}, "simulation.dt = 0.1: above the maximum 0.05; allowed: a number > 0 and <= 0.05"),
@@ -120,7 +120,7 @@ def test_the_error_names_the_file_that_set_the_key(tmp_path):
     ("change", "message"),
     [
         ({"sweep": {"methds": ["pca"]}}, "config error in bad.yaml: unknown key sweep.methds; did you mean sweep.methods?"),
-        ({"system": "x38"}, "config error in bad.yaml: system = 'x38': not an allowed value; allowed: 'gprv', 'robot-arm'"),
+        ({"system": "x38"}, "config error in bad.yaml: system = 'x38': not an allowed value; allowed: 'gprv', 'robot_arm'"),
         ({"sweep": {"methods": ["pca-lss"]}}, "config error in bad.yaml: sweep.methods: unknown name 'pca-lss' (did you mean 'pca-ls'?)"),
     ],
 )
