@@ -35,6 +35,7 @@ from lpvkit.io import write_json
 from .dataset import dataset_inputs
 from .record import CellRecord, read_cell
 from .retry import RetryingClient, TrackingWriteError, retrying
+from .review import NOTE_TAG, cell_note, source_tags
 from .store import (
     KIND_TAG,
     PARENT_TAG,
@@ -55,6 +56,7 @@ MAX_PARAMS_PER_BATCH = 100
 MAX_METRICS_PER_BATCH = 1000
 MAX_PARAM_LENGTH = 6000
 MODEL_URI_TAG = "lpvkit.model_uri"
+TABLES = "tables"
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,14 @@ def _log_inputs(mlflow_client: RetryingClient, run_id: str, record: CellRecord) 
     """The Π tables as the run's dataset inputs: links to the rows `dataset.log_dataset` created (retried)."""
     if record.datasets:
         mlflow_client.log_inputs(run_id, dataset_inputs(record.datasets))
+
+
+def _log_tables(mlflow_client: RetryingClient, run_id: str, record: CellRecord) -> None:
+    """The record's tables (per-entry and per-state errors) as MLflow tables, tables/<name>.json."""
+    import pandas as pd
+
+    for name, columns in record.tables.items():
+        mlflow_client.log_table(run_id, pd.DataFrame(columns), f"{TABLES}/{name}.json")
 
 
 def cell_filter(cell: str, store: StoreInfo) -> str:
@@ -193,7 +203,8 @@ def log_cell(store: StoreInfo, directory: Path | str, settings: Mapping[str, Any
     if pi_validation is not None and system is None:
         raise ValueError(f"{directory}/cell.json names no system: the model's input columns are unknown")
     mlflow_client = client(store.tracking_uri)
-    tags = {**record.tags, PARENT_TAG: store.sweep_run_id, SWEEP_TAG: store.sweep_name, KIND_TAG: "cell"}
+    tags = {**record.tags, **source_tags(), PARENT_TAG: store.sweep_run_id, SWEEP_TAG: store.sweep_name, KIND_TAG: "cell",
+            NOTE_TAG: cell_note(record.key.name, record.key.method, record.metrics, record.tags)}
     run = mlflow_client.create_run(store.experiment_id, tags=tags, run_name=record.key.name)
     run_id = run.info.run_id
     model = None
@@ -203,6 +214,7 @@ def log_cell(store: StoreInfo, directory: Path | str, settings: Mapping[str, Any
             _log_inputs(mlflow_client, run_id, record)
             for path in record.artifacts:
                 mlflow_client.log_artifact(run_id, str(path))
+            _log_tables(mlflow_client, run_id, record)
             if pi_validation is not None:
                 model = _log_model(mlflow_client, store, run_id, record, system, pi_validation)
                 mlflow_client.set_tag(run_id, MODEL_URI_TAG, model.model_uri)

@@ -1,4 +1,4 @@
-"""A cell's reduced model as an MLflow model, logged in the cell's run under the name "model".
+"""A cell's reduced model as an MLflow model, logged in the cell's run under the cell's name (pca-minmax-n3).
 
 Both flavours predict θ̂ = ψ̂(x, u), the reduced scheduling variables (N, n), from rows of states and
 inputs; the matrices follow from `lpvkit.load_model(cell).matrices(θ̂)` (or M0, M in model.npz):
@@ -30,7 +30,8 @@ from lpvkit.cells import is_dnn
 from lpvkit.reduction import load_model
 from lpvkit.systems import get_system
 
-MODEL_NAME = "model"
+from .review import model_name
+
 EXAMPLE_ROWS = 5
 CHECK_ROWS = 4096
 PYFUNC_REQUIREMENTS = ("mlflow", "lpvkit", "numpy", "scipy", "sympy", "numba", "scikit-learn", "pandas")
@@ -85,7 +86,7 @@ class ScheduleModel(mlflow.pyfunc.PythonModel):
         return self.model.schedule(x, u)
 
 
-def log_pca_model(cell: Path, example: pd.DataFrame, metadata: dict[str, Any]) -> LoggedCellModel:
+def log_pca_model(cell: Path, example: pd.DataFrame, metadata: dict[str, Any], name: str) -> LoggedCellModel:
     """Log the pyfunc ScheduleModel of a PCA cell into the active run, checked on the input example."""
     from mlflow.models import infer_signature
 
@@ -93,14 +94,15 @@ def log_pca_model(cell: Path, example: pd.DataFrame, metadata: dict[str, Any]) -
     states = example.iloc[:, :model.n_x].to_numpy()
     theta = model.schedule(states, example.iloc[:, model.n_x:].to_numpy())
     info = mlflow.pyfunc.log_model(
-        name=MODEL_NAME, python_model=str(PYFUNC_CODE), artifacts={"model": str(cell / "model.npz")},
+        name=name, python_model=str(PYFUNC_CODE), artifacts={"model": str(cell / "model.npz")},
         input_example=example, signature=infer_signature(example, theta), pip_requirements=pinned(PYFUNC_REQUIREMENTS),
         metadata=metadata,
     )
     return LoggedCellModel(info.model_uri, "pyfunc")
 
 
-def log_dnn_model(cell: Path, example: pd.DataFrame, check: NDArray[np.float64], metadata: dict[str, Any]) -> LoggedCellModel:
+def log_dnn_model(cell: Path, example: pd.DataFrame, check: NDArray[np.float64], metadata: dict[str, Any],
+                  name: str) -> LoggedCellModel:
     """Log the torch encoder of a DNN cell into the active run, after checking it against the NumPy map on `check` rows."""
     import mlflow.pytorch
     from mlflow.models import infer_signature
@@ -112,7 +114,7 @@ def log_dnn_model(cell: Path, example: pd.DataFrame, check: NDArray[np.float64],
     error = check_encoder(module, scheduling_map, check)
     rows = np.array(example, dtype=np.float64)  # a writable copy: torch warns on read-only arrays
     info = mlflow.pytorch.log_model(
-        module, name=MODEL_NAME, input_example=rows, signature=infer_signature(rows, encoder_output(module, rows)),
+        module, name=name, input_example=rows, signature=infer_signature(rows, encoder_output(module, rows)),
         pip_requirements=pinned(PYTORCH_REQUIREMENTS), metadata=metadata,
     )
     return LoggedCellModel(info.model_uri, "pytorch", error)
@@ -129,5 +131,5 @@ def log_cell_model(cell: Path | str, name: str, method: str, system_name: str, p
     rows = example_rows(pi_validation, columns, CHECK_ROWS)
     metadata = {"cell": name, "input_columns": columns, "output": "theta_hat = psi_hat(x, u), (N, n)"}
     if is_dnn(method):
-        return log_dnn_model(cell, rows.head(EXAMPLE_ROWS), rows.to_numpy(dtype=np.float64), metadata)
-    return log_pca_model(cell, rows.head(EXAMPLE_ROWS), metadata)
+        return log_dnn_model(cell, rows.head(EXAMPLE_ROWS), rows.to_numpy(dtype=np.float64), metadata, model_name(name))
+    return log_pca_model(cell, rows.head(EXAMPLE_ROWS), metadata, model_name(name))

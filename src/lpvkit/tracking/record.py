@@ -1,21 +1,23 @@
-"""A sweep cell folder read into what its MLflow run holds: tags, params, metrics, step curves, artifacts.
+"""A sweep cell folder read into what its MLflow run holds: tags, params, metrics, curves, tables, artifacts.
 
-Plain Python (no MLflow), so what gets logged can be checked on its own. Names:
+Plain Python (no MLflow), so what gets logged can be checked on its own. The metric names are laid out
+for the MLflow UI, which groups a run's charts into sections by the part of the name before the first
+'/', sorts the sections by name and puts the names without a '/' last (docs/tracking.md):
 
-- the summary table's columns (`lpvkit.evaluation.summary.COLUMNS`) keep their names: numbers are
-  metrics (max_e_pi, fit_s, conservatism_hypercube, flight_position_error_max_m, ...), text is a tag
-  (method, normalization, flight_status); `lpvkit compare` rebuilds summary.csv from exactly these;
-- metrics.json: every other number (log10_n_samples, evaluate_s), the per-entry errors as e_pi/A_6_0
-  and the per-state errors as e_xdot/r_x, the arg-max entries as tags;
-- cell.json: sizes and timings (n_theta, region_seconds, ...), the singular values as the step curve
-  `singular_value` (step k = k-th value), system, route and parameter hash as tags;
-- flight.json: flight_* numbers, per-state RMS as flight_state_rms/r_x, the reduced and the nonlinear
-  flight's own summaries as flight_model/... and flight_nonlinear/...;
-- training.json (DNN cells): per-epoch history as step curves (train_loss, val_loss, batch_loss, lr,
-  epoch_time, ...; step = epoch, from 1), timings and run facts as training/..., final losses as final/...,
-  the protocol as dnn.protocol.* params and the seeds as dnn.seed, dnn.split_seed params;
-- params: the cell's name parts, N (n_train, n_validation), seeds, code_version and every config
-  value that shaped the cell (config.*, `lpvkit.tracking.settings`).
+- `key/...` (the first section): the few numbers a reviewer compares first, `KEY_METRICS`;
+- `loss/...`: the DNN's per-epoch curves (`loss/train`, `loss/validation`, `loss/batch`; step = epoch,
+  from 1) and its initial and final losses;
+- `open_loop/...`, `spectrum/singular_value` (step k = k-th singular value), `stability/...` (metrics.json's
+  dynamics: trims and descents), `timing/...`, `training/...` (lr, epoch_time curves, training facts),
+  `other/...`: the rest, each in a section of its own;
+- without a '/': exactly the summary table's columns (`lpvkit.evaluation.summary`), which `lpvkit
+  compare` reads back (max_e_pi, fit_s, conservatism_hypercube, trim_5500m_residual_m_s2, ...);
+- the per-entry errors e_Π (69 on the GPRV) and the per-state errors e_ẋ are tables, not metrics
+  (`tables`, logged with mlflow.log_table as tables/e_pi_entries.json and tables/e_xdot_states.json): as
+  metrics they made 81 single-bar charts;
+- tags: the cell's name parts, text values (flight_status, argmax entries, route, ...); params: the cell's
+  name parts, N (n_train, n_validation), seeds, code_version, the DNN protocol (dnn.protocol.*) and every
+  config value that shaped the cell (config.*, `lpvkit.tracking.settings`).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any
 
 from lpvkit import __version__
 from lpvkit.cells import CellKey, read_cell_json
-from lpvkit.evaluation.summary import cell_row
+from lpvkit.evaluation.summary import TRIM_PREFIX, cell_row
 from lpvkit.io import read_optional_json
 
 from .dataset import dataset_entries
@@ -60,6 +62,7 @@ class CellRecord:
     curves: dict[str, list[float | None]] = field(default_factory=dict)
     artifacts: list[Path] = field(default_factory=list)
     datasets: list[dict[str, str]] = field(default_factory=list)
+    tables: dict[str, dict[str, list[Any]]] = field(default_factory=dict)
 
     def add(self, name: str, value: Any) -> None:
         """File a scalar by type: a finite number is a metric, text or a bool a tag; None and NaN/inf are left out."""
@@ -79,12 +82,45 @@ class CellRecord:
             if not isinstance(value, (list, dict)):
                 self.add(name, value)
 
-    def add_vector(self, prefix: str, names: Sequence[str], values: Sequence[float]) -> None:
-        """Per-item metrics prefix/<item> (e.g. e_pi/A_6_0) from parallel name and value lists."""
-        if len(names) != len(values):
-            raise ValueError(f"{self.key.name}: {len(values)} values of {prefix} for {len(names)} names")
-        for name, value in zip(names, values):
-            self.add(f"{prefix}/{name}", value)
+    def add_table(self, name: str, columns: Mapping[str, Sequence[Any]]) -> None:
+        """A table (equal-length columns), logged as tables/<name>.json; a column of another length raises."""
+        lengths = {column: len(values) for column, values in columns.items()}
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"{self.key.name}: table {name} has columns of different lengths {lengths}")
+        self.tables[name] = {column: list(values) for column, values in columns.items()}
+
+
+KEY_METRICS = {
+    "key/max_e_xdot": "max_e_xdot", "key/rms_e_xdot": "rms_e_xdot", "key/max_e_pi": "max_e_pi", "key/rms_e_pi": "rms_e_pi",
+    "key/conservatism": "conservatism_min-volume", "key/flight_survival_s": "flight_survival_min_s",
+    "key/eig_excess_max": "eig_excess_max",
+}
+"""key/ metric -> the summary column it repeats; key/trim_residual_m_s2 (the largest over the trims) is added to them."""
+TRIM_RESIDUAL = "key/trim_residual_m_s2"
+CURVES = {"train_loss": "loss/train", "val_loss": "loss/validation", "batch_loss": "loss/batch", "singular_values": "spectrum/singular_value"}
+"""Step curves under their logged names; the other training history goes to training/<name>."""
+_PLACES = (("dynamics/", "stability/"), ("flight_model/", "open_loop/model/"), ("flight_nonlinear/", "open_loop/nonlinear/"),
+           ("flight_state_rms/", "open_loop/state_rms/"), ("flight_", "open_loop/"), ("final/", "loss/final_"),
+           ("training/initial/", "loss/initial_"), ("training/", "training/"))
+_TIMINGS = {"evaluate_s": "timing/evaluate_s", "fit_seconds": "timing/fit_s", "region_seconds": "timing/region_s",
+            "group_fit_seconds": "timing/group_fit_s"}
+
+
+def place(name: str, columns: Sequence[str] = ()) -> str:
+    """The logged name of a metric: a summary column (in `columns`) keeps its name, the rest goes to a section."""
+    if name in columns or "/" in name and name.split("/", 1)[0] in ("key", "loss", "open_loop", "spectrum", "stability",
+                                                                      "timing", "other"):
+        return name
+    if name in _TIMINGS:
+        return _TIMINGS[name]
+    for prefix, section in _PLACES:
+        if name.startswith(prefix):
+            placed = section + name[len(prefix):]
+            if section.startswith("loss/"):  # loss/final_train, loss/initial_validation
+                placed = placed.removesuffix("_loss")
+                placed = placed.removesuffix("_val") + "_validation" if placed.endswith("_val") else placed
+            return placed
+    return f"other/{name}"
 
 
 def metric_name(name: str) -> str:
@@ -93,9 +129,24 @@ def metric_name(name: str) -> str:
 
 
 def _summary(record: CellRecord) -> None:
-    """The cell's summary row under the summary table's column names."""
-    for column, value in cell_row(record.directory).items():
+    """The cell's summary row under the summary table's column names, and the key/ metrics from it."""
+    row = cell_row(record.directory)
+    for column, value in row.items():
         record.add(column, value)
+    for key, column in KEY_METRICS.items():
+        record.add(key, row.get(column))
+    residuals = [v for c, v in row.items() if c.startswith(TRIM_PREFIX) and c.endswith("_residual_m_s2")
+                 and "_exact_" not in c and isinstance(v, (int, float))]
+    if residuals:
+        record.add(TRIM_RESIDUAL, max(residuals))
+
+
+def _place_metrics(record: CellRecord, columns: Sequence[str]) -> None:
+    """Move every metric that is not a summary column into its section (`place`)."""
+    placed: dict[str, float] = {}
+    for name, value in record.metrics.items():
+        placed.setdefault(place(name, columns), value)
+    record.metrics = placed
 
 
 def _metrics_file(record: CellRecord, metrics: dict[str, Any]) -> None:
@@ -104,9 +155,9 @@ def _metrics_file(record: CellRecord, metrics: dict[str, Any]) -> None:
     if "seconds" in metrics:
         record.add("evaluate_s", metrics["seconds"])
     if "e_pi" in metrics:
-        record.add_vector("e_pi", metrics["entries"], metrics["e_pi"])
+        record.add_table("e_pi_entries", {"entry": metrics["entries"], "e_pi": metrics["e_pi"]})
     if "e_xdot" in metrics:
-        record.add_vector("e_xdot", metrics["states"], metrics["e_xdot"])
+        record.add_table("e_xdot_states", {"state": metrics["states"], "e_xdot": metrics["e_xdot"]})
 
 
 def _cell_file(record: CellRecord, cell: dict[str, Any]) -> None:
@@ -116,7 +167,7 @@ def _cell_file(record: CellRecord, cell: dict[str, Any]) -> None:
         if cell.get(key) is not None:
             record.params[key] = param_value(cell[key])
     if cell.get("singular_values"):
-        record.curves["singular_value"] = [float(v) for v in cell["singular_values"]]
+        record.curves[CURVES["singular_values"]] = [float(v) for v in cell["singular_values"]]
 
 
 def _flight_file(record: CellRecord, flight: dict[str, Any]) -> None:
@@ -132,7 +183,7 @@ def _training_file(record: CellRecord, training: dict[str, Any]) -> None:
         return
     for name, values in training.get("history", {}).items():
         if values:
-            record.curves[metric_name(name)] = [None if v is None else float(v) for v in values]
+            record.curves[CURVES.get(name, f"training/{metric_name(name)}")] = [None if v is None else float(v) for v in values]
     record.add_all(training.get("timings", {}), "training/")
     record.add_all(training.get("training", {}), "training/", skip=_TRAINING_SKIP)
     record.add_all(training.get("final", {}), "final/")
@@ -177,5 +228,6 @@ def read_cell(directory: Path | str, settings: Mapping[str, Any] | None = None,
         record.params.update(settings_params(settings))
     if dataset:
         _dataset(record, dataset)
+    _place_metrics(record, list(cell_row(directory)))
     record.artifacts = [directory / name for name in ARTIFACTS if (directory / name).is_file()]
     return record

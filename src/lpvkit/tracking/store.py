@@ -4,7 +4,8 @@ Two races of MLflow 3 (docs: /work/shared/design/workflow.md) decide the shape o
 processes creating a fresh sqlite store at once crash in the schema migration, and two processes
 creating the same experiment at once can send a run to the Default experiment. So `init_store` runs
 once (Snakemake rule ``mlflow_init``) before every logging job; it writes `experiment.json`
-(`StoreInfo`), and the logging jobs only read it and log to the experiment id it names.
+(`StoreInfo`), and the logging jobs only read it and log to the experiment id it names. It also sets
+the experiment's review tags (`review.experiment_tags`: its kind, description and review view).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from urllib.parse import urlparse
 from lpvkit.io import read_json, write_json
 
 from .retry import RetryingClient
+from .review import experiment_tags, source_tags
 
 if TYPE_CHECKING:
     from mlflow.entities import Run
@@ -180,8 +182,10 @@ def init_store(uri: str, experiment: str, sweep_name: str, location: str | None,
     if existing:
         run_id = existing[0].info.run_id
     else:
-        run_tags = {KIND_TAG: "sweep", SWEEP_TAG: sweep_name, **{k: str(v) for k, v in (tags or {}).items()}}
+        run_tags = {KIND_TAG: "sweep", SWEEP_TAG: sweep_name, **source_tags(), **{k: str(v) for k, v in (tags or {}).items()}}
         run_id = mlflow_client.create_run(experiment_id, tags=run_tags, run_name=sweep_name).info.run_id
         mlflow_client.set_terminated(run_id, "FINISHED")
+    for key, value in experiment_tags(experiment, experiment_id, sweep_name, run_id).items():  # the review (review.py)
+        mlflow_client.set_experiment_tag(experiment_id, key, value)
     actual = mlflow_client.get_experiment(experiment_id).artifact_location
     return StoreInfo(uri, experiment_id, experiment, actual, run_id, sweep_name)

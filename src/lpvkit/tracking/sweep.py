@@ -2,7 +2,10 @@
 
 Logged after every cell (Snakemake rule ``track_sweep``), which also checks that the run each cell's
 mlflow_run.json names is still the cell's active run. Artifacts keep their names, so logging again
-replaces them: summary/summary.csv, summary/summary.md, figures/<figure>, config.json.
+replaces them: summary/summary.csv, summary/summary.md, summary/summary_table.json (the summary as an
+MLflow table, shown as a table in the artifact view), figures/<figure>, config.json. The errors against
+n_θ̂ per method (Fig. 3, ``fig3_errors_*.png``) are also logged as images (`ERROR_IMAGES`), which the
+run's Model metrics tab shows.
 """
 
 from __future__ import annotations
@@ -14,9 +17,11 @@ from typing import Any
 from lpvkit import __version__
 from lpvkit.io import read_json
 
+from .review import NOTE_TAG, review_link, source_tags
 from .store import StoreInfo, client
 
-NOTE_TAG = "mlflow.note.content"
+ERROR_IMAGES = {"fig3_errors_xdot": "errors_vs_n/e_xdot", "fig3_errors_pi": "errors_vs_n/e_pi"}
+SUMMARY_TABLE = "summary/summary_table.json"
 
 
 def _cell_runs(run_files: Sequence[Path | str]) -> dict[str, str]:
@@ -40,11 +45,39 @@ def _check_runs(mlflow_client: Any, store: StoreInfo, runs: Mapping[str, str]) -
                              f"log the cell again (snakemake -R results/sweep/{cell}/mlflow_run.json)")
 
 
-def note(runs: Mapping[str, str], summary: Sequence[Path]) -> str:
+def note(runs: Mapping[str, str], summary: Sequence[Path], experiment_id: str = "") -> str:
     """The parent run's description (markdown shown on its page in the UI)."""
-    return (f"lpvkit sweep of {len(runs)} cells, one child run each (tag `cell`). Artifacts: "
+    link = f" [Review table]({review_link(experiment_id)}), [comparison charts]({review_link(experiment_id, True)})." \
+        if experiment_id else ""
+    return (f"lpvkit sweep of {len(runs)} cells, one child run each (tag `cell`).{link} Artifacts: "
             + ", ".join(f"`summary/{Path(p).name}`" for p in summary)
-            + ", `figures/` (the paper's figures), `config.json` (the workflow config).")
+            + f", `{SUMMARY_TABLE}` (the summary as a table), `figures/` (the paper's figures; errors against n per method: "
+            "Model metrics, `errors_vs_n`), `config.json` (the workflow config).")
+
+
+def _log_summary_table(mlflow_client: Any, run_id: str, summary: Sequence[Path]) -> bool:
+    """summary.csv as an MLflow table; False when no CSV is among the summary files."""
+    import pandas as pd
+
+    csv = [p for p in summary if p.suffix == ".csv"]
+    if not csv:
+        return False
+    mlflow_client.log_table(run_id, pd.read_csv(csv[0]), SUMMARY_TABLE)
+    return True
+
+
+def _log_error_images(mlflow_client: Any, run_id: str, figures: Sequence[Path]) -> list[str]:
+    """The error-against-n figures (PNG) as images of the run; the keys logged."""
+    from PIL import Image
+
+    keys = []
+    for path in figures:
+        key = ERROR_IMAGES.get(path.stem)
+        if key and path.suffix == ".png":
+            with Image.open(path) as image:
+                mlflow_client.log_image(run_id, image.convert("RGB"), key=key, step=0)
+            keys.append(key)
+    return keys
 
 
 def log_sweep(store: StoreInfo, summary: Sequence[Path | str], figures: Sequence[Path | str],
@@ -62,11 +95,15 @@ def log_sweep(store: StoreInfo, summary: Sequence[Path | str], figures: Sequence
         mlflow_client.log_artifact(run_id, str(path), "summary")
     for path in figures:
         mlflow_client.log_artifact(run_id, str(path), "figures")
+    table = _log_summary_table(mlflow_client, run_id, summary)
+    images = _log_error_images(mlflow_client, run_id, figures)
     if config is not None:
         mlflow_client.log_dict(run_id, dict(config), "config.json")
-    for key, value in {"lpvkit.version": __version__, "lpvkit.cells": str(len(runs)), NOTE_TAG: note(runs, summary)}.items():
+    tags = {"lpvkit.version": __version__, "lpvkit.cells": str(len(runs)), **source_tags(),
+            NOTE_TAG: note(runs, summary, store.experiment_id)}
+    for key, value in tags.items():
         mlflow_client.set_tag(run_id, key, value)
-    artifacts = [f"summary/{p.name}" for p in summary] + [f"figures/{p.name}" for p in figures]
+    artifacts = [f"summary/{p.name}" for p in summary] + ([SUMMARY_TABLE] if table else []) + [f"figures/{p.name}" for p in figures]
     return {"run_id": run_id, "experiment_id": store.experiment_id, "tracking_uri": store.tracking_uri,
-            "artifacts": artifacts + (["config.json"] if config is not None else []), "cells": runs}
+            "artifacts": artifacts + (["config.json"] if config is not None else []), "cells": runs, "images": images}
 

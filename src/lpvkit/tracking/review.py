@@ -1,0 +1,160 @@
+"""What makes the experiment readable in the MLflow UI (3.18): its kind, descriptions, the code's git commit, a review view.
+
+Plain Python (no MLflow import): tags and texts, set by `store.init_store` (experiment), `cell.log_cell`
+(cell runs) and `sweep.log_sweep` (parent run). docs/tracking.md shows what the UI makes of them.
+
+- `mlflow.experimentKind = custom_model_development`: the UI opens the experiment on its runs table (a
+  new experiment without the tag and without training runs opens on the GenAI traces page);
+- `mlflow.note.content`: the experiment's, the parent run's and every cell run's description (markdown);
+- `mlflow.source.{name,type,git.commit,git.branch}`: the UI's Source and Version columns (the runs are
+  created with MlflowClient, which sets none of them);
+- `mlflow.sharedViewState.<key>`: a saved view of the runs table and its charts (MLflow's own share
+  format: search filter, sort, columns, charts), opened by the link
+  `#/experiments/<id>/runs?viewStateShareKey=<key>` that the experiment's description holds.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from collections.abc import Mapping
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
+NOTE_TAG = "mlflow.note.content"
+SHARED_VIEW_PREFIX = "mlflow.sharedViewState."
+REVIEW_VIEW = "lpvkit-review"
+SOURCE_NAME = "lpvkit (workflow/rules/track.smk)"
+DIRTY_TAG = "lpvkit.git.dirty"
+KEY_COLUMNS = ("key/max_e_xdot", "key/rms_e_xdot", "key/max_e_pi", "key/rms_e_pi", "key/conservatism",
+               "key/flight_survival_s", "key/trim_residual_m_s2", "key/eig_excess_max")
+"""The metrics the review view shows as columns, in this order (`record.KEY_METRICS` says what each is)."""
+CELL_FILTER = "tags.`lpvkit.kind` = 'cell'"
+METHODS = {
+    "pca": "the paper's PCA of the normalized scheduling entries Γ",
+    "pca-ls": "PCA's scheduling map, M̂ re-fitted by least squares on ẋ",
+    "dnn": "the paper's DNN auto-encoder of Γ",
+    "dnn-xdot": "the DNN trained on the ẋ loss",
+}
+
+
+def model_name(cell: str) -> str:
+    """The logged model's name of a cell: pca/minmax/n3 -> pca-minmax-n3."""
+    return cell.replace("/", "-")
+
+
+@cache
+def repository_root() -> Path | None:
+    """The git work tree lpvkit is imported from, or None (an installed copy)."""
+    here = Path(__file__).resolve().parent
+    try:
+        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return Path(top) if top else None
+
+
+@cache
+def source_tags() -> dict[str, str]:
+    """MLflow's source tags for the code that logs: the git commit and branch of lpvkit's work tree, and
+    whether it had uncommitted changes (lpvkit.git.dirty); only the source name and type outside git."""
+    tags = {"mlflow.source.name": SOURCE_NAME, "mlflow.source.type": "LOCAL"}
+    root = repository_root()
+    if root is None:
+        return tags
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=30,
+                              check=True).stdout.strip()
+
+    try:
+        tags["mlflow.source.git.commit"] = git("rev-parse", "HEAD")
+        tags["mlflow.source.git.branch"] = git("rev-parse", "--abbrev-ref", "HEAD")
+        tags[DIRTY_TAG] = str(bool(git("status", "--porcelain", "--untracked-files=no"))).lower()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return tags
+
+
+def _number(value: Any) -> str:
+    return "—" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def cell_note(cell: str, method: str, metrics: Mapping[str, float], tags: Mapping[str, str]) -> str:
+    """A cell run's description: what the cell is, its key numbers, where its files and model are."""
+    method_text = METHODS.get(method, f"method `{method}` (docs/reduction.md)")
+    _, norm, n = cell.split("/")
+    status = tags.get("flight_status")
+    rows = [("max e_ẋ / RMS e_ẋ", f"{_number(metrics.get('key/max_e_xdot'))} / {_number(metrics.get('key/rms_e_xdot'))}"),
+            ("max e_Π / RMS e_Π", f"{_number(metrics.get('key/max_e_pi'))} / {_number(metrics.get('key/rms_e_pi'))}"),
+            ("conservatism (min-volume box)", _number(metrics.get("key/conservatism"))),
+            ("largest trim residual [m/s²]", _number(metrics.get("key/trim_residual_m_s2"))),
+            ("spurious eigenvalue excess [1/s]", _number(metrics.get("key/eig_excess_max")))]
+    if status:
+        rows.append(("open-loop flight", f"{status}, shortest survival {_number(metrics.get('key/flight_survival_s'))} s"))
+    table = "\n".join(f"| {name} | {value} |" for name, value in rows)
+    return (f"**{cell}**: {method_text}, {norm} normalization, n_θ̂ = {n[1:]}.\n\n| measure | value |\n| --- | --- |\n"
+            f"{table}\n\nFiles: `results/sweep/{cell}/` (artifacts); per-entry and per-state errors: `tables/`; "
+            f"the model: logged model `{model_name(cell)}` (θ̂ = ψ̂(x, u)). Metric names: docs/tracking.md.")
+
+
+def review_view(sweep_run_id: str) -> dict[str, Any]:
+    """The shared view state of the review view: the cell runs flat (the parent run filtered out), sorted by
+    RMS e_ẋ, the key metrics as columns, and in the chart view the comparison charts."""
+    def chart(uuid: str, kind: str, section: str, **fields: Any) -> dict[str, Any]:
+        return {"uuid": uuid, "type": kind, "runsCountToCompare": 500, "metricSectionId": section, "deleted": False,
+                "isGenerated": False, **fields}
+
+    scatter = [chart(f"lpvkit-n-{m}", "SCATTER", "lpvkit-key", xaxis={"key": "n", "type": "PARAM"},
+                     yaxis={"key": m, "type": "METRIC"}) for m in ("key/rms_e_xdot", "key/max_e_xdot", "key/rms_e_pi", "key/conservatism")]
+    parallel = chart("lpvkit-parallel", "PARALLEL", "lpvkit-key", selectedParams=["method", "normalization", "n"],
+                     selectedMetrics=["key/rms_e_xdot", "key/max_e_pi", "key/conservatism"], showAllRuns=True)
+    losses = [chart(f"lpvkit-{m}", "LINE", "lpvkit-loss", metricKey=m, selectedMetricKeys=[m], xAxisKey="step",
+                    scaleType="log", lineSmoothness=0, useGlobalXaxisKey=False, useGlobalLineSmoothing=False,
+                    range={}, displayName=m) for m in ("loss/train", "loss/validation")]
+    sections = [{"uuid": "lpvkit-key", "name": "Key metrics against n", "display": True, "isReordered": True,
+                 "deleted": False, "isGenerated": False},
+                {"uuid": "lpvkit-loss", "name": "DNN loss curves", "display": True, "isReordered": True,
+                 "deleted": False, "isGenerated": False}]
+    return {
+        "searchFilter": CELL_FILTER + f" and tags.`mlflow.parentRunId` = '{sweep_run_id}'",
+        "orderByKey": "metrics.`key/rms_e_xdot`",
+        "orderByAsc": True,
+        "lifecycleFilter": "Active",
+        "selectedColumns": ["params.`method`", "params.`normalization`", "params.`n`",
+                            *(f"metrics.`{key}`" for key in KEY_COLUMNS), "attributes.`Version`", "attributes.`Models`"],
+        "runsHiddenMode": "SHOW_ALL",
+        "compareRunCharts": [*scatter, parallel, *losses],
+        "compareRunSections": sections,
+        "isAccordionReordered": True,
+        "hideEmptyCharts": True,
+        "viewMaximized": False,
+        "runListHidden": False,
+    }
+
+
+def review_link(experiment_id: str, chart: bool = False) -> str:
+    """The UI route of the review view (relative to the server's address)."""
+    return f"#/experiments/{experiment_id}/runs?viewStateShareKey={REVIEW_VIEW}" + ("&compareRunsMode=CHART" if chart else "")
+
+
+def experiment_note(experiment_name: str, experiment_id: str, sweep_name: str) -> str:
+    """The experiment's description, shown above its runs table: what it holds and the review links."""
+    return (f"lpvkit sweep **{experiment_name}**: one run per sweep cell (`method/norm/n`), children of the parent "
+            f"run `{sweep_name}`.\n\n"
+            f"- [Review table]({review_link(experiment_id)}): every cell, its key metrics as columns, sorted by RMS e_ẋ.\n"
+            f"- [Comparison charts]({review_link(experiment_id, chart=True)}): key metrics against n per method, "
+            "parallel coordinates, the DNN loss curves.\n\n"
+            "Metric sections: `key/` first, `loss/` (DNN curves, step = epoch), then the details; the names without a "
+            "section are the columns of `results/summary.csv`. The parent run holds the summary table and figures.")
+
+
+def experiment_tags(experiment_name: str, experiment_id: str, sweep_name: str, sweep_run_id: str) -> dict[str, str]:
+    """Every tag the experiment gets for the review (set again on every init: idempotent)."""
+    return {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND,
+            NOTE_TAG: experiment_note(experiment_name, experiment_id, sweep_name),
+            SHARED_VIEW_PREFIX + REVIEW_VIEW: json.dumps(review_view(sweep_run_id), separators=(",", ":"))}
