@@ -28,7 +28,8 @@ from lpvkit.tracking.cell import active_cell_runs, log_cell
 from lpvkit.tracking.compare import INTEGER_COLUMNS, comparison
 from lpvkit.tracking.dataset import dataset_record
 from lpvkit.tracking.models import input_columns
-from lpvkit.tracking.record import metric_name, read_cell
+from lpvkit.tracking.record import CURVES, KEY_METRICS, metric_name, place, read_cell
+from lpvkit.tracking.review import EXPERIMENT_KIND_TAG, KEY_COLUMNS, REVIEW_VIEW, SHARED_VIEW_PREFIX, model_name
 from lpvkit.tracking.settings import cell_settings
 from lpvkit.tracking.store import (
     ENV_URI,
@@ -150,9 +151,10 @@ def test_record_keeps_the_summary_columns_and_every_error_measure(smoke, dataset
     assert {c for c, v in row.items() if isinstance(v, int)} == set(INTEGER_COLUMNS)  # compare turns these back to int
     metrics = read_json(directory / "metrics.json")
     assert metric_name("A[6,10]") == "A_6_10"
-    assert [record.metrics[f"e_pi/{metric_name(e)}"] for e in metrics["entries"]] == metrics["e_pi"]
-    assert [record.metrics[f"e_xdot/{s}"] for s in metrics["states"]] == metrics["e_xdot"]
-    assert record.curves["singular_value"] == read_json(directory / "cell.json")["singular_values"]
+    assert record.tables["e_pi_entries"] == {"entry": metrics["entries"], "e_pi": metrics["e_pi"]}
+    assert record.tables["e_xdot_states"] == {"state": metrics["states"], "e_xdot": metrics["e_xdot"]}
+    assert not [k for k in record.metrics if k.startswith(("e_pi/", "e_xdot/"))]  # tables, not 81 single-bar charts
+    assert record.curves["spectrum/singular_value"] == read_json(directory / "cell.json")["singular_values"]
     assert record.params["config.seed"] == str(config["seed"]) and record.params["code_version"] == lpvkit.__version__
     assert record.tags["dataset_hash"] == dataset["hash"] and len(record.datasets) == 2
     assert {p.name for p in record.artifacts} >= {"model.npz", "model.mat", "cell.json", "metrics.json", "flight.json", "regions.json"}
@@ -163,7 +165,9 @@ def test_dnn_record_has_per_epoch_curves_and_protocol_params(smoke):
     record = read_cell(results / "sweep" / DNN_CELL)
     training = read_json(results / "sweep" / DNN_CELL / "training.json")
     for name, values in training["history"].items():
-        assert record.curves[name] == values
+        assert record.curves[CURVES.get(name, f"training/{name}")] == values
+    assert {"loss/train", "loss/validation"} <= set(record.curves)
+    assert record.metrics["loss/final_validation"] == training["final"]["validation_loss"]
     assert record.params["dnn.protocol.epochs"] == str(training["protocol"]["epochs"])
     assert record.params["dnn.seed"] == str(training["seed"])
     assert "training.json" in {p.name for p in record.artifacts}
@@ -185,7 +189,7 @@ def test_logged_run_holds_tags_params_metrics_curves_artifacts(store, logged, sm
         assert {"model.npz", "model.mat", "metrics.json", "cell.json", "regions.json", "regions.npz", "regions.mat"} <= artifacts
         assert ("training.json" in artifacts) == method.startswith("dnn")
         assert len(run.inputs.dataset_inputs) == 2
-    history = mlflow_client.get_metric_history(logged[DNN_CELL].run_id, "train_loss")
+    history = mlflow_client.get_metric_history(logged[DNN_CELL].run_id, "loss/train")
     training = read_json(results / "sweep" / DNN_CELL / "training.json")
     assert [m.value for m in sorted(history, key=lambda m: m.step)] == training["history"]["train_loss"]
     assert [m.step for m in sorted(history, key=lambda m: m.step)] == list(range(1, len(history) + 1))
@@ -337,3 +341,60 @@ def test_torch_encoder_equals_dnn_scheduling_map(angles):
         module.out_bias += 1e-3
     with pytest.raises(ValueError, match="differs from the NumPy DNN map"):
         check_encoder(module, smap, rows)
+
+
+def test_metric_names_put_the_key_metrics_first_and_keep_the_summary_columns(smoke):
+    results, _ = smoke
+    directory = results / "sweep" / PCA_CELL
+    record, row = read_cell(directory), cell_row(directory)
+    for key, column in KEY_METRICS.items():
+        assert record.metrics[key] == row[column]
+    trims = [v for c, v in row.items() if c.startswith("trim_") and c.endswith("_residual_m_s2") and "_exact_" not in c]
+    assert len(trims) >= 1 and record.metrics["key/trim_residual_m_s2"] == max(trims)
+    assert set(KEY_COLUMNS) <= set(record.metrics)
+    # the UI sorts sections by name and puts the names without '/' last: key/ comes first
+    sections = sorted({k.split("/")[0] for k in record.metrics if "/" in k})
+    assert sections[0] == "key" and set(sections) <= {"key", "loss", "open_loop", "spectrum", "stability", "timing", "training", "other"}
+    assert {k for k in record.metrics if "/" not in k} == {c for c, v in row.items() if isinstance(v, (int, float))}
+    assert place("dynamics/trims/trim_500m/max_real_eig") == "stability/trims/trim_500m/max_real_eig"
+    assert place("final/validation_loss") == "loss/final_validation" and place("training/initial/val_loss") == "loss/initial_validation"
+    assert place("flight_state_rms/r_x") == "open_loop/state_rms/r_x" and place("max_e_pi", ["max_e_pi"]) == "max_e_pi"
+
+
+def test_cell_run_is_described_named_and_has_its_commit(store, logged, smoke):
+    import subprocess
+
+    mlflow_client = client(store.tracking_uri)
+    commit = subprocess.run(["git", "-C", str(Path(lpvkit.__file__).parent), "rev-parse", "HEAD"], capture_output=True,
+                            text=True, check=True).stdout.strip()
+    for cell, cell_run in logged.items():
+        run = mlflow_client.get_run(cell_run.run_id)
+        assert run.info.run_name == cell
+        note = run.data.tags["mlflow.note.content"]
+        assert note.startswith(f"**{cell}**") and f"{run.data.metrics['key/max_e_xdot']:.4g}" in note
+        assert run.data.tags["mlflow.source.git.commit"] == commit and run.data.tags["mlflow.source.type"] == "LOCAL"
+        assert run.data.tags["lpvkit.git.dirty"] in ("true", "false")
+        tables = {a.path for a in mlflow_client.list_artifacts(cell_run.run_id, "tables")}
+        assert tables == {"tables/e_pi_entries.json", "tables/e_xdot_states.json"}
+        entries = read_json(mlflow_client.download_artifacts(cell_run.run_id, "tables/e_pi_entries.json"))
+        assert entries["columns"] == ["entry", "e_pi"] and len(entries["data"]) == len(read_json(
+            smoke[0] / "sweep" / cell / "metrics.json")["entries"])
+        models = list(mlflow_client.search_logged_models([store.experiment_id], filter_string=f"source_run_id = '{cell_run.run_id}'"))
+        assert [m.name for m in models] == [model_name(cell)] == [cell.replace("/", "-")]
+
+
+def test_experiment_opens_on_runs_with_a_review_view(store, logged):
+    import json
+
+    assert init_store(store.tracking_uri, "tests", "main", None) == store  # the view follows the sweep initialised last
+    experiment = client(store.tracking_uri).get_experiment(store.experiment_id)
+    assert experiment.tags[EXPERIMENT_KIND_TAG] == "custom_model_development"
+    view = json.loads(experiment.tags[SHARED_VIEW_PREFIX + REVIEW_VIEW])
+    assert store.sweep_run_id in view["searchFilter"] and view["orderByKey"] == "metrics.`key/rms_e_xdot`"
+    assert {f"metrics.`{k}`" for k in KEY_COLUMNS} <= set(view["selectedColumns"])
+    assert {c["type"] for c in view["compareRunCharts"]} == {"SCATTER", "PARALLEL", "LINE"}
+    note = experiment.tags["mlflow.note.content"]
+    assert f"#/experiments/{store.experiment_id}/runs?viewStateShareKey={REVIEW_VIEW}" in note and "compareRunsMode=CHART" in note
+    # the view's filter finds exactly the cell runs of the sweep
+    found = client(store.tracking_uri).search_runs([store.experiment_id], view["searchFilter"], max_results=1000)
+    assert {r.data.tags["cell"] for r in found} == set(logged)
