@@ -41,6 +41,7 @@ GENAI_TEXT = "Send your first trace"
 READY_TIMEOUT = 180.0
 PAGE_TIMEOUT = 90.0
 WINDOW = (2200, 1300)
+COMPARE_HEIGHT = 1700
 
 
 class CheckFailed(Exception):
@@ -156,6 +157,27 @@ class Page:
             await asyncio.sleep(0.5)
         raise CheckFailed(f"{what} (after {timeout:.0f} s; the page shows: {(await self.text())[:600]!r})")
 
+    async def click_button(self, label: str) -> bool:
+        """Click the first button whose aria-label or text starts with `label`; whether there was one."""
+        return bool(await self.evaluate(
+            f"(() => {{ const b = [...document.querySelectorAll('button')].find(b => (b.getAttribute('aria-label') || '')"
+            f".startsWith({json.dumps(label)}) || (b.innerText || '').trim().startsWith({json.dumps(label)})); "
+            "if (b) { b.click(); return true; } return false; })()"))
+
+    async def escape(self) -> None:
+        """Press Escape (closes an open dropdown)."""
+        for kind in ("keyDown", "keyUp"):
+            await self.call("Input.dispatchKeyEvent", type=kind, key="Escape", code="Escape", windowsVirtualKeyCode=27)
+
+    async def tidy(self) -> None:
+        """Close MLflow's assistant panel (it opens by itself on a first visit and hides a third of the page)."""
+        for _ in range(10):
+            if await self.evaluate("!!document.querySelector('button[aria-label=\"New Chat\"]')"):
+                await self.click_button("Close")
+                await asyncio.sleep(1)
+                return
+            await asyncio.sleep(0.5)
+
     async def screenshot(self, path: Path) -> None:
         shot = await self.call("Page.captureScreenshot", format="png")
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -171,11 +193,10 @@ def _missing(words: list[str]) -> str:
     return f"(() => {{ const t = document.body ? document.body.innerText : ''; return {json.dumps(words)}.filter(w => !t.includes(w)); }})()"
 
 
-async def review(devtools: str, base: str, experiment_id: str, cells: list[str], output: Path | None) -> dict[str, Any]:
+async def review(devtools: str, base: str, experiment_id: str, cells: list[str], output: Path | None,
+                 failure: Path | None = None) -> dict[str, Any]:
     """The three checks (module docstring); the screenshots when `output` is given."""
     import aiohttp
-
-    from lpvkit.tracking.review import KEY_COLUMNS, review_link
 
     found: dict[str, Any] = {}
     async with aiohttp.ClientSession() as session:
@@ -183,14 +204,30 @@ async def review(devtools: str, base: str, experiment_id: str, cells: list[str],
             target = await answer.json(content_type=None)
         async with session.ws_connect(target["webSocketDebuggerUrl"], max_msg_size=0) as ws:
             page = Page(ws)
+            try:
+                return await _checks(page, base, experiment_id, cells, output, found)
+            except CheckFailed:
+                if failure:
+                    await page.screenshot(failure)
+                raise
+
+
+async def _checks(page: Page, base: str, experiment_id: str, cells: list[str], output: Path | None,
+                  found: dict[str, Any]) -> dict[str, Any]:
+    """The checks of `review` on an open tab."""
+    from lpvkit.tracking.review import KEY_COLUMNS, WORKFLOW, review_link
+
+    if True:
+        if True:
             await page.call("Page.enable")
             await page.call("Emulation.setDeviceMetricsOverride", width=WINDOW[0], height=WINDOW[1], deviceScaleFactor=1,
                             mobile=False)
-            # 1. the experiment's own page opens on the runs table
-            await page.open(f"{base}/#/experiments/{experiment_id}")
+            # 1. the experiment's own page, Model training switch on, opens on the runs table (GenAI is 3.18's default)
+            await page.open(f"{base}/#/experiments/{experiment_id}?{WORKFLOW}")
             await page.wait_for("document.body && document.body.innerText.includes('Review table')",
                                 "the experiment page with its description (Review table link)")
-            await asyncio.sleep(3)
+            await page.tidy()
+            await asyncio.sleep(2)
             landing = await page.text()
             found["landing_url"] = await page.evaluate("location.href")
             if GENAI_TEXT in landing:
@@ -200,8 +237,20 @@ async def review(devtools: str, base: str, experiment_id: str, cells: list[str],
                 raise CheckFailed(f"the experiment does not open on its runs table: {found['landing_url']}")
             # 2. the review table: every cell by name, the key columns
             await page.open(f"{base}/{review_link(experiment_id)}")
-            columns = [key.split("/", 1)[1] for key in KEY_COLUMNS[:4]]
-            await page.wait_for(_contains_all(columns + ["normalization"]), f"the review table's columns {columns}")
+            await page.wait_for(_contains_all(["Run Name", cells[0]]), "the review table")
+            await page.tidy()
+            if await page.click_button("Show more columns"):  # the params method, normalization, n are folded by default
+                await asyncio.sleep(1)
+                await page.escape()  # the click also opens the column chooser
+                await asyncio.sleep(1)
+            columns = [f"metrics.`{key}`" for key in KEY_COLUMNS] + [f"params.`{p}`" for p in ("method", "normalization", "n")]
+            header = "[...document.querySelectorAll('.ag-header-cell')].map(h => h.getAttribute('col-id'))"
+            try:
+                await page.wait_for(f"(() => {{ const ids = {header}; return {json.dumps(columns)}.every(c => ids.includes(c)); }})()",
+                                    "the key columns", timeout=30)
+            except CheckFailed:
+                shown = await page.evaluate(header)
+                raise CheckFailed(f"the review table lacks the columns {sorted(set(columns) - set(shown or []))}") from None
             try:
                 await page.wait_for(_contains_all(cells), "every cell run listed by name", timeout=30)
             except CheckFailed:
@@ -214,15 +263,24 @@ async def review(devtools: str, base: str, experiment_id: str, cells: list[str],
             if output:
                 await page.screenshot(output / "mlflow_runs.png")
             # 3. the comparison charts
+            await page.call("Emulation.setDeviceMetricsOverride", width=WINDOW[0], height=COMPARE_HEIGHT, deviceScaleFactor=1,
+                            mobile=False)
             await page.open(f"{base}/{review_link(experiment_id, chart=True)}")
-            await page.wait_for(_contains_all(["Key metrics against n", "DNN loss curves"]), "the comparison chart sections")
-            await page.wait_for("document.querySelectorAll('.js-plotly-plot, .plot-container, svg.main-svg').length >= 3",
-                                "the comparison charts drawn")
+            await page.tidy()
+            titles = ["Key metrics against n", "DNN loss curves", "Parallel Coordinates",
+                      *(f"n vs. {key}" for key in ("key/rms_e_xdot", "key/max_e_xdot", "key/rms_e_pi", "key/conservatism")),
+                      "loss/train", "loss/validation"]
+            try:
+                await page.wait_for(_contains_all(titles), "the comparison charts")
+            except CheckFailed:
+                raise CheckFailed(f"the comparison view lacks the charts {await page.evaluate(_missing(titles))}") from None
+            await page.wait_for("document.querySelectorAll('.js-plotly-plot').length >= 3", "the comparison charts drawn")
             await asyncio.sleep(4)
-            found["charts"] = await page.evaluate("document.querySelectorAll('.js-plotly-plot').length")
+            found["charts"] = titles[2:]
+            found["charts_drawn"] = await page.evaluate("document.querySelectorAll('.js-plotly-plot').length")
             if output:
                 await page.screenshot(output / "mlflow_compare.png")
-    return found
+            return found
 
 
 def store_arguments(args: argparse.Namespace) -> tuple[str, str, list[str]]:
@@ -248,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--chromium", default=None, help="the Chromium binary (default: chromium on PATH)")
     parser.add_argument("--max-cells", type=int, default=40, help="check at most this many cell names (the rest are below the fold)")
     parser.add_argument("--json", action="store_true", help="print what was found as JSON")
+    parser.add_argument("--failure-screenshot", default=None, help="where to save the page a failed check saw")
     args = parser.parse_args(argv)
     binary = find_chromium(args.chromium)
     if binary is None:
@@ -262,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
         scratch_path = Path(scratch)
         with mlflow_ui(uri, scratch_path / "ui.log") as base, chromium(binary, scratch_path / "profile") as devtools:
             try:
-                found = asyncio.run(review(devtools, base, experiment_id, shown, None if args.no_screenshots else Path(args.output)))
+                found = asyncio.run(review(devtools, base, experiment_id, shown, None if args.no_screenshots else Path(args.output),
+                                           Path(args.failure_screenshot) if args.failure_screenshot else None))
             except CheckFailed as failure:
                 print(f"check failed: {failure}", file=sys.stderr)
                 return 1
@@ -270,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(found, indent=2))
     else:
         print(f"experiment {experiment_id}: opens on the runs table; {len(shown)} cell runs with the key columns; "
-              f"{found['charts']} comparison charts" + ("" if args.no_screenshots else f"; screenshots in {args.output}"))
+              f"{len(found['charts'])} comparison charts" + ("" if args.no_screenshots else f"; screenshots in {args.output}"))
     return 0
 
 

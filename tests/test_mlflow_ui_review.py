@@ -41,7 +41,7 @@ def test_reviewer_sees_the_cells_with_key_columns_and_the_comparison_charts(smok
     found = json.loads(result.stdout)
     assert found["landing_is_runs"] and found["runs_table"]["cells"] == len(cells)
     assert found["sweep_row_hidden"]  # the cells are listed flat, not under a collapsed parent row
-    assert found["charts"] >= 5  # four scatter plots against n, parallel coordinates, loss curves
+    assert len(found["charts"]) == 7 and found["charts_drawn"] >= 3  # 4 key metrics against n, parallel coordinates, 2 loss curves
     for name in ("mlflow_runs.png", "mlflow_compare.png"):
         with Image.open(tmp_path / name) as image:
             assert image.size[0] >= 1600 and len(set(image.convert("L").resize((64, 64)).getdata())) > 20  # not blank

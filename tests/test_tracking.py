@@ -394,7 +394,7 @@ def test_experiment_opens_on_runs_with_a_review_view(store, logged):
     assert {f"metrics.`{k}`" for k in KEY_COLUMNS} <= set(view["selectedColumns"])
     assert {c["type"] for c in view["compareRunCharts"]} == {"SCATTER", "PARALLEL", "LINE"}
     note = experiment.tags["mlflow.note.content"]
-    assert f"#/experiments/{store.experiment_id}/runs?viewStateShareKey={REVIEW_VIEW}" in note and "compareRunsMode=CHART" in note
+    assert f"#/experiments/{store.experiment_id}/runs?workflowType=machine_learning&viewStateShareKey={REVIEW_VIEW}" in note and "compareRunsMode=CHART" in note
     # the view's filter finds exactly the cell runs of the sweep
     found = client(store.tracking_uri).search_runs([store.experiment_id], view["searchFilter"], max_results=1000)
     assert {r.data.tags["cell"] for r in found} == set(logged)

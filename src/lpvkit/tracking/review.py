@@ -3,8 +3,9 @@
 Plain Python (no MLflow import): tags and texts, set by `store.init_store` (experiment), `cell.log_cell`
 (cell runs) and `sweep.log_sweep` (parent run). docs/tracking.md shows what the UI makes of them.
 
-- `mlflow.experimentKind = custom_model_development`: the UI opens the experiment on its runs table (a
-  new experiment without the tag and without training runs opens on the GenAI traces page);
+- `mlflow.experimentKind = custom_model_development`: the experiment's kind, "Machine learning" (MLflow 3's
+  UI before 3.18 opens such an experiment on its runs table; 3.18 decides by its own GenAI / Model
+  training switch, which the links here set with `WORKFLOW`);
 - `mlflow.note.content`: the experiment's, the parent run's and every cell run's description (markdown);
 - `mlflow.source.{name,type,git.commit,git.branch}`: the UI's Source and Version columns (the runs are
   created with MlflowClient, which sets none of them);
@@ -137,9 +138,20 @@ def review_view(sweep_run_id: str) -> dict[str, Any]:
     }
 
 
+WORKFLOW = "workflowType=machine_learning"
+"""MLflow 3.18's UI picks an experiment's pages by its own GenAI / Model training switch (stored in the
+browser, GenAI by default; this URL parameter sets it), not by the experiment's kind tag."""
+
+
+def experiment_link(experiment_id: str) -> str:
+    """The UI route of the experiment's runs table, with the Model training switch on."""
+    return f"#/experiments/{experiment_id}/runs?{WORKFLOW}"
+
+
 def review_link(experiment_id: str, chart: bool = False) -> str:
     """The UI route of the review view (relative to the server's address)."""
-    return f"#/experiments/{experiment_id}/runs?viewStateShareKey={REVIEW_VIEW}" + ("&compareRunsMode=CHART" if chart else "")
+    return (f"#/experiments/{experiment_id}/runs?{WORKFLOW}&viewStateShareKey={REVIEW_VIEW}"
+            + ("&compareRunsMode=CHART" if chart else ""))
 
 
 def experiment_note(experiment_name: str, experiment_id: str, sweep_name: str) -> str:
