@@ -134,3 +134,19 @@ def test_rerunning_one_cell_replaces_only_its_files_and_run(smoke, tmp_path):
 
     again = run_snakemake(configfile)
     assert again.returncode == 0 and "Nothing to be done" in again.stdout + again.stderr
+
+
+def test_sweep_run_holds_the_summary_table_and_the_error_figures(smoke):
+    import pandas as pd
+
+    results, _, _, store = smoke
+    mlflow_client = client(store.tracking_uri)
+    parent = mlflow_client.get_run(store.sweep_run_id)
+    table = read_json(mlflow_client.download_artifacts(store.sweep_run_id, "summary/summary_table.json"))
+    expected = pd.read_csv(results / "summary.csv")
+    assert table["columns"] == list(expected.columns) and len(table["data"]) == len(expected)
+    images = {a.path for a in mlflow_client.list_artifacts(store.sweep_run_id, "images")}
+    assert any("errors_vs_n" in path for path in images), images
+    assert parent.data.tags["mlflow.source.type"] == "LOCAL" and "viewStateShareKey=lpvkit-review" in parent.data.tags["mlflow.note.content"]
+    experiment = mlflow_client.get_experiment(store.experiment_id)
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
