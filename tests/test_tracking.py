@@ -398,3 +398,24 @@ def test_experiment_opens_on_runs_with_a_review_view(store, logged):
     # the view's filter finds exactly the cell runs of the sweep
     found = client(store.tracking_uri).search_runs([store.experiment_id], view["searchFilter"], max_results=1000)
     assert {r.data.tags["cell"] for r in found} == set(logged)
+
+
+def test_a_table_logged_again_is_replaced_not_appended(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from lpvkit.tracking.review import LOGGED_ARTIFACTS_TAG, log_table
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    store = init_store(uri, "tables", "main", artifact_location(uri, None, tmp_path))
+    mlflow_client = client(uri)
+    frame = pd.DataFrame({"entry": ["A_6_0", "A_1_6"], "e_pi": [0.125, 1e-7 / 3]})
+    for _ in range(2):
+        log_table(mlflow_client, store.sweep_run_id, frame, "summary/summary_table.json")
+    path = mlflow_client.download_artifacts(store.sweep_run_id, "summary/summary_table.json", str(tmp_path))
+    assert read_json(path) == {"columns": ["entry", "e_pi"], "data": [["A_6_0", 0.125], ["A_1_6", 1e-7 / 3]]}  # 2 rows, exact
+    loaded = pd.read_json(path, orient="split")  # how MLflow (load_table, the UI's table view) reads it
+    assert loaded.to_dict("list") == frame.to_dict("list")
+    tags = mlflow_client.get_run(store.sweep_run_id).data.tags
+    assert json.loads(tags[LOGGED_ARTIFACTS_TAG]) == [{"path": "summary/summary_table.json", "type": "table"}]

@@ -35,7 +35,7 @@ from lpvkit.io import write_json
 from .dataset import dataset_inputs
 from .record import CellRecord, read_cell
 from .retry import RetryingClient, TrackingWriteError, retrying
-from .review import NOTE_TAG, cell_note, source_tags
+from .review import NOTE_TAG, cell_note, log_table, source_tags
 from .store import (
     KIND_TAG,
     PARENT_TAG,
@@ -115,7 +115,7 @@ def _log_tables(mlflow_client: RetryingClient, run_id: str, record: CellRecord) 
     import pandas as pd
 
     for name, columns in record.tables.items():
-        mlflow_client.log_table(run_id, pd.DataFrame(columns), f"{TABLES}/{name}.json")
+        log_table(mlflow_client, run_id, pd.DataFrame(columns), f"{TABLES}/{name}.json")
 
 
 def cell_filter(cell: str, store: StoreInfo) -> str:

@@ -1,7 +1,7 @@
 """A sweep cell folder read into what its MLflow run holds: tags, params, metrics, curves, tables, artifacts.
 
 Plain Python (no MLflow), so what gets logged can be checked on its own. The metric names are laid out
-for the MLflow UI, which groups a run's charts into sections by the part of the name before the first
+for the MLflow UI, which groups a run's charts into sections by the part of the name before the last
 '/', sorts the sections by name and puts the names without a '/' last (docs/tracking.md):
 
 - `key/...` (the first section): the few numbers a reviewer compares first, `KEY_METRICS`;

@@ -1,6 +1,6 @@
 """What makes the experiment readable in the MLflow UI (3.18): its kind, descriptions, the code's git commit, a review view.
 
-Plain Python (no MLflow import): tags and texts, set by `store.init_store` (experiment), `cell.log_cell`
+Plain Python (no MLflow import; `log_table` takes a client): tags and texts, set by `store.init_store` (experiment), `cell.log_cell`
 (cell runs) and `sweep.log_sweep` (parent run). docs/tracking.md shows what the UI makes of them.
 
 - `mlflow.experimentKind = custom_model_development`: the experiment's kind, "Machine learning" (MLflow 3's
@@ -17,6 +17,7 @@ Plain Python (no MLflow import): tags and texts, set by `store.init_store` (expe
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 from collections.abc import Mapping
 from functools import cache
@@ -30,6 +31,7 @@ SHARED_VIEW_PREFIX = "mlflow.sharedViewState."
 REVIEW_VIEW = "lpvkit-review"
 SOURCE_NAME = "lpvkit (workflow/rules/track.smk)"
 DIRTY_TAG = "lpvkit.git.dirty"
+LOGGED_ARTIFACTS_TAG = "mlflow.loggedArtifacts"
 KEY_COLUMNS = ("key/max_e_xdot", "key/rms_e_xdot", "key/max_e_pi", "key/rms_e_pi", "key/conservatism",
                "key/flight_survival_s", "key/trim_residual_m_s2", "key/eig_excess_max")
 """The metrics the review view shows as columns, in this order (`record.KEY_METRICS` says what each is)."""
@@ -79,6 +81,36 @@ def source_tags() -> dict[str, str]:
     except (OSError, subprocess.SubprocessError):
         pass
     return tags
+
+
+def _rows(frame: Any) -> list[list[Any]]:
+    """A DataFrame's rows as JSON values, exactly (pandas' own JSON writer rounds to 15 decimals); NaN -> null."""
+    def value(v: Any) -> Any:
+        v = v.item() if hasattr(v, "item") else v
+        return None if isinstance(v, float) and math.isnan(v) else v
+
+    return [[value(v) for v in row] for row in frame.itertuples(index=False)]
+
+
+def log_table(mlflow_client: Any, run_id: str, frame: Any, artifact_file: str) -> None:
+    """A DataFrame as an MLflow table that a second logging replaces.
+
+    mlflow.log_table appends the rows to a table already logged under the same name, so logging the
+    sweep again would double the summary table; this writes the same file (pandas' "split" JSON, which
+    the UI reads as a table; the numbers exact) with log_artifact, which replaces it, and sets the tag log_table sets.
+    """
+    import tempfile
+
+    folder, _, name = artifact_file.rpartition("/")
+    with tempfile.TemporaryDirectory(prefix="lpvkit-table-") as scratch:
+        path = Path(scratch) / name
+        path.write_text(json.dumps({"columns": [str(c) for c in frame.columns], "data": _rows(frame)}, allow_nan=False))
+        mlflow_client.log_artifact(run_id, str(path), folder or None)
+    run = mlflow_client.get_run(run_id)
+    logged = json.loads(run.data.tags.get(LOGGED_ARTIFACTS_TAG, "[]"))
+    if not any(entry.get("path") == artifact_file for entry in logged):
+        logged.append({"path": artifact_file, "type": "table"})
+        mlflow_client.set_tag(run_id, LOGGED_ARTIFACTS_TAG, json.dumps(logged))
 
 
 def _number(value: Any) -> str:

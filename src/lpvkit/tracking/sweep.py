@@ -56,13 +56,15 @@ def note(runs: Mapping[str, str], summary: Sequence[Path], experiment_id: str = 
 
 
 def _log_summary_table(mlflow_client: Any, run_id: str, summary: Sequence[Path]) -> bool:
-    """summary.csv as an MLflow table; False when no CSV is among the summary files."""
+    """summary.csv as an MLflow table (replaced on every logging); False when no CSV is among the summary files."""
     import pandas as pd
+
+    from .review import log_table
 
     csv = [p for p in summary if p.suffix == ".csv"]
     if not csv:
         return False
-    mlflow_client.log_table(run_id, pd.read_csv(csv[0]), SUMMARY_TABLE)
+    log_table(mlflow_client, run_id, pd.read_csv(csv[0]), SUMMARY_TABLE)
     return True
 
 
