@@ -14,6 +14,7 @@ import sys
 from itertools import product
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -44,4 +45,5 @@ def test_reviewer_sees_the_cells_with_key_columns_and_the_comparison_charts(smok
     assert len(found["charts"]) == 7 and found["charts_drawn"] >= 3  # 4 key metrics against n, parallel coordinates, 2 loss curves
     for name in ("mlflow_runs.png", "mlflow_compare.png"):
         with Image.open(tmp_path / name) as image:
-            assert image.size[0] >= 1600 and len(set(image.convert("L").resize((64, 64)).getdata())) > 20  # not blank
+            gray = np.asarray(image.convert("L").resize((64, 64)))
+            assert image.size[0] >= 1600 and len(np.unique(gray)) > 20  # not blank
