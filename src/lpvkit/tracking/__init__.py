@@ -11,6 +11,8 @@ Modules, one job each:
 - `settings`: the config values that shape one cell (what the Snakemake rule passes as params);
 - `record`: a cell folder read into tags, params, metrics, step curves and artifacts (no MLflow);
 - `models`: the cell's model as an MLflow model (PCA: pyfunc; DNN: the torch encoder, `encoder`);
+- `review`: what makes the experiment readable in the UI: its kind, descriptions, the git commit, the
+  review view (a saved view of the runs table and its comparison charts), tables that replace themselves;
 - `cell`: logging one cell as a run that replaces the cell's previous run;
 - `sweep`: the parent run's artifacts (summary table, figures, config);
 - `compare`: the comparison table back from MLflow (`lpvkit compare`);
