@@ -20,6 +20,7 @@ sweep:
   methods: [pca, pca-ls, dnn, pca-xdot-ls]
   normalizations: [std, minmax, none]   # none: the raw Frobenius metric, where "DNN vs PCA" is decided differently
   n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
+  regions: [hypercube]        # Θ̂'s hypercube only: the rotated boxes' conservatism is the GPRV study (docs/results.md)
 dnn:
   protocol: fast
 evaluation:
