@@ -31,6 +31,7 @@ from typing import Any
 
 from lpvkit import __version__
 from lpvkit.cells import CellKey, read_cell_json
+from lpvkit.evaluation.errors import PI_METRICS
 from lpvkit.evaluation.summary import TRIM_PREFIX, cell_row
 from lpvkit.io import read_optional_json
 
@@ -154,8 +155,9 @@ def _metrics_file(record: CellRecord, metrics: dict[str, Any]) -> None:
     record.add_all(metrics, skip=_METRICS_SKIP)
     if "seconds" in metrics:
         record.add("evaluate_s", metrics["seconds"])
-    if "e_pi" in metrics:
-        record.add_table("e_pi_entries", {"entry": metrics["entries"], "e_pi": metrics["e_pi"]})
+    if "e_pi" in metrics:  # the paper's e_Π per entry, and e_Π in the metric of each normalization where recorded
+        in_metrics = {k: metrics[k] for k in (f"e_pi_{label}" for label in PI_METRICS.values()) if k in metrics}
+        record.add_table("e_pi_entries", {"entry": metrics["entries"], "e_pi": metrics["e_pi"], **in_metrics})
     if "e_xdot" in metrics:
         record.add_table("e_xdot_states", {"state": metrics["states"], "e_xdot": metrics["e_xdot"]})
 
