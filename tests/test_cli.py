@@ -65,7 +65,10 @@ def test_every_command_still_parses_as_the_workflow_calls_it():
 
 
 SLEEPER = """
-import atexit, sys, time
+import atexit, signal, sys, time
+# a process started in the background by a non-interactive shell inherits SIGINT ignored: restore Python's default
+# (KeyboardInterrupt), so the test proves what lpvkit does with a Ctrl-C however the suite was launched
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from lpvkit import cli
 build = cli.build_parser
 

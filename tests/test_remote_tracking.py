@@ -36,7 +36,8 @@ FLIGHT_N = [2]
 # Flights of the first 20 s of the descent only: the flown cells' files are logged all the same.
 EVALUATION = {"flight_n": FLIGHT_N, "flight_duration": 20.0, "flight_overrun": 0.0, "figure_formats": ["png"]}
 CELLS = [f"{m}/{k}/n{n}" for m, k, n in product(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])]
-CELL_ARTIFACTS = {"cell.json", "metrics.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat"}
+CELL_ARTIFACTS = {"cell.json", "metrics.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat",
+                  "tables"}  # tables/: the per-entry and per-state errors (mlflow.log_table)
 
 
 @pytest.fixture(scope="module")

@@ -151,7 +151,8 @@ def test_record_keeps_the_summary_columns_and_every_error_measure(smoke, dataset
     assert {c for c, v in row.items() if isinstance(v, int)} == set(INTEGER_COLUMNS)  # compare turns these back to int
     metrics = read_json(directory / "metrics.json")
     assert metric_name("A[6,10]") == "A_6_10"
-    assert record.tables["e_pi_entries"] == {"entry": metrics["entries"], "e_pi": metrics["e_pi"]}
+    in_metrics = {f"e_pi_{label}": metrics[f"e_pi_{label}"] for label in ("raw", "std", "minmax")}  # e_Π in every normalization's metric
+    assert record.tables["e_pi_entries"] == {"entry": metrics["entries"], "e_pi": metrics["e_pi"], **in_metrics}
     assert record.tables["e_xdot_states"] == {"state": metrics["states"], "e_xdot": metrics["e_xdot"]}
     assert not [k for k in record.metrics if k.startswith(("e_pi/", "e_xdot/"))]  # tables, not 81 single-bar charts
     assert record.curves["spectrum/singular_value"] == read_json(directory / "cell.json")["singular_values"]
@@ -377,7 +378,7 @@ def test_cell_run_is_described_named_and_has_its_commit(store, logged, smoke):
         tables = {a.path for a in mlflow_client.list_artifacts(cell_run.run_id, "tables")}
         assert tables == {"tables/e_pi_entries.json", "tables/e_xdot_states.json"}
         entries = read_json(mlflow_client.download_artifacts(cell_run.run_id, "tables/e_pi_entries.json"))
-        assert entries["columns"] == ["entry", "e_pi"] and len(entries["data"]) == len(read_json(
+        assert entries["columns"] == ["entry", "e_pi", "e_pi_raw", "e_pi_std", "e_pi_minmax"] and len(entries["data"]) == len(read_json(
             smoke[0] / "sweep" / cell / "metrics.json")["entries"])
         models = list(mlflow_client.search_logged_models([store.experiment_id], filter_string=f"source_run_id = '{cell_run.run_id}'"))
         assert [m.name for m in models] == [model_name(cell)] == [cell.replace("/", "-")]

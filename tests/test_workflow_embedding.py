@@ -43,5 +43,5 @@ def test_invalid_config_stops_before_any_work(tmp_path):
     configfile.write_text(yaml.safe_dump(config))
     result = _snakemake(configfile)
     assert result.returncode != 0
-    assert "seed" in result.stderr and "is not of type 'integer'" in result.stderr
+    assert "seed = 'abc': not an integer" in result.stderr
     assert not (tmp_path / "results").exists()
