@@ -21,7 +21,7 @@ from lpvkit.embedding.intervals import IntervalEvaluator
 from lpvkit.signal_checks import as_batch
 
 if TYPE_CHECKING:
-    from lpvkit.systems.base import OperatingRegion, System
+    from lpvkit.systems.base import Factorization, OperatingRegion, System
 
 _MATRIX_PREFIX = {"A": "A", "B_u": "B", "B_w": "Bw"}
 
@@ -165,10 +165,17 @@ class Embedding:
         self._wind_scheduled = varying["B_w"]
 
     # --- structure -----------------------------------------------------------------------------
+    def _factorization(self) -> Factorization | None:
+        """The route's declared factorization (None for "ftc")."""
+        model = self.system.symbolic
+        if self.route == "ftc":
+            return None
+        return model.factorization if self.route == "physical" else model.alternatives[self.route]
+
     def _symbolic_matrices(self) -> dict[str, sp.Matrix]:
         model = self.system.symbolic
-        if self.route != "ftc":
-            fac = model.factorization if self.route == "physical" else model.alternatives[self.route]
+        fac = self._factorization()
+        if fac is not None:
             return {"A": fac.A, "B_u": fac.B_u, "B_w": fac.B_w}
         x, u, w = self.system.symbols
         f = sp.Matrix(substitute_auxiliaries(list(model.f), model.auxiliaries))
@@ -177,10 +184,10 @@ class Embedding:
 
     def _shared_positions(self, matrices: dict[str, sp.Matrix], dependent: set) -> dict[tuple[str, int, int], tuple[tuple[str, int, int], float]]:
         """The factorization's shared positions {copy: (primary, coefficient)}, each checked to be exact."""
-        if self.route == "ftc":
+        fac = self._factorization()
+        if fac is None:
             return {}
         model = self.system.symbolic
-        fac = model.factorization if self.route == "physical" else model.alternatives[self.route]
         shared = {tuple(copy): (tuple(primary), float(coef)) for copy, (primary, coef) in fac.shared.items()}
         aux = model.auxiliaries
         for copy, (primary, coef) in shared.items():

@@ -70,11 +70,7 @@ def check_descents(args: argparse.Namespace) -> int:
         for violation in s.violations:
             print(f"{s.name}: {violation.describe()}")
     if args.output:
-        with atomic_write(Path(args.output), "w", newline="") as handle:
-            rows = [s.row() for s in summaries]
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["name"])
-            writer.writeheader()
-            writer.writerows(rows)
+        _write_rows(Path(args.output), [s.row() for s in summaries])
     failures = []
     for s in summaries:
         omega = s.max_abs_omega_before_flare if args.exclude_flare else s.max_abs_omega
@@ -101,11 +97,16 @@ def _check_trajectories(system, paths: list[Path], output: str | None) -> int:
         print(f"{row['name']}: {row['samples']:,} samples, {row['duration']:.1f} s, {100 * row['inside_region']:.1f} % inside the "
               "operating region; " + ", ".join(f"{n} [{row[f'min_{n}']:.2f}, {row[f'max_{n}']:.2f}]" for n in system.state_names))
     if output:
-        with atomic_write(Path(output), "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["name"])
-            writer.writeheader()
-            writer.writerows(rows)
+        _write_rows(Path(output), rows)
     return 0
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    """The report's rows as CSV, written atomically (a header "name" alone when there are none)."""
+    with atomic_write(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["name"])
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def register(subparsers) -> None:
