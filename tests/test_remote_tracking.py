@@ -29,6 +29,7 @@ from mlflow_server import (
 from lpvkit.configuration import load_config
 from lpvkit.io import read_json
 from lpvkit.tracking.store import ENV_URI
+from lpvkit.tracking.sweep import SUMMARY_TABLE
 
 pytestmark = pytest.mark.slow
 SWEEP = {"methods": ["pca", "dnn"], "normalizations": ["minmax"], "n": [1, 2], "regions": ["hypercube"], "vertices": False}
@@ -110,7 +111,7 @@ def test_artifacts_and_models_went_to_the_servers_artifact_folder(remote):
     for model in models:
         assert (server_dir / "artifacts" / experiment_id / "models" / model["info"]["model_id"] / "artifacts" / "MLmodel").is_file()
     sweep_run = read_json(results / "mlflow" / "experiment.json")["sweep_run_id"]
-    assert list_artifacts(base, sweep_run, "summary") == {"summary/summary.csv", "summary/summary.md"}
+    assert list_artifacts(base, sweep_run, "summary") == {"summary/summary.csv", "summary/summary.md", SUMMARY_TABLE}
     assert list_artifacts(base, sweep_run, "figures") == {f"figures/{p.name}" for p in (results / "figures").iterdir()}
     summary = server_dir / "artifacts" / experiment_id / sweep_run / "artifacts" / "summary" / "summary.csv"
     assert summary.read_text() == (results / "summary.csv").read_text()
