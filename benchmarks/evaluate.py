@@ -26,7 +26,7 @@ import yaml
 
 from lpvkit.reduction import load_model
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
-from lpvkit.evaluation.flight import FlightInputs, earth_radius, fly, inputs_from_shard
+from lpvkit.evaluation.flight import FlightInputs, flight_stops, fly, inputs_from_shard
 from lpvkit.evaluation.flight_metrics import compare_flights
 from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.reduction.dnn.forward import features
@@ -72,11 +72,11 @@ def paper_size_dnn(base: AffineLPV, x: np.ndarray, u: np.ndarray, n: int = 3, se
 def flight_benchmark(results: Path, rank_cell: Path | None, naive_steps: int) -> None:
     """Print compiled and naive steps/s for each model on validation descent 0 of ``results``."""
     system = gprv.system()
-    radius = earth_radius(system)
+    stops = flight_stops(system)
     inputs = inputs_from_shard(results / "data" / "shards" / "validation" / "traj-0000.parquet", system, overrun=60.0)
     print(f"validation/0000: {inputs.replayed_steps:,} steps of {inputs.dt} s ({inputs.replayed_steps * inputs.dt:.0f} s of flight)")
     nonlinear = compile_nonlinear(system)
-    reference = fly(nonlinear, inputs, radius, "nonlinear")
+    reference = fly(nonlinear, inputs, stops, "nonlinear")
     print(f"  {'nonlinear f':<34} compiled {reference.steps_per_s:>12,.0f} steps/s "
           f"({reference.t[-1]:.0f} s flown, {reference.status})")
     sweep = results / "sweep"
@@ -92,13 +92,13 @@ def flight_benchmark(results: Path, rank_cell: Path | None, naive_steps: int) ->
         models["DNN 4x128 (random weights)"] = paper_size_dnn(models[next(iter(models))], x, inputs.u[::50][: x.shape[0]])
     for label, model in models.items():
         compiled = compile_model(model)
-        flight = fly(compiled, inputs, radius, label)
+        flight = fly(compiled, inputs, stops, label)
         steps = min(naive_steps, max(flight.steps, 1))
         X, wall = naive_flight(lambda x, u: model.derivative(x, u), inputs, steps)
         naive_rate = steps / wall
         span = np.abs(flight.x[: steps + 1]).max(axis=0) + 1e-300
         agree = float(np.max(np.abs(X[: steps + 1] - flight.x[: steps + 1]) / span))
-        error = compare_flights(reference, flight, system, radius)["position_error_max_m"]
+        error = compare_flights(reference, flight, system, stops.radius)["position_error_max_m"]
         print(f"  {label:<34} compiled {flight.steps_per_s:>12,.0f} steps/s ({flight.t[-1]:.0f} s flown, {flight.status}, max position "
               f"error {error:.3g} m); naive Python {naive_rate:>8,.0f} steps/s -> {flight.steps_per_s / naive_rate:,.0f}x; "
               f"max relative state difference over {steps} steps {agree:.1e}")

@@ -24,7 +24,9 @@ sweep:
 dnn:
   protocol: fast
 evaluation:
-  flight_n: []                # open-loop flights are defined for descent systems (touchdown); none for the arm
+  flight_n: [1, 2, 3, 5, 10]  # open-loop: each validation trajectory's currents replayed on the reduced arm from its initial state
+  flight_overrun: 0.0         # the arm has no touchdown to wait for: a flight ends with its inputs (or at the rate limit)
+  record_hz: 50.0
   figure_formats: [png]
 mlflow:
   experiment: lpvkit-robot-arm

@@ -14,7 +14,7 @@ from lpvkit.cli import main as lpvkit_main
 from lpvkit.configuration import load_config
 from lpvkit.evaluation.cli import main as evaluation_main
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
-from lpvkit.evaluation.flight import earth_radius, fly, inputs_from_shard, save_reference
+from lpvkit.evaluation.flight import flight_stops, fly, inputs_from_shard, save_reference
 from lpvkit.evaluation.flight_metrics import compare_flights, descents_record
 from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.reduction.dnn.forward import features
@@ -40,7 +40,7 @@ def long_descent(tmp_path_factory, system):
     path = tmp_path_factory.mktemp("long") / "traj-0000.parquet"
     run_descent(system, SimulationConfig.from_mapping(section), config["seed"], "validation", 0, path, log=lambda line: None)
     inputs = inputs_from_shard(path, system, duration=TEN_MINUTES)
-    reference = fly(compile_nonlinear(system), inputs, earth_radius(system), "nonlinear")
+    reference = fly(compile_nonlinear(system), inputs, flight_stops(system), "nonlinear")
     return path, inputs, reference
 
 
@@ -89,9 +89,9 @@ def test_compiled_derivatives_match_numpy(smoke_run, system, long_descent):
 def test_full_rank_pca_stays_on_the_nonlinear_trajectory_for_ten_minutes(system, long_descent, full_rank_cell):
     """n_θ̂ = rank reproduces Γ, so the self-scheduled flight stays within 1 m of the nonlinear one over 600 s."""
     _, inputs, reference = long_descent
-    radius = earth_radius(system)
-    flight = fly(compile_model(lpvkit.load_model(full_rank_cell)), inputs, radius, "full rank")
-    record = compare_flights(reference, flight, system, radius)
+    stops = flight_stops(system)
+    flight = fly(compile_model(lpvkit.load_model(full_rank_cell)), inputs, stops, "full rank")
+    record = compare_flights(reference, flight, system, stops.radius)
     assert flight.status == "time-up" and record["compared_until_s"] == pytest.approx(TEN_MINUTES)
     assert np.linalg.norm(reference.x[-1, :3] - reference.x[0, :3]) > 1000.0  # it really flew
     assert record["position_error_max_m"] < 1.0
@@ -102,9 +102,9 @@ def test_poor_model_deviates_measurably(smoke_run, system, long_descent):
     """n_θ̂ = 1 leaves the nonlinear trajectory by more than 10 m (or diverges and is stopped, not raised)."""
     results, _ = smoke_run
     _, inputs, reference = long_descent
-    radius = earth_radius(system)
-    flight = fly(compile_model(lpvkit.load_model(results / "sweep" / "pca" / "minmax" / "n1")), inputs, radius, "n = 1")
-    record = compare_flights(reference, flight, system, radius)
+    stops = flight_stops(system)
+    flight = fly(compile_model(lpvkit.load_model(results / "sweep" / "pca" / "minmax" / "n1")), inputs, stops, "n = 1")
+    record = compare_flights(reference, flight, system, stops.radius)
     assert record["position_error_max_m"] > 10.0
     assert np.all(np.isfinite(flight.x))
 
@@ -118,10 +118,11 @@ def test_a_diverging_model_is_recorded_by_the_cli(smoke_run, system, tmp_path):
     cell = tmp_path / "sweep" / "pca" / "minmax" / "n1"
     lpvkit.reduction.save_model(model.replace(M0, model.M, "pca"), cell)
     inputs = inputs_from_shard(results / "data" / "shards" / "validation" / "traj-0000.parquet", system, overrun=10.0)
-    reference = fly(compile_nonlinear(system), inputs, earth_radius(system), "nonlinear")
-    save_reference(tmp_path / "reference.npz", reference, inputs, earth_radius(system))
+    reference = fly(compile_nonlinear(system), inputs, flight_stops(system), "nonlinear")
+    stops = flight_stops(system)
+    save_reference(tmp_path / "reference.npz", reference, inputs, stops.radius)
     short = inputs_from_shard(results / "data" / "shards" / "validation" / "traj-0000.parquet", system, duration=5.0)
-    save_reference(tmp_path / "short.npz", fly(compile_nonlinear(system), short, earth_radius(system)), short, earth_radius(system))
+    save_reference(tmp_path / "short.npz", fly(compile_nonlinear(system), short, stops), short, stops.radius)
     references = [str(tmp_path / "reference.npz"), str(tmp_path / "short.npz")]
     assert evaluation_main(["fly", "--cell", str(cell), "--reference", *references]) == 0
     record = json.loads((cell / "flight.json").read_text())
@@ -136,14 +137,15 @@ def test_a_diverging_model_is_recorded_by_the_cli(smoke_run, system, tmp_path):
 
 def test_descents_record_aggregates_every_descent() -> None:
     """Counts, the shortest flight, the worst errors; the worst touchdown only when every descent landed."""
-    outcome = lambda end, landed, touchdown, error: {"end_s": end, "landed": landed, "touchdown_distance_m": touchdown,  # noqa: E731
-                                                      "position_error_max_m": error}
+    outcome = lambda end, landed, touchdown, error: {"end_s": end, "landed": landed, "diverged": not landed,  # noqa: E731
+                                                      "touchdown_distance_m": touchdown, "position_error_max_m": error}
     landed = descents_record([outcome(1330.0, True, 12.0, 40.0), outcome(1320.0, True, 30.0, 20.0)])
-    assert (landed["descents_flown"], landed["descents_landed"], landed["all_landed"]) == (2, 2, True)
+    assert (landed["descents_flown"], landed["descents_landed"], landed["all_landed"], landed["descents_diverged"]) == (2, 2, True, 0)
     assert landed["survival_min_s"] == 1320.0 and landed["touchdown_distance_max_m"] == 30.0
     assert landed["position_error_max_all_m"] == 40.0
     partial = descents_record([outcome(1330.0, True, 12.0, 40.0), outcome(35.0, False, None, 900.0)])
     assert partial["descents_landed"] == 1 and not partial["all_landed"] and partial["touchdown_distance_max_m"] is None
+    assert partial["descents_diverged"] == 1
     assert partial["survival_min_s"] == 35.0 and partial["position_error_max_all_m"] == 900.0
 
 

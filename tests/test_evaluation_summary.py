@@ -74,3 +74,19 @@ def test_results_tables_show_the_chosen_cells_rounded(tmp_path, capsys):
     assert "| pca | minmax | 3 |  | 1048 |  |  | 3.65 | 0.356 | 37.8 over 1330 (landed) | 2.44 |" in text
     assert "| 5 |" not in text
     assert main(["results-tables", "--sweep", str(tmp_path / "empty")]) == 2
+
+
+def test_a_grid_puts_one_column_per_n_and_keeps_a_systems_own_flight_units(tmp_path, capsys):
+    """--grid: a row per method × normalization, "–" where a cell lacks the value; the arm's position errors in rad are columns."""
+    sweep = tmp_path / "sweep"
+    for method, norm, n, raw in (("pca", "none", 1, 24.04), ("pca", "none", 2, 14.2), ("pca", "std", 2, 27.6)):
+        write_json(sweep / method / norm / f"n{n}" / "metrics.json", {"rms_e_pi_raw": raw})
+    write_json(sweep / "pca" / "none" / "n2" / "flight.json", {"status": "time-up", "position_error_max_all_rad": 0.0123})
+    assert main(["results-tables", "--sweep", str(sweep), "--n", "1", "2", "--grid", "rms_e_pi_raw",
+                 "flight_position_error_max_all_rad"]) == 0
+    text = capsys.readouterr().out
+    assert "### rms_e_pi_raw\n\n| method | norm | n=1 | n=2 |" in text
+    assert "| pca | none | 24 | 14.2 |" in text and "| pca | std | – | 27.6 |" in text
+    assert "### flight_position_error_max_all_rad" in text and "| pca | none | – | 0.0123 |" in text
+    assert main(["results-tables", "--sweep", str(sweep), "--grid", "rms_e_pi_typo"]) == 2
+    assert "no summary column 'rms_e_pi_typo'" in capsys.readouterr().err

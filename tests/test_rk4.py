@@ -11,6 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lpvkit.evaluation.compiled import compile_nonlinear
+from lpvkit.evaluation.flight import flight_stops
 from lpvkit.rk4 import bind, cache_name, hold, rk4_scratch, rk4_step, source_files
 from lpvkit.simulation.integrate import rk4
 from lpvkit.simulation.scenarios import trim_point
@@ -109,7 +110,7 @@ def test_flight_loop_equals_plain_rk4_on_the_nonlinear_model(gprv_system):
     X[0] = x0
     w = np.zeros(system.n_w)
     for start in range(0, steps, 700):
-        last, status, _ = compiled.loop(X, U, w, dt, start, min(start + 700, steps), 0.0, compiled.params)
+        last, status, _ = compiled.loop(X, U, w, dt, start, min(start + 700, steps), flight_stops(system).arguments, compiled.params)
         assert status == -1 and last == min(start + 700, steps)
     np.testing.assert_array_equal(X, plain)
 

@@ -55,33 +55,33 @@ def evaluate_cell(args: argparse.Namespace) -> int:
 def fly_reference(args: argparse.Namespace) -> int:
     """Fly the nonlinear model with a validation descent's held inputs; write reference.npz and its summary JSON."""
     from lpvkit.evaluation.compiled import compile_nonlinear
-    from lpvkit.evaluation.flight import earth_radius, fly, inputs_from_shard, save_reference
+    from lpvkit.evaluation.flight import flight_stops, fly, inputs_from_shard, save_reference
     from lpvkit.evaluation.flight_metrics import flight_summary
     from lpvkit.io import write_json
 
     system = get_system(args.system)
     inputs = inputs_from_shard(args.shard, system, args.duration, args.overrun)
-    radius = earth_radius(system)
-    flight = fly(compile_nonlinear(system), inputs, radius, f"nonlinear {inputs.source}", log=lambda s: print(s, flush=True))
-    save_reference(args.output, flight, inputs, radius)
+    stops = flight_stops(system)
+    flight = fly(compile_nonlinear(system), inputs, stops, f"nonlinear {inputs.source}", log=lambda s: print(s, flush=True))
+    save_reference(args.output, flight, inputs, stops.radius)
     summary = {"source": inputs.source, "shard": str(args.shard), "dt": inputs.dt, "replayed_steps": inputs.replayed_steps,
                "replayed_s": inputs.replayed_steps * inputs.dt, "overrun_s": args.overrun, "duration_limit_s": args.duration,
                "wind": "the descent had wind; the flights replay its inputs at w = 0" if inputs.wind_ignored else "none (w = 0)",
-               **flight_summary(flight, radius)}
+               **flight_summary(flight, system, stops.radius)}
     write_json(args.summary or Path(args.output).with_suffix(".json"), summary)
     print(f"nonlinear {inputs.source}: {flight.status} at t = {flight.t[-1]:.2f} s, {flight.steps:,} steps in "
           f"{flight.wall_s:.2f} s ({flight.steps_per_s:,.0f} steps/s, compile/load {flight.compile_s:.2f} s)")
     return 0
 
 
-def write_track(path: Path, reference, flight, inputs, record_hz: float) -> None:
+def write_track(path: Path, reference, flight, inputs, system, record_hz: float) -> None:
     """flight.npz: the reduced flight's states and its position error against the reference, decimated to record_hz."""
     from lpvkit.evaluation.flight import decimation
     from lpvkit.evaluation.flight_metrics import position_error
     from lpvkit.io import write_npz
 
     rows = decimation(flight.t.size, inputs.dt, record_hz)
-    t_error, error = position_error(reference, flight)
+    t_error, error = position_error(reference, flight, system)
     keep = decimation(t_error.size, inputs.dt, record_hz)
     write_npz(path, t=flight.t[rows], x=flight.x[rows], error_t=t_error[keep], position_error=error[keep],
               status=np.str_(flight.status), source=np.str_(inputs.source))
@@ -97,40 +97,43 @@ def fly_cell(args: argparse.Namespace) -> int:
     from lpvkit.cells import CellKey
     from lpvkit.reduction import load_model
     from lpvkit.evaluation.compiled import check_against, compile_model
-    from lpvkit.evaluation.flight import earth_radius, fly, load_reference
-    from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary
+    from lpvkit.evaluation.flight import flight_stops, fly, load_reference
+    from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary, position_unit
     from lpvkit.io import write_json
 
     cell = Path(args.cell)
     key = CellKey.from_folder(cell)
     model = load_model(cell)
     system = get_system(model.system_name or args.system)
-    radius = earth_radius(system)
+    stops, unit = flight_stops(system), position_unit(system)
     compiled = compile_model(model)
     record, outcomes = {}, []
     for path in args.reference:
         reference, inputs = load_reference(path)
         if not record:  # the kernel against the model's NumPy derivative, once
             check_against(compiled, model, reference.x[:64:8], inputs.u[:64:8])
-        flight = fly(compiled, inputs, radius, f"{key.name} {inputs.source}", log=lambda s: print(s, flush=True))
-        comparison = compare_flights(reference, flight, system, radius)
+        flight = fly(compiled, inputs, stops, f"{key.name} {inputs.source}", log=lambda s: print(s, flush=True))
+        comparison = compare_flights(reference, flight, system, stops.radius)
         outcomes.append(descent_outcome(inputs.source, comparison))
         if not record:  # the first reference: the top level of flight.json, and flight.npz
             record = {"cell": key.name, "method": key.method, "normalization": key.normalization, "n": key.n,
                       "source": inputs.source, "reference": str(path), "dt": inputs.dt,
-                      "replayed_s": inputs.replayed_steps * inputs.dt, **comparison, "flight": flight_summary(flight, radius),
-                      "nonlinear": flight_summary(reference, radius)}
-            write_track(Path(args.output_npz) if args.output_npz else cell / "flight.npz", reference, flight, inputs, args.record_hz)
-        touchdown = comparison["touchdown_distance_m"]
+                      "replayed_s": inputs.replayed_steps * inputs.dt, **comparison,
+                      "flight": flight_summary(flight, system, stops.radius), "nonlinear": flight_summary(reference, system, stops.radius)}
+            write_track(Path(args.output_npz) if args.output_npz else cell / "flight.npz", reference, flight, inputs, system,
+                        args.record_hz)
+        touchdown = comparison.get("touchdown_distance_m")
         print(f"{key.name} {inputs.source}: {flight.status} at t = {flight.t[-1]:.2f} s; max position error "
-              f"{comparison['position_error_max_m']:.4g} m over {comparison['compared_until_s']:.1f} s"
+              f"{comparison[f'position_error_max_{unit}']:.4g} {unit} over {comparison['compared_until_s']:.1f} s"
               + (f", touchdown {touchdown:.4g} m apart" if touchdown is not None else "")
               + f"; {flight.steps:,} steps at {flight.steps_per_s:,.0f} steps/s", flush=True)
     record.update(descents_record(outcomes))
     write_json(Path(args.output_json) if args.output_json else cell / "flight.json", record)
-    worst = record["touchdown_distance_max_m"]
-    print(f"{key.name}: {record['descents_landed']} of {record['descents_flown']} descents landed; shortest flight "
-          f"{record['survival_min_s']:.1f} s" + (f", largest touchdown distance {worst:.4g} m" if worst is not None else ""))
+    worst = record.get("touchdown_distance_max_m")
+    ended = (f"{record['descents_landed']} of {record['descents_flown']} descents landed" if "descents_landed" in record else
+             f"{record['descents_flown'] - record['descents_diverged']} of {record['descents_flown']} flights ran to the end")
+    print(f"{key.name}: {ended}; shortest flight {record['survival_min_s']:.1f} s"
+          + (f", largest touchdown distance {worst:.4g} m" if worst is not None else ""))
     return 0
 
 
@@ -175,7 +178,13 @@ def results_tables(args: argparse.Namespace) -> int:
     from lpvkit.evaluation.summary import summary_rows
     from lpvkit.io import atomic_write
 
-    text = tables(summary_rows(cell_folders([], args.sweep)), args.n, args.regions_n)
+    rows = summary_rows(cell_folders([], args.sweep))
+    if args.grid:
+        from lpvkit.evaluation.results_tables import grid_table
+
+        text = "".join(f"### {column}\n\n" + grid_table(rows, column, args.n) + "\n" for column in args.grid)
+    else:
+        text = tables(rows, args.n, args.regions_n)
     print(text, end="")
     if args.markdown:
         with atomic_write(Path(args.markdown), "w") as handle:
@@ -226,6 +235,8 @@ def register(subparsers) -> None:
     parser.add_argument("--sweep", default="results/sweep", help="the sweep folder with the cell folders")
     parser.add_argument("--n", type=int, nargs="+", default=[1, 2, 3, 5, 10], help="n_θ̂ of the error table's rows")
     parser.add_argument("--regions-n", type=int, default=3, help="n_θ̂ of the conservatism table")
+    parser.add_argument("--grid", nargs="+", metavar="COLUMN",
+                        help="instead: each of these summary columns as a method × normalization by n grid (n from --n)")
     parser.add_argument("--markdown", help="also write the tables to this markdown file")
     parser.set_defaults(handler=results_tables)
 

@@ -1,10 +1,12 @@
-"""Open-loop flights: replay a validation descent's held brake inputs on the nonlinear or a reduced model.
+"""Open-loop flights: replay a validation trajectory's held inputs on the nonlinear or a reduced model.
 
-Both models start from the descent's initial state and step with RK4 at the descent's dt, u held
-constant over each step (the shard's sample at the step's start), w = 0 (the paper's setting). After
-the replayed inputs the last one stays held for an overrun time, so a slower model can still land.
-A flight stops at touchdown (h = 0, interpolated), or on a non-finite or blown-up state, which is
-recorded, never raised: a poorly reduced model may diverge.
+Both models start from the trajectory's initial state and step with RK4 at its dt, u held constant
+over each step (the shard's sample at the step's start), w = 0 (the paper's setting). After the
+replayed inputs the last one stays held for an overrun time, so a slower model can still land.
+A flight stops where the system's flight spec says (`lpvkit.systems.base.FlightSpec`, turned into the
+loop's arguments by `flight_stops`): at touchdown for a descent system (h = 0, interpolated), on a
+non-finite state or beyond a state limit (recorded, never raised: a poorly reduced model may
+diverge), else at the end of the inputs.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 
 from lpvkit.data.shards import read_shard
 from lpvkit.evaluation.compiled import CompiledDerivative
-from lpvkit.evaluation.kernels import STATUS_LANDED, STATUS_NAMES, STATUS_RUNNING
+from lpvkit.evaluation.kernels import REASON_STATUS, STATUS_LANDED, STATUS_NAMES, STATUS_RUNNING
 from lpvkit.io import write_npz
 from lpvkit.systems.base import System
 
@@ -42,35 +44,73 @@ class FlightInputs:
         return int(self.u.shape[0])
 
 
-def earth_radius(system: System) -> float:
-    """The radius [m] below which a flight has touched down (|r| − R = altitude).
+@dataclass(frozen=True)
+class FlightStops:
+    """Where flights of a system stop: its state limits, and touchdown below radius R [m] (R = 0: none).
+
+    Built from the system's `FlightSpec` by `flight_stops`; ``arguments`` is what the compiled loop takes.
+
+    Parameters
+    ----------
+    limit_state : ndarray of int, shape (L,)
+        The limited states' indices (a state with several limits appears once per limit).
+    limit_value : ndarray, shape (L,)
+        Their bounds |x_j| ≤ limit, in the states' units.
+    limit_status : ndarray of int, shape (L,)
+        The status a flight stopped by each ends with (`lpvkit.evaluation.kernels.REASON_STATUS`).
+    position : ndarray of int
+        The position states' indices (r for a descent: h = |r| − R).
+    radius : float
+        Touchdown radius R [m]; 0: no touchdown.
+    """
+
+    limit_state: np.ndarray
+    limit_value: np.ndarray
+    limit_status: np.ndarray
+    position: np.ndarray
+    radius: float = 0.0
+
+    @property
+    def arguments(self) -> tuple:
+        """(limit_state, limit_value, limit_status, position, radius): the ``stops`` of the compiled flight loop."""
+        return self.limit_state, self.limit_value, self.limit_status, self.position, float(self.radius)
+
+
+def flight_stops(system: System) -> FlightStops:
+    """The stops of ``system``'s open-loop flights, from its flight spec (`System.flight`).
 
     Parameters
     ----------
     system : System
-        A descent system (with an ``earth_radius`` parameter).
+        The flown system.
 
     Returns
     -------
-    float
-        R [m].
+    FlightStops
+        Its state limits (one row per limited state) and, for a descent system, the touchdown radius
+        R [m] (the ``earth_radius`` parameter) with the position states r (h = |r| − R).
     """
-    if "earth_radius" not in system.parameters:
-        raise ValueError(f"system {system.name!r} has no earth_radius: open-loop flights are defined for descent systems")
-    return float(system.parameters["earth_radius"].value)
+    spec = system.flight
+    index = {name: j for j, name in enumerate(system.state_names)}
+    limited = [(index[name], limit) for limit in spec.limits for name in limit.states]
+    radius = float(system.parameters["earth_radius"].value) if spec.touchdown else 0.0
+    return FlightStops(limit_state=np.array([j for j, _ in limited], dtype=np.int64),
+                       limit_value=np.array([limit.limit for _, limit in limited], dtype=np.float64),
+                       limit_status=np.array([REASON_STATUS[limit.reason] for _, limit in limited], dtype=np.int64),
+                       position=np.array([index[name] for name in spec.position], dtype=np.int64), radius=radius)
 
 
 def inputs_from_shard(path: Path | str, system: System, duration: float | None = None, overrun: float = 0.0) -> FlightInputs:
-    """The initial state and held inputs of a descent shard, its first ``duration`` (all if None) plus ``overrun``.
+    """The initial state and held inputs of a trajectory shard, its first ``duration`` (all if None) plus ``overrun``.
 
     Parameters
     ----------
     path : Path or str
-        The descent shard (parquet).
+        The trajectory shard (parquet): a descent, or an excitation trajectory.
     system : System
         The system whose state and input names the shard holds.
     duration : float or None
-        Replay the first ``duration`` [s] of the descent; None: all of it.
+        Replay the first ``duration`` [s] of the trajectory; None: all of it.
     overrun : float
         Then hold the last input this long [s].
 
@@ -87,7 +127,7 @@ def inputs_from_shard(path: Path | str, system: System, duration: float | None =
     if duration is not None:
         steps = min(steps, int(round(duration / dt)))
     if steps < 1:
-        raise ValueError(f"{path}: the descent has no step to replay (duration {duration})")
+        raise ValueError(f"{path}: the trajectory has no step to replay (duration {duration})")
     extra = int(round(max(overrun, 0.0) / dt))
     held = np.vstack([u[:steps], np.repeat(u[steps - 1 : steps], extra, axis=0)])
     source = f"{shard.metadata['split']}/{int(shard.metadata['descent_id']):04d}"
@@ -126,9 +166,9 @@ class Flight:
         return self.steps / self.wall_s if self.wall_s > 0 else float("nan")
 
 
-def fly(compiled: CompiledDerivative, inputs: FlightInputs, radius: float, label: str = "flight",
+def fly(compiled: CompiledDerivative, inputs: FlightInputs, stops: FlightStops, label: str = "flight",
         log: Callable[[str], None] | None = None, chunk_steps: int = CHUNK_STEPS) -> Flight:
-    """Integrate ``compiled`` over ``inputs`` until touchdown, divergence or the end of the inputs.
+    """Integrate ``compiled`` over ``inputs`` until touchdown, a divergence or the end of the inputs.
 
     Parameters
     ----------
@@ -136,8 +176,8 @@ def fly(compiled: CompiledDerivative, inputs: FlightInputs, radius: float, label
         The model (nonlinear or reduced) and its compiled flight loop.
     inputs : FlightInputs
         x0, held inputs and dt [s].
-    radius : float
-        Touchdown radius R [m] (`earth_radius`).
+    stops : FlightStops
+        Where the flight stops (`flight_stops` of the system).
     label : str
         Name of the flight in progress lines.
     log : callable or None
@@ -154,13 +194,13 @@ def fly(compiled: CompiledDerivative, inputs: FlightInputs, radius: float, label
     X[0] = inputs.x0
     w = np.zeros(compiled.n_w)
     start_compile = time.perf_counter()
-    compiled.loop(X, inputs.u, w, inputs.dt, 0, 0, radius, compiled.params)  # compiles (or loads from the cache)
+    compiled.loop(X, inputs.u, w, inputs.dt, 0, 0, stops.arguments, compiled.params)  # compiles (or loads from the cache)
     compile_s = time.perf_counter() - start_compile
     begin = time.perf_counter()
     start, last, status, fraction = 0, 0, STATUS_RUNNING, 0.0
     while start < inputs.steps:
         stop = min(start + chunk_steps, inputs.steps)
-        last, status, fraction = compiled.loop(X, inputs.u, w, inputs.dt, start, stop, radius, compiled.params)
+        last, status, fraction = compiled.loop(X, inputs.u, w, inputs.dt, start, stop, stops.arguments, compiled.params)
         if log is not None:
             log(progress_line(label, last, inputs, time.perf_counter() - begin))
         if status != STATUS_RUNNING:

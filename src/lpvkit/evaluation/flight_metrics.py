@@ -1,9 +1,11 @@
 """How far a reduced-model flight strays from the nonlinear one flown with the same inputs.
 
-Compared on the common step grid t = k·dt (until the first of the two ends): the position error
-‖r_LPV − r_NL‖ [m] over time, the altitude error [m], and the RMS difference of every state (angle
-differences wrapped to (−π, π]); at touchdown, the distance between the two touchdown points [m] and
-the difference of the touchdown times [s].
+Compared on the common step grid t = k·dt (until the first of the two ends): the position error (the
+norm of the difference of the system's position states, `lpvkit.systems.base.FlightSpec.position`:
+‖r_LPV − r_NL‖ [m] for the GPRV, ‖q_LPV − q_NL‖ [rad] for the arm) over time, and the RMS difference of
+every state (angle differences wrapped to (−π, π]); for a descent system also the altitude error [m] and,
+at touchdown, the distance between the two touchdown points [m] and the difference of the touchdown
+times [s]. The position keys carry the position's unit: position_error_max_m, position_error_max_rad.
 """
 
 from __future__ import annotations
@@ -16,6 +18,21 @@ from lpvkit.evaluation.flight import Flight
 from lpvkit.systems.base import System
 
 CHECKPOINTS_S = (60.0, 120.0, 300.0, 600.0, 1200.0)
+OUTCOME_FIELDS = ("status", "landed", "diverged", "end_s", "reference_end_s", "compared_until_s")
+"""The fields of `compare_flights` every descent's outcome keeps, besides its largest position error and touchdown errors."""
+TOUCHDOWN_FIELDS = ("touchdown_distance_m", "touchdown_time_error_s")
+
+
+def _position(system: System) -> list[int]:
+    """The indices of the system's position states."""
+    return [system.state_names.index(name) for name in system.flight.position]
+
+
+def position_unit(system: System) -> str:
+    """The unit of the system's flight position (the keys' suffix: position_error_max_<unit>)."""
+    if not system.flight.position:
+        raise ValueError(f"system {system.name!r} declares no flight position (System.flight.position): flights cannot be compared")
+    return system.states[_position(system)[0]].unit
 
 
 def state_differences(reference: Flight, flight: Flight, system: System) -> np.ndarray:
@@ -27,23 +44,39 @@ def state_differences(reference: Flight, flight: Flight, system: System) -> np.n
     return difference
 
 
-def position_error(reference: Flight, flight: Flight) -> tuple[np.ndarray, np.ndarray]:
-    """(t, ‖r_LPV − r_NL‖) [s, m] on the common step grid."""
-    k = min(reference.grid_rows, flight.grid_rows)
-    return reference.t[:k], np.linalg.norm(flight.x[:k, :3] - reference.x[:k, :3], axis=1)
+def position_error(reference: Flight, flight: Flight, system: System) -> tuple[np.ndarray, np.ndarray]:
+    """(t, position error) [s, position unit] on the common step grid (angles wrapped, as `state_differences`)."""
+    difference = state_differences(reference, flight, system)
+    return reference.t[: difference.shape[0]], np.linalg.norm(difference[:, _position(system)], axis=1)
 
 
 def altitude(x: np.ndarray, radius: float) -> np.ndarray:
-    """Altitude h = |r| − R [m] of state rows."""
+    """Altitude h = |r| − R [m] of state rows (r: the first three states, the GPRV's position)."""
     return np.linalg.norm(x[:, :3], axis=1) - radius
 
 
-def compare_flights(reference: Flight, flight: Flight, system: System, radius: float) -> dict[str, Any]:
-    """The flight metrics of flight.json: position and altitude errors, state RMS differences, touchdown errors."""
-    t, error = position_error(reference, flight)
-    k = t.size
+def compare_flights(reference: Flight, flight: Flight, system: System, radius: float = 0.0) -> dict[str, Any]:
+    """The flight metrics of flight.json: position errors, state RMS differences and, for a descent system, altitude and touchdown errors.
+
+    Parameters
+    ----------
+    reference, flight : Flight
+        The nonlinear flight and the reduced model's, flown with the same inputs.
+    system : System
+        The flown system (its states and flight spec).
+    radius : float
+        The touchdown radius R [m] of a descent system (`FlightStops.radius`); unused otherwise.
+
+    Returns
+    -------
+    dict
+        How the flight ended, position_error_{max,final,rms}_<unit> and position_error_at_s, state_rms
+        (in the states' units); with touchdown, altitude_error_max_m and the touchdown errors (None
+        unless both flights landed).
+    """
+    unit = position_unit(system)
+    t, error = position_error(reference, flight, system)
     difference = state_differences(reference, flight, system)
-    h_error = altitude(flight.x[:k], radius) - altitude(reference.x[:k], radius)
     record: dict[str, Any] = {
         "status": flight.status,
         "diverged": flight.diverged,
@@ -51,33 +84,30 @@ def compare_flights(reference: Flight, flight: Flight, system: System, radius: f
         "end_s": float(flight.t[-1]),
         "reference_end_s": float(reference.t[-1]),
         "compared_until_s": float(t[-1]),
-        "position_error_max_m": float(error.max()),
-        "position_error_final_m": float(error[-1]),
-        "position_error_rms_m": float(np.sqrt(np.mean(error**2))),
-        "altitude_error_max_m": float(np.abs(h_error).max()),
+        f"position_error_max_{unit}": float(error.max()),
+        f"position_error_final_{unit}": float(error[-1]),
+        f"position_error_rms_{unit}": float(np.sqrt(np.mean(error**2))),
         "position_error_at_s": {f"{c:g}": float(np.interp(c, t, error)) for c in CHECKPOINTS_S if c <= t[-1]},
         "state_rms": dict(zip(system.state_names, np.sqrt(np.mean(difference**2, axis=0)).tolist())),
         "state_units": {s.name: s.unit for s in system.states},
-        "touchdown_distance_m": None,
-        "touchdown_time_error_s": None,
     }
-    if flight.landed and reference.landed:
-        record["touchdown_distance_m"] = float(np.linalg.norm(flight.x[-1, :3] - reference.x[-1, :3]))
-        record["touchdown_time_error_s"] = float(flight.t[-1] - reference.t[-1])
+    if system.flight.touchdown:
+        h_error = altitude(flight.x[: t.size], radius) - altitude(reference.x[: t.size], radius)
+        record["altitude_error_max_m"] = float(np.abs(h_error).max())
+        both = flight.landed and reference.landed
+        record["touchdown_distance_m"] = float(np.linalg.norm(flight.x[-1, :3] - reference.x[-1, :3])) if both else None
+        record["touchdown_time_error_s"] = float(flight.t[-1] - reference.t[-1]) if both else None
     return record
 
 
-OUTCOME_FIELDS = ("status", "landed", "diverged", "end_s", "reference_end_s", "compared_until_s", "position_error_max_m",
-                  "touchdown_distance_m", "touchdown_time_error_s")
-
-
 def descent_outcome(source: str, comparison: dict[str, Any]) -> dict[str, Any]:
-    """How one reference's flight went (its source and `OUTCOME_FIELDS` of `compare_flights`), for flight.json's "descents"."""
-    return {"source": source, **{name: comparison[name] for name in OUTCOME_FIELDS}}
+    """How one reference's flight went, for flight.json's "descents": its source, `OUTCOME_FIELDS`, the largest position error and the touchdown errors of `compare_flights`."""
+    kept = [*OUTCOME_FIELDS, *(k for k in comparison if k.startswith("position_error_max_")), *TOUCHDOWN_FIELDS]
+    return {"source": source, **{name: comparison[name] for name in kept if name in comparison}}
 
 
 def descents_record(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
-    """The aggregates over every flown descent: counts, the shortest flight, the worst touchdown and position errors.
+    """The aggregates over every flown descent (or trajectory): counts, the shortest flight, the worst errors.
 
     Parameters
     ----------
@@ -87,32 +117,37 @@ def descents_record(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
     Returns
     -------
     dict
-        "descents" (the outcomes), "descents_flown", "descents_landed", "all_landed", "survival_min_s" (the
-        shortest reduced-model flight [s]), "position_error_max_all_m" [m] and "touchdown_distance_max_m"
-        [m] (None unless every descent landed).
+        "descents" (the outcomes), "descents_flown", "descents_diverged", "survival_min_s" (the shortest
+        reduced-model flight [s]) and "position_error_max_all_<unit>"; for a descent system also
+        "descents_landed", "all_landed" and "touchdown_distance_max_m" [m] (None unless every descent landed).
     """
-    landed = [o for o in outcomes if o["landed"] and o["touchdown_distance_m"] is not None]
-    every = len(landed) == len(outcomes)
-    return {
+    record: dict[str, Any] = {
         "descents": outcomes,
         "descents_flown": len(outcomes),
-        "descents_landed": len(landed),
-        "all_landed": every,
+        "descents_diverged": sum(bool(o["diverged"]) for o in outcomes),
         "survival_min_s": min(o["end_s"] for o in outcomes),
-        "position_error_max_all_m": max(o["position_error_max_m"] for o in outcomes),
-        "touchdown_distance_max_m": max(o["touchdown_distance_m"] for o in landed) if every else None,
     }
+    for key in (k for k in outcomes[0] if k.startswith("position_error_max_")):
+        record[key.replace("position_error_max_", "position_error_max_all_")] = max(o[key] for o in outcomes)
+    if "touchdown_distance_m" in outcomes[0]:
+        landed = [o for o in outcomes if o["landed"] and o["touchdown_distance_m"] is not None]
+        every = len(landed) == len(outcomes)
+        record.update(descents_landed=len(landed), all_landed=every,
+                      touchdown_distance_max_m=max(o["touchdown_distance_m"] for o in landed) if every else None)
+    return record
 
 
-def flight_summary(flight: Flight, radius: float) -> dict[str, Any]:
-    """How a single flight went: status, duration, touchdown point and the compiled loop's speed."""
+def flight_summary(flight: Flight, system: System, radius: float = 0.0) -> dict[str, Any]:
+    """How a single flight went: status, duration, final position (and altitude, for a descent) and the compiled loop's speed."""
+    final = {f"final_position_{position_unit(system)}": flight.x[-1, _position(system)].tolist()}
+    if system.flight.touchdown:
+        final["final_altitude_m"] = float(altitude(flight.x[-1:], radius)[0])
     return {
         "status": flight.status,
         "landed": flight.landed,
         "diverged": flight.diverged,
         "end_s": float(flight.t[-1]),
-        "final_altitude_m": float(altitude(flight.x[-1:], radius)[0]),
-        "final_position_m": flight.x[-1, :3].tolist(),
+        **final,
         "steps": flight.steps,
         "wall_s": flight.wall_s,
         "compile_s": flight.compile_s,

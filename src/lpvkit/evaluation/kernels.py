@@ -1,9 +1,11 @@
 """Compiled open-loop flights (numba): RK4 of a self-scheduled reduced LPV model, or of the nonlinear model.
 
 One loop template, ``_flight_loop``, integrates ẋ = derivative(x, u, w) with u held over each step and
-stops at touchdown (|r| − R ≤ 0, the last row interpolated linearly to h = 0), at a non-finite state,
-at a blow-up (|v| > 500 m/s, |ω| > 10 rad/s: the descent simulator's limits) or near the Euler
-singularity (|θ| > 1.4 rad). The derivative is a compile-time global, bound per model family:
+stops at a non-finite state, beyond one of the system's state limits (`lpvkit.systems.base.StateLimit`:
+for the GPRV |v| > 500 m/s, |ω| > 10 rad/s, the descent simulator's limits, and |θ| > 1.4 rad near the
+Euler singularity), or, for a descent system, at touchdown (|r| − R ≤ 0, the last row interpolated
+linearly to h = 0). The stops are run-time arrays (`FlightStops`), so one compiled loop serves every
+system. The derivative is a compile-time global, bound per model family:
 
 * nonlinear: the system's scalar kernel f(x, u, w),
 * PCA map:   θ̂ = U_sᵀ S (Γ(x, u) − Π_c) with the embedding's scalar Γ kernel (a Gauss–Legendre sum
@@ -25,11 +27,14 @@ import numba
 import numpy as np
 
 from lpvkit.rk4 import bind, hold, rk4_scratch, rk4_step
-from lpvkit.simulation.descent import PITCH_LIMIT, RATE_LIMIT, SPEED_LIMIT
+from lpvkit.systems.base import STOP_REASONS
 
 STATUS_RUNNING, STATUS_LANDED, STATUS_NONFINITE, STATUS_BLOWUP, STATUS_EULER = -1, 0, 2, 3, 4
 STATUS_NAMES = {STATUS_RUNNING: "time-up", STATUS_LANDED: "landed", STATUS_NONFINITE: "non-finite",
                 STATUS_BLOWUP: "blow-up", STATUS_EULER: "euler-singularity"}
+REASON_STATUS = {name: status for status, name in STATUS_NAMES.items() if name in STOP_REASONS}
+"""The status of a flight stopped by a `StateLimit`, by its reason."""
+assert set(REASON_STATUS) == set(STOP_REASONS)
 # Reassociation lets the dot products vectorize; no "nnan"/"ninf", so the divergence checks still see nan and inf.
 FAST = {"reassoc", "contract"}
 
@@ -191,12 +196,15 @@ def _nonlinear_work(params, n_w):
     return (np.empty(0),)
 
 
-def _flight_loop(X, U, w, dt, start, stop, radius, params):
+def _flight_loop(X, U, w, dt, start, stop, stops, params):
     """RK4 rows start+1..stop of X from X[start] with U[n] held over step n; returns (last row, status, fraction).
 
-    Status STATUS_RUNNING: reached ``stop``; STATUS_LANDED: row ``last`` is the touchdown state at
-    t = (last − 1 + fraction)·dt; otherwise the non-finite / blow-up / Euler stop at row ``last``.
+    ``stops`` = (limit_state, limit_value, limit_status, position, radius): state limit_state[k] beyond
+    ±limit_value[k] stops the flight with limit_status[k]; touchdown when |x[position]| − radius ≤ 0 if
+    radius > 0 (none otherwise). Status STATUS_RUNNING: reached ``stop``; STATUS_LANDED: row ``last`` is
+    the touchdown state at t = (last − 1 + fraction)·dt; otherwise the non-finite / limit stop at row ``last``.
     """
+    limit_state, limit_value, limit_status, position, radius = stops
     work = make_work(params, w.size)
     n_x = X.shape[1]
     k1, k2, k3, k4, tmp = rk4_scratch(n_x)
@@ -206,21 +214,20 @@ def _flight_loop(X, U, w, dt, start, stop, radius, params):
         for j in range(n_x):
             if not math.isfinite(x_new[j]):
                 return n + 1, STATUS_NONFINITE, 0.0
-        for j in range(6, 9):
-            if abs(x_new[j]) > SPEED_LIMIT:
-                return n + 1, STATUS_BLOWUP, 0.0
-        for j in range(9, 12):
-            if abs(x_new[j]) > RATE_LIMIT:
-                return n + 1, STATUS_BLOWUP, 0.0
-        if abs(x_new[4]) > PITCH_LIMIT:
-            return n + 1, STATUS_EULER, 0.0
-        h = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) - radius
-        h_new = math.sqrt(x_new[0] * x_new[0] + x_new[1] * x_new[1] + x_new[2] * x_new[2]) - radius
-        if h_new <= 0.0:
-            a = h / (h - h_new)
-            for j in range(n_x):
-                x_new[j] = x[j] + a * (x_new[j] - x[j])
-            return n + 1, STATUS_LANDED, a
+        for k in range(limit_state.size):
+            if abs(x_new[limit_state[k]]) > limit_value[k]:
+                return n + 1, limit_status[k], 0.0
+        if radius > 0.0:
+            r2, r2_new = 0.0, 0.0
+            for j in position:
+                r2 += x[j] * x[j]
+                r2_new += x_new[j] * x_new[j]
+            h, h_new = math.sqrt(r2) - radius, math.sqrt(r2_new) - radius
+            if h_new <= 0.0:
+                a = h / (h - h_new)
+                for j in range(n_x):
+                    x_new[j] = x[j] + a * (x_new[j] - x[j])
+                return n + 1, STATUS_LANDED, a
     return stop, STATUS_RUNNING, 0.0
 
 
@@ -250,7 +257,8 @@ def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDi
     Returns
     -------
     tuple of numba dispatcher
-        ``loop(X, U, w, dt, start, stop, radius, params) -> (last row, status, fraction)`` (`_flight_loop`)
+        ``loop(X, U, w, dt, start, stop, stops, params) -> (last row, status, fraction)`` (`_flight_loop`;
+        ``stops`` is `lpvkit.evaluation.flight.FlightStops.arguments`)
         and ``many(X, U, w, params, out)`` (the derivative on rows).
     """
     if family == "mlp":

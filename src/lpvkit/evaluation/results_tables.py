@@ -83,6 +83,34 @@ def rank_table(rows: Sequence[dict[str, Any]]) -> str:
     return markdown_table(["normalization", "n_θ", "numerical rank of Π̄_N"], [[norm, *ranks[norm]] for norm in sorted(ranks)])
 
 
+def grid_table(rows: Sequence[dict[str, Any]], column: str, n_values: Sequence[int] | None = None) -> str:
+    """One summary column as a grid: a row per method × normalization (the sweep's order), a column per n_θ̂.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Summary rows (`lpvkit.evaluation.summary.summary_rows`).
+    column : str
+        The summary column tabulated, e.g. "rms_e_pi_raw" or "flight_position_error_max_all_rad".
+    n_values : sequence of int or None
+        The n_θ̂ columns; None: every n of the rows.
+
+    Returns
+    -------
+    str
+        The markdown table; a cell without the value is "–".
+    """
+    if rows and not any(column in r for r in rows):
+        known = sorted({c for r in rows for c in r})
+        raise ValueError(f"no summary column {column!r}; the rows have: {', '.join(known)}")
+    ns = sorted({r["n"] for r in rows}) if n_values is None else list(n_values)
+    values = {(r["method"], r["normalization"], r["n"]): r.get(column) for r in rows}
+    pairs = list(dict.fromkeys((r["method"], r["normalization"]) for r in rows))
+    lines = [[method, norm, *(number(values.get((method, norm, n))) or "–" for n in ns)] for method, norm in pairs
+             if any(values.get((method, norm, n)) is not None for n in ns)]
+    return markdown_table(["method", "norm", *(f"n={n}" for n in ns)], lines)
+
+
 def results_tables(rows: Sequence[dict[str, Any]], n_values: Sequence[int], regions_n: int) -> str:
     """The results page's three tables, each under a heading."""
     if not rows:

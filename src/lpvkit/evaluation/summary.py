@@ -23,8 +23,11 @@ MEASURES = ("max_e_pi", "rms_e_pi", "max_e_xdot", "rms_e_xdot")
 PI_METRIC_MEASURES = tuple(f"{stat}_e_pi_{label}" for label in PI_METRICS.values() for stat in ("max", "rms"))
 """e_Π in the metric of each normalization (raw, std, minmax: `lpvkit.evaluation.errors.PI_METRICS`), one metric for every cell."""
 FLIGHT_FIELDS = ("status", "position_error_max_m", "position_error_final_m", "compared_until_s", "touchdown_distance_m",
-                 "touchdown_time_error_s", "descents_flown", "descents_landed", "survival_min_s", "position_error_max_all_m",
-                 "touchdown_distance_max_m")
+                 "touchdown_time_error_s", "descents_flown", "descents_landed", "descents_diverged", "survival_min_s",
+                 "position_error_max_all_m", "touchdown_distance_max_m")
+"""flight.json's fields in the summary (the GPRV's, position in m); a system whose flight position has another unit
+adds its own position_error_* columns after the fixed ones (`table_columns`)."""
+FLIGHT_POSITION = ("position_error_max_", "position_error_final_", "position_error_max_all_")
 DESCENT_DYNAMICS = ("max_real_eig", "exact_max_real_eig", "eig_excess_max", "eig_excess_fraction")
 COLUMNS = (
     "method", "normalization", "n", "n_samples", *MEASURES, *(f"{m}_per_sample" for m in MEASURES),
@@ -62,6 +65,9 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
         row[f"volume_{box}"] = regions.get(box, {}).get("volume")
     for name in FLIGHT_FIELDS:
         row[f"flight_{name}"] = flight.get(name)
+    for name in flight:
+        if name.startswith(FLIGHT_POSITION) and name not in FLIGHT_FIELDS:
+            row[f"flight_{name}"] = flight[name]
     dynamics = metrics.get("dynamics", {})
     for name in DESCENT_DYNAMICS:
         row[name] = dynamics.get("descents", {}).get(name)

@@ -44,7 +44,8 @@ def plot_errors(args: argparse.Namespace) -> int:
 def plot_flights(args: argparse.Namespace) -> int:
     """Fig. 4 from the reference flight and the cells' flight.npz."""
     from lpvkit.cells import CellKey
-    from lpvkit.plots.flights import flights_figure, load_flight_track, load_reference_track
+    from lpvkit.plots.flights import flights_figure, load_flight_track, load_reference_track, states_figure
+    from lpvkit.systems import get_system
 
     start = time.perf_counter()
     reference, radius = load_reference_track(args.reference)
@@ -52,7 +53,8 @@ def plot_flights(args: argparse.Namespace) -> int:
     keys = [CellKey.from_folder(p.parent) for p in paths]
     tracks = [load_flight_track(p, rf"$n_{{\hat\theta}}$ = {k.n}") for p, k in sorted(zip(paths, keys), key=lambda pk: pk[1].n)]
     title = args.title or ", ".join(sorted({f"{k.method}, {k.normalization}" for k in keys}))
-    fig = flights_figure(reference, tracks, radius, title)
+    system = get_system(args.system)
+    fig = flights_figure(reference, tracks, radius, title) if system.flight.touchdown else states_figure(reference, tracks, system, title)
     return _save(fig, args, f"flights of {len(tracks)} reduced models", start)
 
 

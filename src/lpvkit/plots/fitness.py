@@ -4,7 +4,9 @@ One column per normalization, one curve per method (a colour and marker each, th
 
 * the shortest open-loop flight over the validation descents [s] (flight.json ``survival_min_s``), beside
   the nonlinear model's (the dashed line: the reference descents' shortest duration);
-* the largest touchdown distance [m] where every descent landed (``touchdown_distance_max_m``);
+* the largest touchdown distance [m] where every descent landed (``touchdown_distance_max_m``); for a
+  system without touchdown (the arm) the largest position error over its flights instead
+  (``position_error_max_all_<unit>``, in the unit of its position states);
 * the spurious instability, max over the validation rows of λ_max(∂f̂/∂x) − λ_max(∂f/∂x) [1/s]
   (metrics.json ``dynamics.descents.eig_excess_max``), with the 0.01 /s line of "no spurious mode".
 """
@@ -56,17 +58,25 @@ def _excess(c: dict[str, Any]) -> float | None:
     return c["metrics"].get("dynamics", {}).get("descents", {}).get("eig_excess_max")
 
 
+def _error_row(cells: list[dict[str, Any]]) -> tuple:
+    """The second row: the worst touchdown distance of a descent system, else the worst position error in its unit."""
+    flights = [c["flight"] for c in cells if c["flight"]]
+    if not flights or any("touchdown_distance_max_m" in f for f in flights):
+        return "touchdown", "worst touchdown\ndistance [m]", _flight("touchdown_distance_max_m")
+    key = next((k for f in flights for k in f if k.startswith("position_error_max_all_")), "position_error_max_all_m")
+    return "position", f"worst position\nerror [{key.rsplit('_', 1)[1]}]", _flight(key)
+
+
 @styled
 def fitness_figure(cells: list[dict[str, Any]]) -> Figure:
-    """Three rows (shortest flight, worst touchdown, spurious eigenvalue) × one column per normalization."""
+    """Three rows (shortest flight, worst touchdown or position error, spurious eigenvalue) × one column per normalization."""
     norms = sorted({c["normalization"] for c in cells}) or ["minmax"]
     methods = sorted({c["method"] for c in cells}, key=lambda m: (m not in PAPER_METHODS, m))
     palette = matplotlib.colormaps["tab20"].colors
     colors = {m: palette[(2 * k) % 20 + (2 * k) // 20 % 2] for k, m in enumerate(methods)}  # the dark shades first
     fig = new_figure(5.2)
     axes = np.atleast_2d(fig.subplots(3, len(norms), sharex=True, sharey="row").reshape(3, len(norms)))
-    rows = (("survival_min_s", "shortest flight [s]", _flight("survival_min_s")),
-            ("touchdown", "worst touchdown\ndistance [m]", _flight("touchdown_distance_max_m")),
+    rows = (("survival_min_s", "shortest flight [s]", _flight("survival_min_s")), _error_row(cells),
             ("excess", r"$\max\,\Delta\lambda_{\max}$ [1/s]", _excess))
     for col, norm in enumerate(norms):
         for row, (_, label, value) in enumerate(rows):

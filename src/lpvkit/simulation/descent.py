@@ -34,13 +34,10 @@ from lpvkit.simulation.programme import (
 from lpvkit.simulation.scenarios import Scenario
 from lpvkit.simulation.wind import W_ENABLED, wind_at
 from lpvkit.systems.base import System
+from lpvkit.systems.gprv import PITCH_LIMIT, RATE_LIMIT, SPEED_LIMIT
 
 STATUS_LANDED, STATUS_TIME_UP, STATUS_NONFINITE, STATUS_BLOWUP, STATUS_EULER = 0, 1, 2, 3, 4
 MAX_EVENTS = 8192
-# Blow-up limits: far outside any flyable state of a parafoil.
-SPEED_LIMIT = 500.0  # m/s per body axis
-RATE_LIMIT = 10.0  # rad/s per body axis
-PITCH_LIMIT = 1.4  # rad (|θ| near 90° makes the Euler-rate matrix singular)
 
 
 class SimulationError(ValueError):

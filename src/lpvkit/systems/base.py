@@ -166,6 +166,54 @@ class OperatingRegion:
         return [*self.x, *self.u, *self.w]
 
 
+@dataclass(frozen=True)
+class StateLimit:
+    """A bound that stops an open-loop flight: |x_j| > ``limit`` for any of the named states.
+
+    Parameters
+    ----------
+    states : tuple of str
+        The states it bounds (names of `System.states`).
+    limit : float
+        The bound, in the states' unit, > 0.
+    reason : {"blow-up", "euler-singularity"}
+        How a flight stopped by it ended (a blown-up state, or an attitude near a singular Euler angle).
+    """
+
+    states: tuple[str, ...]
+    limit: float
+    reason: str = "blow-up"
+
+    def __post_init__(self) -> None:
+        if not self.states or not self.limit > 0 or self.reason not in STOP_REASONS:
+            raise ValueError(f"StateLimit needs states, a limit > 0 and a reason in {STOP_REASONS}; got {self}")
+
+
+STOP_REASONS = ("blow-up", "euler-singularity")
+"""How a `StateLimit` may stop a flight (`lpvkit.evaluation.kernels` has a status for each)."""
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """How open-loop flights of a system are stopped and compared (`lpvkit.evaluation.flight`).
+
+    Parameters
+    ----------
+    position : tuple of str
+        The states whose difference from the nonlinear flight is a flight's position error, all of one
+        unit (the GPRV's inertial position r [m]; the arm's joint angles [rad]).
+    limits : tuple of StateLimit
+        The bounds beyond which a flight is stopped as diverged (besides a non-finite state).
+    touchdown : bool
+        Stop at touchdown, |r| − R ≤ 0 with r the ``position`` states and R the ``earth_radius`` parameter
+        (a descent system); False: a flight runs to the end of its inputs unless it diverges.
+    """
+
+    position: tuple[str, ...] = ()
+    limits: tuple[StateLimit, ...] = ()
+    touchdown: bool = False
+
+
 BuildFunction = Callable[[Sequence[sp.Symbol], Sequence[sp.Symbol], Sequence[sp.Symbol], Mapping[str, Parameter]], SymbolicModel]
 
 
@@ -206,6 +254,9 @@ class System:
         `lpvkit.simulation.TRAJECTORY_KINDS`: "guided-descent" (the GPRV's guided descents to touchdown),
         "excitation" (seeded random-step inputs over the operating region, e.g. the robot arm); None
         if the system declares none.
+    flight : FlightSpec
+        How its open-loop flights are stopped and compared; the default has no position, no limits and
+        no touchdown (a flight then stops only on a non-finite state or at the end of its inputs).
     """
 
     name: str
@@ -221,6 +272,19 @@ class System:
     reference_point: Callable[[System], str] | None = None
     trim_points: Callable[[System], Mapping[str, tuple[np.ndarray, np.ndarray]]] | None = None
     trajectories: str | None = None
+    flight: FlightSpec = FlightSpec()
+
+    def __post_init__(self) -> None:
+        names = set(self.state_names)
+        declared = [*self.flight.position, *(s for limit in self.flight.limits for s in limit.states)]
+        unknown = [s for s in declared if s not in names]
+        if unknown:
+            raise ValueError(f"system {self.name!r}: its flight spec names unknown states {unknown}; states: {list(self.state_names)}")
+        units = {self.states[self.state_names.index(s)].unit for s in self.flight.position}
+        if len(units) > 1:
+            raise ValueError(f"system {self.name!r}: the flight's position states {list(self.flight.position)} mix units {sorted(units)}")
+        if self.flight.touchdown and (len(self.flight.position) != 3 or "earth_radius" not in self.parameters):
+            raise ValueError(f"system {self.name!r}: touchdown needs a 3-state position r and an earth_radius parameter")
 
     @property
     def n_x(self) -> int:

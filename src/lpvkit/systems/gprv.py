@@ -43,15 +43,27 @@ import lpvkit.systems.atmosphere as atmosphere
 from lpvkit.systems.base import (
     Auxiliary,
     Factorization,
+    FlightSpec,
     OperatingRegion,
     Parameter,
     Signal,
+    StateLimit,
     SymbolicModel,
     System,
 )
 
 EARTH_RADIUS = 6_371_000.0  # m, mean radius (our choice, gprv-model.md §2)
 EARTH_GM = 3.986004418e14  # m^3/s^2, WGS-84 (NGA TR8350.2)
+# Blow-up limits of descents and open-loop flights: far outside any flyable state of a parafoil.
+SPEED_LIMIT = 500.0  # m/s per body axis
+RATE_LIMIT = 10.0  # rad/s per body axis
+PITCH_LIMIT = 1.4  # rad (|θ| near 90° makes the Euler-rate matrix singular)
+FLIGHT = FlightSpec(
+    position=("r_x", "r_y", "r_z"),
+    limits=(StateLimit(("u", "v", "w"), SPEED_LIMIT), StateLimit(("p", "q", "r"), RATE_LIMIT),
+            StateLimit(("theta",), PITCH_LIMIT, "euler-singularity")),
+    touchdown=True,
+)
 
 STATES = (
     Signal("r_x", "m", "inertial position, north (NWU, Earth-centred)"),
@@ -332,6 +344,7 @@ def system(parameters: Mapping[str, Parameter] | None = None, *, variant: str | 
         reference_point=lambda gprv: "trim at 5.5 km: " + trim(gprv, 5500.0).summary(),
         trim_points=trim_points,
         trajectories="guided-descent",
+        flight=FLIGHT,
     )
 
 

@@ -27,7 +27,17 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
-from lpvkit.systems.base import Auxiliary, Factorization, OperatingRegion, Parameter, Signal, SymbolicModel, System
+from lpvkit.systems.base import (
+    Auxiliary,
+    Factorization,
+    FlightSpec,
+    OperatingRegion,
+    Parameter,
+    Signal,
+    StateLimit,
+    SymbolicModel,
+    System,
+)
 
 _SOURCE = ("gen_robot_manual.m, bogoljubterzin/tensor-based-lpv-model-reduction (ca85c6e): the model of "
            "Koelewijn & Tóth 2020 (LPV-DNN reduction), after Kwiatkowski, Boll & Werner 2006")
@@ -85,6 +95,11 @@ OPERATING_REGION = OperatingRegion(
 )
 
 
+RATE_LIMIT = 100.0  # rad/s per joint: a blown-up open-loop flight (the operating region's rates are within 2π)
+FLIGHT = FlightSpec(position=("q1", "q2"), limits=(StateLimit(("dq1", "dq2"), RATE_LIMIT),))
+"""Open-loop flights of the arm compare the joint angles q [rad] and run to the end of their inputs."""
+
+
 def trim_points(arm: System) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The arm's equilibrium at rest, q = q̇ = 0 with i = 0 (f = 0 there for any parameters)."""
     return {"trim_rest": (np.zeros(arm.n_x), np.zeros(arm.n_u))}
@@ -107,4 +122,5 @@ def system(parameters: Mapping[str, Parameter] | None = None) -> System:
         reference_point=lambda arm: "equilibrium: q = q̇ = 0, i = 0",
         trim_points=trim_points,
         trajectories="excitation",
+        flight=FLIGHT,
     )
