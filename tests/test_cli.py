@@ -7,6 +7,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from lpvkit.cli import main
 
 
@@ -128,3 +130,96 @@ def test_keyboard_interrupt_in_process_returns_130(monkeypatch, capsys):
     monkeypatch.setattr("lpvkit.cli.build_parser", lambda: parser)
     assert main(["info"]) == 130
     assert capsys.readouterr().err == "lpvkit info: interrupted\n"
+
+
+TRACK_SLEEPER = """
+import sys, time
+from lpvkit.tracking import cell
+
+def log_cell(*args, **kwargs):
+    # the logging, slowed down so that the test stops it halfway; on any error it cleans up as log_cell does
+    try:
+        print("logging", flush=True)
+        time.sleep(30)
+    except BaseException:
+        print("discarding the unfinished run", flush=True)
+        time.sleep(1)
+        print("discarded", flush=True)
+        raise
+
+cell.log_cell = log_cell
+from lpvkit import cli
+sys.argv = ["lpvkit", "track-cell", *sys.argv[1:]]
+sys.exit(cli.main())
+"""
+
+
+def _terminated(tmp_path, signals: int) -> subprocess.CompletedProcess:
+    """Run `lpvkit track-cell` (its logging slowed down) and send it SIGTERM `signals` times: once it logs, once it cleans up."""
+    import os
+    import signal
+
+    store = {"tracking_uri": "sqlite:///unused.db", "experiment_id": "1", "experiment_name": "e", "artifact_location": "a",
+             "sweep_run_id": "r", "sweep_name": "sweep"}
+    (tmp_path / "experiment.json").write_text(json.dumps(store))
+    settings = tmp_path / "settings.json"
+    settings.write_text('{"seed": 1}')
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    process = subprocess.Popen([sys.executable, "-c", TRACK_SLEEPER, "--store", str(tmp_path / "experiment.json"), "--cell",
+                                str(tmp_path / "cell"), "--settings", str(settings), "--output", str(tmp_path / "run.json")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    lines = [process.stdout.readline()]
+    process.send_signal(signal.SIGTERM)
+    if signals > 1:
+        lines.append(process.stdout.readline())
+        process.send_signal(signal.SIGTERM)  # again, as Snakemake and process-group kills do, while it cleans up
+    out, err = process.communicate(timeout=60)
+    return subprocess.CompletedProcess(process.args, process.returncode, "".join(lines) + out, err)
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+def test_sigterm_ends_track_cell_with_one_line_and_status_143_after_its_cleanup(tmp_path, signals):
+    result = _terminated(tmp_path, signals)
+    assert result.returncode == 143, result.stderr
+    assert result.stderr == "lpvkit track-cell: terminated\n"  # no traceback
+    assert result.stdout == "logging\ndiscarding the unfinished run\ndiscarded\n"  # a second SIGTERM does not cut the cleanup
+    assert not (tmp_path / "run.json").exists()
+
+
+def test_terminated_outside_main_still_exits_with_its_status():
+    from lpvkit.termination import Terminated
+
+    result = subprocess.run([sys.executable, "-c", "from lpvkit.termination import Terminated; raise Terminated(143)"],
+                            check=False, capture_output=True, text=True, timeout=60)
+    assert issubclass(Terminated, SystemExit)
+    assert result.returncode == 143 and result.stderr == ""
+
+
+def test_json_arguments_are_files_or_inline_json(tmp_path):
+    from lpvkit.io import json_argument
+
+    path = tmp_path / "settings.json"
+    path.write_text('{"dt": 0.002, "wind": {"enabled": true}}\n')
+    assert json_argument(str(path), "--settings") == {"dt": 0.002, "wind": {"enabled": True}}
+    assert json_argument(' {"dt": 0.002}', "--settings") == {"dt": 0.002}
+    assert json_argument(None, "--settings") is None
+    with pytest.raises(FileNotFoundError, match=r"--settings .*missing.json: no such file"):
+        json_argument(str(tmp_path / "missing.json"), "--settings")
+    path.write_text("[1, 2]")
+    with pytest.raises(ValueError, match=r"--settings .*settings.json must be a JSON object"):
+        json_argument(str(path), "--settings")
+    with pytest.raises(ValueError, match="--config is not valid JSON"):
+        json_argument("{dt: 1}", "--config")
+
+
+def test_simulate_reads_its_settings_from_a_file_over_the_config(tmp_path):
+    from lpvkit.cli import build_parser
+    from lpvkit.simulation.cli import _simulation_settings
+
+    path = tmp_path / "simulation.json"
+    path.write_text('{"dt": 0.002, "excitation": {"duration": 1.0}}')
+    args = build_parser().parse_args(["simulate", "--config", "config/smoke.yaml", "--settings", str(path), "--split", "train",
+                                      "--descent", "0", "--output", "x.parquet"])
+    section, seed, system = _simulation_settings(args)
+    assert section["dt"] == 0.002 and section["excitation"] == {"duration": 1.0}  # the file's values win
+    assert section["max_duration"] == 600.0 and seed == 20261213 and system == "gprv"  # the rest from the config

@@ -147,3 +147,35 @@ def test_unreadable_config_files_are_named(tmp_path):
     with pytest.raises(ConfigFileError, match="no config file .*missing.yaml"):
         load_config(tmp_path / "missing.yaml")
     assert with_defaults({"seed": 1})["seed"] == 1  # a given value is kept, the rest filled in
+
+
+def _snakemake(directory: Path, *args: str, overlays: tuple[Path, ...] = (), targets: tuple[str, ...] = ()) -> str:
+    """A Snakemake run of the workflow on the smoke config (and `overlays`) in `directory`, profile applied; its output."""
+    result = subprocess.run([sys.executable, "-m", "snakemake", "-s", str(ROOT / "Snakefile"), "-d", str(directory), "--cores", "1",
+                             "--configfile", str(ROOT / "config" / "smoke.yaml"), *map(str, overlays), *args, "--", *targets],
+                            check=False, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result.stdout + result.stderr
+
+
+def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(tmp_path):
+    commands = [line for line in _snakemake(tmp_path, "-n", "-p").splitlines() if line.startswith("Shell command: lpvkit")]
+    assert len(commands) > 100 and not [c for c in commands if '{"' in c]  # settings travel as files
+    simulate = [c for c in commands if c.startswith("Shell command: lpvkit simulate ")]
+    assert len(simulate) == 3 and all("--settings results/settings/simulation.json " in c and len(c) < 300 for c in simulate)
+    assert all("--settings results/settings/track-cell-" in c for c in commands if " track-cell " in c)
+    assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default
+
+
+def test_a_settings_file_is_rewritten_only_when_its_settings_change(tmp_path):
+    target = ("results/settings/simulation.json",)
+    _snakemake(tmp_path, targets=target)
+    written = json.loads((tmp_path / target[0]).read_text())
+    simulation = load_config(ROOT / "config" / "smoke.yaml")["simulation"]
+    assert written == {k: v for k, v in simulation.items() if not k.endswith("_descents")}
+    (tmp_path / "count.yaml").write_text(yaml.safe_dump({"simulation": {"train_descents": 3}}))
+    (tmp_path / "dt.yaml").write_text(yaml.safe_dump({"simulation": {"dt": 0.002}}))
+    assert "Nothing to be done" in _snakemake(tmp_path, "-n", targets=target)
+    assert "Nothing to be done" in _snakemake(tmp_path, "-n", overlays=(tmp_path / "count.yaml",), targets=target)  # not a setting
+    changed = _snakemake(tmp_path, "-n", overlays=(tmp_path / "dt.yaml",), targets=target)
+    assert "rule settings_file:" in changed and "Params have changed" in changed and '"dt"' not in changed  # digests, no JSON

@@ -9,7 +9,8 @@ executor: slurm
 jobs: 64
 cores: 64
 rerun-incomplete: true
-printshellcmds: true
+# A job shows its rule, files and reason, not its shell command (`-p` shows that too).
+printshellcmds: false
 show-failed-logs: true
 keep-going: false
 # Shared file systems show a finished job's outputs late.

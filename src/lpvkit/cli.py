@@ -4,7 +4,8 @@ Each pipeline stage contributes its subcommands through a ``register(subparsers)
 ``cli`` module, so this file only lists the stages. ``lpvkit --help`` lists the user commands apart from
 the workflow stage commands (those the rules run; each also runs by hand). A Ctrl-C ends a command with
 one line and exit status 130; once a command has done its work, a Ctrl-C during the interpreter's exit
-no longer turns it into a failure.
+no longer turns it into a failure. A command that handles SIGTERM (`lpvkit.termination`, e.g.
+``track-cell``) ends on it the same way: one line and exit status 143 (128 + SIGTERM).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import textwrap
 from collections.abc import Sequence
 
 from lpvkit import __version__
+from lpvkit.termination import Terminated
 from lpvkit.tracking.retry import TrackingWriteError
 
 STAGE_MODULES = (
@@ -79,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lpvkit`` console script.
 
-    Exit status 0 on success, 2 on a bad input (one line naming it), 130 on Ctrl-C (one line, no traceback).
+    Exit status 0 on success, 2 on a bad input (one line naming it), 130 on Ctrl-C and 143 on a SIGTERM that
+    the command handles (`lpvkit.termination`; one line, no traceback).
     """
     command = "COMMAND"
     try:
@@ -89,6 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"lpvkit {command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated as stop:
+        print(f"lpvkit {command}: terminated", file=sys.stderr)
+        return int(stop.code)
     except (ValueError, FileNotFoundError, TrackingWriteError) as error:
         print(f"lpvkit {command}: error: {error}", file=sys.stderr)
         return 2

@@ -70,6 +70,48 @@ def read_json(path: Path | str) -> dict[str, Any]:
     return json.loads(path.read_text())
 
 
+def json_argument(text: str | None, option: str) -> dict[str, Any] | None:
+    """A JSON object given on the command line: the path of a JSON file, or inline JSON (starting with ``{``).
+
+    The workflow passes long settings as files, so that a job's shell line stays short; inline JSON stays
+    accepted for calls by hand.
+
+    Parameters
+    ----------
+    text : str or None
+        The option's value: inline JSON starting with ``{``, else the path of a file holding a JSON object.
+    option : str
+        The option's name (e.g. ``--settings``), for the error messages.
+
+    Returns
+    -------
+    dict or None
+        The object; None when the option was not given.
+
+    Raises
+    ------
+    ValueError
+        When the text or the file is not valid JSON or holds no JSON object.
+    FileNotFoundError
+        When the value is a path with no file there.
+    """
+    if text is None:
+        return None
+    source = option
+    if not text.lstrip().startswith("{"):
+        path = Path(text)
+        if not path.is_file():
+            raise FileNotFoundError(f"{option} {text}: no such file (give a JSON file, or inline JSON starting with '{{')")
+        source, text = f"{option} {path}", path.read_text()
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{source} is not valid JSON: {error}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{source} must be a JSON object")
+    return value
+
+
 def read_optional_json(path: Path | str) -> dict[str, Any]:
     """A JSON record's content, or {} when the file does not exist (yet): a cell folder may be partial."""
     path = Path(path)

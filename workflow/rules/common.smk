@@ -3,9 +3,12 @@
 A cell's name, folder, file stems and wildcard constraints come from lpvkit.cells (the cell contract).
 """
 
+import hashlib
+import json
 from pathlib import Path
 
 from lpvkit.cells import BOXES_JSON, CellKey, is_dnn, is_pca, map_name, map_names, methods, sweep_keys, wildcard_constraints
+from lpvkit.io import write_json
 from lpvkit.provenance import code_digest
 from lpvkit.reduction import PCA_METHODS
 
@@ -62,3 +65,55 @@ def map_model(wildcards):
     """The model whose scheduling map the boxes of {map}/{norm}/n{n} are built on: the first sweep cell fitting it."""
     method = next(m for m in SWEEP["methods"] if map_name(m) == wildcards.map)
     return results("sweep", method, wildcards.norm, f"n{wildcards.n}", "model.npz")
+
+
+# Settings a command needs as a JSON object travel as a small file under results/settings/, not on the
+# command line (a 2 KB JSON per job on the terminal and in the logs). `settings_file` registers the JSON,
+# the rule settings_file writes it; each reading rule takes the file as an input. The JSON's digest is that
+# rule's param: the file is rewritten only when the settings change (and then what reads it reruns), so an
+# unchanged config reruns nothing, and a changed one shows two digests, not two JSON walls. The same
+# settings always give the same bytes (sorted keys).
+SETTINGS = {}
+
+
+def settings_file(name, value):
+    """The settings file `name` (results/settings/{name}.json) holding `value` (JSON-ready) as JSON."""
+    text = json.dumps(value, sort_keys=True)
+    if SETTINGS.setdefault(name, text) != text:
+        raise ValueError(f"settings file {name!r} registered twice with different settings")
+    return results("settings", f"{name}.json")
+
+
+def registered_settings(wildcards):
+    """The JSON of the settings file {name}, as registered by `settings_file`."""
+    if wildcards.name not in SETTINGS:
+        raise ValueError(f"no settings file {wildcards.name!r}; the workflow writes {', '.join(sorted(SETTINGS))}")
+    return SETTINGS[wildcards.name]
+
+
+def settings_digest(wildcards):
+    """The SHA-256 (16 hex digits) of the settings file's JSON: the param that reruns its writer on a change."""
+    return hashlib.sha256(registered_settings(wildcards).encode()).hexdigest()[:16]
+
+
+# Written in the Snakemake process (a small file), never submitted as a cluster job.
+localrules:
+    settings_file,
+
+
+rule settings_file:
+    output:
+        results("settings", "{name}.json"),
+    wildcard_constraints:
+        name=r"[^/]+",
+    params:
+        settings=settings_digest,
+        code=code_digest("lpvkit.io"),
+    benchmark:
+        results("benchmarks", "settings", "{name}.tsv")
+    threads: 1
+    resources:
+        mem_mb=100,
+        runtime=1,
+    run:
+        write_json(output[0], json.loads(registered_settings(wildcards)))

@@ -1,10 +1,8 @@
 """Typical guided descents: one job per descent, RK4 at 400 Hz until touchdown, one Parquet shard each."""
 
-import json
-
 SIMULATION = config["simulation"]
-# The settings that shape a descent (not how many descents there are): a change reruns every descent.
-DESCENT_SETTINGS = json.dumps({k: v for k, v in SIMULATION.items() if not k.endswith("_descents")}, sort_keys=True)
+# The settings that shape a descent (not how many descents there are), as a file: a change reruns every descent.
+DESCENT_SETTINGS = settings_file("simulation", {k: v for k, v in SIMULATION.items() if not k.endswith("_descents")})
 
 
 def shard_files(split):
@@ -13,13 +11,14 @@ def shard_files(split):
 
 
 rule simulate_descent:
+    input:
+        settings=DESCENT_SETTINGS,
     output:
         results("data", "shards", "{split}", "traj-{descent}.parquet"),
     wildcard_constraints:
         split="train|validation",
         descent=r"\d{4}",
     params:
-        settings=DESCENT_SETTINGS,
         seed=config["seed"],
         code=code_digest("lpvkit.simulation.cli"),
     log:
@@ -31,7 +30,7 @@ rule simulate_descent:
         mem_mb=1500,
         runtime=10,
     shell:
-        "{LPVKIT} simulate --system {SYSTEM} --seed {params.seed} --settings {params.settings:q} "
+        "{LPVKIT} simulate --system {SYSTEM} --seed {params.seed} --settings {input.settings} "
         "--split {wildcards.split} --descent {wildcards.descent} --output {output} > {log} 2>&1"
 
 

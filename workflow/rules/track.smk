@@ -7,8 +7,6 @@ table, the figures and the config into the parent run. The tracking URI is resol
 MLFLOW_TRACKING_URI first, and is a param of every rule: pointing at another store reruns the logging.
 """
 
-import json
-
 from lpvkit.tracking.settings import cell_settings
 from lpvkit.tracking.store import resolve_tracking_uri
 
@@ -18,6 +16,17 @@ MLFLOW_STORE = results("mlflow", "experiment.json")
 MLFLOW_DATASET = results("mlflow", "dataset.json")
 MLFLOW_SWEEP = results("mlflow", "sweep.json")
 CELL_FILES = ["cell.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat", "metrics.json"]
+
+
+def track_settings(key):
+    """The settings file of a cell's run: the config values that shaped the cell (its method's, its flight's)."""
+    flown = key.name in FLIGHT_CELLS
+    return settings_file(f"track-cell-{key.method}" + ("-flown" if flown else ""), cell_settings(config, key.method, flown))
+
+
+# Registered at parse time, so that every settings file can be a target by itself.
+for _key in SWEEP_KEYS:
+    track_settings(_key)
 
 
 def track_inputs(wildcards):
@@ -79,15 +88,13 @@ rule track_cell:
         store=MLFLOW_STORE,
         dataset=MLFLOW_DATASET,
         validation=results("data", "pi_validation.parquet"),
+        settings=lambda wc: track_settings(cell_key(wc)),
     output:
         cell_file("mlflow_run.json"),
     wildcard_constraints:
         **CELL_WILDCARDS,
     params:
         outdir=cell_folder,
-        settings=lambda wc: json.dumps(
-            cell_settings(config, wc.method, cell_key(wc).name in FLIGHT_CELLS), sort_keys=True
-        ),
         uri=TRACKING_URI,
         code=code_digest("lpvkit.tracking.cli"),
     log:
@@ -100,7 +107,7 @@ rule track_cell:
         runtime=10,
     shell:
         "{LPVKIT} track-cell --store {input.store} --tracking-uri {params.uri:q} --cell {params.outdir} "
-        "--settings {params.settings:q} --dataset {input.dataset} --pi-validation {input.validation} --output {output} "
+        "--settings {input.settings} --dataset {input.dataset} --pi-validation {input.validation} --output {output} "
         "> {log} 2>&1"
 
 
@@ -111,10 +118,10 @@ rule track_sweep:
         md=results("summary.md"),
         figures=FIGURES,
         runs=sweep_files("mlflow_run.json"),
+        config=settings_file("config", config),
     output:
         MLFLOW_SWEEP,
     params:
-        config=json.dumps(config, sort_keys=True),
         uri=TRACKING_URI,
         code=code_digest("lpvkit.tracking.cli"),
     log:
@@ -127,7 +134,7 @@ rule track_sweep:
         runtime=5,
     shell:
         "{LPVKIT} track-sweep --store {input.store} --summary {input.csv} {input.md} --figures {input.figures} "
-        "--runs {input.runs} --config {params.config:q} --output {output} > {log} 2>&1"
+        "--runs {input.runs} --config {input.config} --output {output} > {log} 2>&1"
 
 
 ALL_TARGETS.extend(sweep_files("mlflow_run.json") + [MLFLOW_SWEEP])

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 from pathlib import Path
 
 from lpvkit.configuration import load_config
-from lpvkit.io import atomic_write
+from lpvkit.io import atomic_write, json_argument
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.simulation.seeds import SPLITS
 
@@ -19,8 +18,7 @@ from lpvkit.systems import REGISTRY, get_system
 def _simulation_settings(args: argparse.Namespace) -> tuple[dict, int, str]:
     config = load_config(*args.config) if args.config else {}
     section = dict(config.get("simulation", {}))
-    if args.settings:
-        section.update(json.loads(args.settings))
+    section.update(json_argument(args.settings, "--settings") or {})
     seed = args.seed if args.seed is not None else config.get("seed")
     if seed is None:
         raise ValueError("give --seed or a --config with a seed")
@@ -114,7 +112,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("simulate", help="simulate one guided descent (RK4, 400 Hz) and write its Parquet shard")
     parser.add_argument("--system", choices=sorted(REGISTRY), help="system name (default: the config's, else gprv)")
     parser.add_argument("--config", nargs="*", default=[], help="workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does")
-    parser.add_argument("--settings", help="JSON of the simulation section (overrides the config's)")
+    parser.add_argument("--settings", help="the simulation section (overrides the config's): a JSON file, or inline JSON")
     parser.add_argument("--seed", type=int, help="master seed (default: the config's)")
     parser.add_argument("--split", required=True, choices=SPLITS)
     parser.add_argument("--descent", required=True, type=int, help="descent id within the split")

@@ -7,57 +7,16 @@ comparison table from MLflow for people in a terminal.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
-import signal
 import sys
-import threading
-from collections.abc import Iterator
 from pathlib import Path
 
 from lpvkit.cli_options import add_pi_options
-from lpvkit.io import write_json
+from lpvkit.io import json_argument, write_json
+from lpvkit.termination import terminate_as_exit
 
 from .compare import FORMATS
 
 DEFAULT_STORE = "results/mlflow/experiment.json"
-
-
-@contextlib.contextmanager
-def terminate_as_exit() -> Iterator[list[int]]:
-    """Turn SIGTERM (what Snakemake sends on Ctrl-C or a cancelled job) into SystemExit, so cleanup runs.
-
-    Yields the list of signals received: Python ignores an exception raised while it runs a destructor
-    or weakref callback, so a signal that lands there does not stop the block, and the caller must
-    check the list after it.
-    """
-    received: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield received
-        return
-
-    def handler(signum: int, frame: object) -> None:
-        received.append(signum)
-        raise SystemExit(128 + signum)
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield received
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-def _json_argument(text: str | None, option: str) -> dict | None:
-    """A JSON object given on the command line (None when not given)."""
-    if text is None:
-        return None
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{option} is not valid JSON: {error}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"{option} must be a JSON object")
-    return value
 
 
 def track_init(args: argparse.Namespace) -> int:
@@ -91,24 +50,28 @@ def track_dataset(args: argparse.Namespace) -> int:
 
 
 def track_cell(args: argparse.Namespace) -> int:
-    """Log one cell as its MLflow run (replacing its previous run); write mlflow_run.json."""
-    from lpvkit.io import read_json
+    """Log one cell as its MLflow run (replacing its previous run); write mlflow_run.json.
 
-    from .cell import log_cell
-    from .store import StoreInfo, absolute_uri
-
-    store = StoreInfo.read(args.store)
-    if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
-        raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
-    dataset = read_json(args.dataset) if args.dataset else None
+    SIGTERM stops it from start to end (`terminate_as_exit`): an unfinished run is deleted, and
+    ``lpvkit`` exits with one line and status 143.
+    """
     with terminate_as_exit() as received:
-        run = log_cell(store, args.cell, _json_argument(args.settings, "--settings"), dataset, args.pi_validation)
-    if received:  # the signal was swallowed: the run finished and replaced the older ones, but stop as asked
-        print(f"{run.cell}: terminated after run {run.run_id} had finished; {args.output or 'mlflow_run.json'} not written",
-              file=sys.stderr)
-        return 128 + received[0]
-    output = Path(args.output) if args.output else Path(args.cell) / "mlflow_run.json"
-    run.write(output)
+        from lpvkit.io import read_json
+
+        from .cell import log_cell
+        from .store import StoreInfo, absolute_uri
+
+        store = StoreInfo.read(args.store)
+        if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
+            raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
+        dataset = read_json(args.dataset) if args.dataset else None
+        run = log_cell(store, args.cell, json_argument(args.settings, "--settings"), dataset, args.pi_validation)
+        if received:  # the signal was swallowed: the run finished and replaced the older ones, but stop as asked
+            print(f"{run.cell}: terminated after run {run.run_id} had finished; {args.output or 'mlflow_run.json'} not "
+                  "written", file=sys.stderr)
+            return 128 + received[0]
+        output = Path(args.output) if args.output else Path(args.cell) / "mlflow_run.json"
+        run.write(output)
     replaced = f", replaced {len(run.replaced_runs)} older run(s)" if run.replaced_runs else ""
     print(f"{run.cell}: run {run.run_id} in experiment {run.experiment_id}, model {run.model_uri} ({run.model_flavor})"
           f"{replaced}; {run.seconds:.2f} s -> {output}")
@@ -121,7 +84,7 @@ def track_sweep(args: argparse.Namespace) -> int:
     from .sweep import log_sweep
 
     store = StoreInfo.read(args.store)
-    record = log_sweep(store, args.summary, args.figures, _json_argument(args.config, "--config"), args.runs)
+    record = log_sweep(store, args.summary, args.figures, json_argument(args.config, "--config"), args.runs)
     write_json(args.output, record)
     print(f"sweep run {record['run_id']}: {len(record['artifacts'])} artifacts, {len(record['cells'])} cell runs -> {args.output}")
     return 0
@@ -167,7 +130,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("track-cell", help="log one sweep cell as its MLflow run (replaces its previous run)")
     add_store_argument(parser)
     parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
-    parser.add_argument("--settings", default=None, help="JSON of the config values that shaped the cell (config.* params)")
+    parser.add_argument("--settings", default=None, help="the config values that shaped the cell (config.* params): a JSON file, or inline JSON")
     parser.add_argument("--dataset", default=None, help="dataset.json from track-dataset")
     parser.add_argument("--pi-validation", default=None, help="validation Π table: the model's input example (else no MLflow model)")
     parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
@@ -179,7 +142,7 @@ def register(subparsers) -> None:
     parser.add_argument("--summary", nargs="+", required=True, help="summary.csv and summary.md")
     parser.add_argument("--figures", nargs="*", default=[], help="figure files")
     parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json (checked against the store)")
-    parser.add_argument("--config", default=None, help="the workflow config as JSON (logged as config.json)")
+    parser.add_argument("--config", default=None, help="the workflow config (logged as config.json): a JSON file, or inline JSON")
     parser.add_argument("--output", required=True, help="sweep.json")
     parser.set_defaults(handler=track_sweep)
 

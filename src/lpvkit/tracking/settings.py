@@ -1,8 +1,9 @@
 """The workflow config values that shape one sweep cell: logged as the cell run's `config.*` params.
 
 `cell_settings` is called by workflow/rules/track.smk when Snakemake parses the workflow (so it imports
-nothing heavy): the rule passes its JSON as a param, and a change of a value that shapes the cell reruns
-the cell's logging job, while other changes (figure formats, other methods' settings) do not.
+nothing heavy): the workflow writes them as a settings file the cell's logging job reads (rewritten only
+when they change), so a change of a value that shapes the cell reruns the cell's logging job, while other
+changes (figure formats, other methods' settings) do not.
 """
 
 from __future__ import annotations
