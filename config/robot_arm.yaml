@@ -21,6 +21,7 @@ sweep:
   normalizations: [std, minmax, none]   # none: the raw Frobenius metric, where "DNN vs PCA" is decided differently
   n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
   regions: [hypercube]        # Θ̂'s hypercube only: the rotated boxes' conservatism is the GPRV study (docs/results.md)
+  conservatism_max_n: 5       # Qhull at n = 6 took 140-410 s per map here (28,000 θ̂ rows), most of the run's time
 dnn:
   protocol: fast
 evaluation:

@@ -456,3 +456,19 @@ def test_aligned_box_is_tight() -> None:
     t = box.to_box_coordinates(theta)
     np.testing.assert_allclose(t.min(axis=0), box.lower, atol=1e-12)
     np.testing.assert_allclose(t.max(axis=0), box.upper, atol=1e-12)
+
+
+def test_conservatism_stops_at_the_configured_dimension() -> None:
+    """conservatism_max_n = 2 leaves a 3-D cloud's boxes without conservatism (and says why); the default computes it."""
+    from lpvkit.regions.scheduling import CONSERVATISM_MAX_DIM, build_boxes
+
+    theta = np.random.default_rng(2).uniform(-1.0, 1.0, (500, 3))
+    limited = build_boxes(theta, ("hypercube",), seed=1, conservatism_max_n=2)
+    assert limited.conservatism == {"hypercube": None} and limited.hull_volume is None
+    assert "sweep.conservatism_max_n" in limited.conservatism_note
+    full = build_boxes(theta, ("hypercube",), seed=1)
+    hull = ConvexHull(theta).volume
+    assert full.conservatism["hypercube"] == pytest.approx((np.prod(np.ptp(theta, axis=0)) - hull) / hull, rel=1e-12)
+    np.testing.assert_array_equal(limited.boxes["hypercube"].lower, full.boxes["hypercube"].lower)  # the boxes do not change
+    with pytest.raises(ValueError, match="conservatism_max_n must be 0 to"):
+        build_boxes(theta, ("hypercube",), conservatism_max_n=CONSERVATISM_MAX_DIM + 1)

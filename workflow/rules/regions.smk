@@ -21,6 +21,7 @@ rule boxes:
         regions=" ".join(SWEEP["regions"]),
         route=config["embedding"]["route"],
         seed=config["seed"],
+        conservatism_max_n=SWEEP["conservatism_max_n"],
         code=code_digest("lpvkit.regions.cli"),
     log:
         results("logs", "boxes", "{map}", "{norm}", "n{n}.log"),
@@ -32,7 +33,8 @@ rule boxes:
         runtime=30,
     shell:
         "{LPVKIT} boxes --system {SYSTEM} --route {params.route} --model {params.model} --pi-train {input.train} "
-        "--pi-validation {input.validation} --regions {params.regions} --seed {params.seed} --output {output} > {log} 2>&1"
+        "--pi-validation {input.validation} --regions {params.regions} --seed {params.seed} "
+        "--conservatism-max-n {params.conservatism_max_n} --output {output} > {log} 2>&1"
 
 
 rule regions:

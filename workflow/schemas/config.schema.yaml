@@ -215,6 +215,12 @@ properties:
         uniqueItems: true
         description: "box constructions of Θ̂ exported with every cell: hypercube, min-volume, mvee-axes (lpvkit.regions.METHODS)"
         default: ["hypercube", "min-volume", "mvee-axes"]
+      conservatism_max_n:
+        type: integer
+        minimum: 0
+        maximum: 6
+        description: "largest n_θ̂ whose conservatism (box volume over the θ̂ cloud's convex-hull volume) is computed; Qhull takes seconds up to n = 5 and minutes per cell at n = 6, and is intractable above"
+        default: 6
       vertices:
         type: boolean
         description: also export the 2^n vertex systems of every box (n ≤ 10)

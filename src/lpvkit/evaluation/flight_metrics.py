@@ -50,9 +50,9 @@ def position_error(reference: Flight, flight: Flight, system: System) -> tuple[n
     return reference.t[: difference.shape[0]], np.linalg.norm(difference[:, _position(system)], axis=1)
 
 
-def altitude(x: np.ndarray, radius: float) -> np.ndarray:
-    """Altitude h = |r| − R [m] of state rows (r: the first three states, the GPRV's position)."""
-    return np.linalg.norm(x[:, :3], axis=1) - radius
+def altitude(x: np.ndarray, radius: float, system: System) -> np.ndarray:
+    """Altitude h = |r| − R [m] of state rows, r the descent system's position states."""
+    return np.linalg.norm(x[:, _position(system)], axis=1) - radius
 
 
 def compare_flights(reference: Flight, flight: Flight, system: System, radius: float = 0.0) -> dict[str, Any]:
@@ -92,10 +92,11 @@ def compare_flights(reference: Flight, flight: Flight, system: System, radius: f
         "state_units": {s.name: s.unit for s in system.states},
     }
     if system.flight.touchdown:
-        h_error = altitude(flight.x[: t.size], radius) - altitude(reference.x[: t.size], radius)
+        h_error = altitude(flight.x[: t.size], radius, system) - altitude(reference.x[: t.size], radius, system)
         record["altitude_error_max_m"] = float(np.abs(h_error).max())
         both = flight.landed and reference.landed
-        record["touchdown_distance_m"] = float(np.linalg.norm(flight.x[-1, :3] - reference.x[-1, :3])) if both else None
+        position = _position(system)
+        record["touchdown_distance_m"] = float(np.linalg.norm(flight.x[-1, position] - reference.x[-1, position])) if both else None
         record["touchdown_time_error_s"] = float(flight.t[-1] - reference.t[-1]) if both else None
     return record
 
@@ -141,7 +142,7 @@ def flight_summary(flight: Flight, system: System, radius: float = 0.0) -> dict[
     """How a single flight went: status, duration, final position (and altitude, for a descent) and the compiled loop's speed."""
     final = {f"final_position_{position_unit(system)}": flight.x[-1, _position(system)].tolist()}
     if system.flight.touchdown:
-        final["final_altitude_m"] = float(altitude(flight.x[-1:], radius)[0])
+        final["final_altitude_m"] = float(altitude(flight.x[-1:], radius, system)[0])
     return {
         "status": flight.status,
         "landed": flight.landed,

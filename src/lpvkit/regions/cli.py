@@ -60,7 +60,8 @@ def boxes(args: argparse.Namespace) -> int:
     model = load_model(args.model, embedding)
     tables = [read_pi(path, system, embedding.names) for path in (args.pi_train, args.pi_validation)]
     theta = scheduling_data(model, tables, system)
-    built = build_boxes(theta, methods, seed=args.seed)
+    limit = {} if args.conservatism_max_n is None else {"conservatism_max_n": args.conservatism_max_n}
+    built = build_boxes(theta, methods, seed=args.seed, **limit)
     source = {"model": str(args.model), "map_kind": model.scheduling_map.kind, "data": REGION_DATA,
               "rows": [t.n_rows for t in tables], "seed": args.seed}
     write_boxes(args.output, built, source)
@@ -109,6 +110,9 @@ def register(subparsers) -> None:
     parser.add_argument("--regions", nargs="+", required=True, metavar="BOX",
                         help="box constructions (lpvkit.regions.build.METHODS: hypercube, min-volume, mvee-axes)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the hull subsample and the shape sample")
+    parser.add_argument("--conservatism-max-n", type=int, default=None,
+                        help="largest n_theta_hat whose conservatism (convex-hull volume) is computed (default: the largest "
+                             "tractable, lpvkit.regions.scheduling.CONSERVATISM_MAX_DIM)")
     parser.add_argument("--output", required=True, help="boxes file, e.g. results/regions/pca/minmax/n3/boxes.json")
     parser.set_defaults(handler=boxes)
 

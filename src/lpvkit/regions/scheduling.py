@@ -116,13 +116,14 @@ def shape_sample(theta: np.ndarray, size: int = SHAPE_SAMPLE, seed: int = 0) -> 
     return theta[np.union1d(rng.choice(n_points, size=size, replace=False), extremes)]
 
 
-def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: int = 0) -> SchedulingBoxes:
+def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: int = 0,
+                conservatism_max_n: int = CONSERVATISM_MAX_DIM) -> SchedulingBoxes:
     """Build each box of ``methods`` around the θ̂ rows, with its conservatism.
 
-    Conservatism = (Vol(box) − Vol(hull)) / Vol(hull) is computed for n ≤ 6: on every point up to
-    n = 4, above on the hull of a seeded subsample (HULL_SUBSAMPLE points; a lower bound of the
-    hull volume, so the ratio is then an upper bound); above n = 6 it is not computed, and the note
-    says which was done.
+    Conservatism = (Vol(box) − Vol(hull)) / Vol(hull) is computed for n ≤ ``conservatism_max_n`` (at
+    most 6): on every point up to n = 4, above on the hull of a seeded subsample (HULL_SUBSAMPLE points;
+    a lower bound of the hull volume, so the ratio is then an upper bound); above it is not computed,
+    and the note says which was done.
 
     Parameters
     ----------
@@ -132,6 +133,9 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
         Box constructions, names of `METHODS`.
     seed : int
         Seed of the shape sample and of the hull subsample.
+    conservatism_max_n : int
+        The largest n whose hull (and so conservatism) is computed, 0 to 6 (Qhull at n = 6 takes
+        minutes on the 20,000-point subsample; config ``sweep.conservatism_max_n``).
 
     Returns
     -------
@@ -144,13 +148,17 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
         If a construction is not in `METHODS`.
     """
     check_methods(methods)
+    if not 0 <= conservatism_max_n <= CONSERVATISM_MAX_DIM:
+        raise ValueError(f"conservatism_max_n must be 0 to {CONSERVATISM_MAX_DIM} (the hull is intractable above), got {conservatism_max_n}")
     started = time.perf_counter()
     theta = np.asarray(theta, dtype=float)
     n = theta.shape[1]
     hull = None
-    if n <= CONSERVATISM_MAX_DIM:
+    if n <= conservatism_max_n:
         hull = convex_hull_volume(theta, subsample=HULL_SUBSAMPLE.get(n), seed=seed, subsample_above_dim=HULL_EXACT_MAX_DIM)
         note = f"hull of {hull.n_used} of {hull.n_points} points" + (" (seeded subsample)" if hull.subsampled else "")
+    elif conservatism_max_n < CONSERVATISM_MAX_DIM:
+        note = f"not computed for n = {n} > {conservatism_max_n} (sweep.conservatism_max_n)"
     else:
         note = f"not computed for n = {n} > {CONSERVATISM_MAX_DIM}: the convex hull is intractable there"
     sample = shape_sample(theta, seed=seed)
