@@ -82,7 +82,8 @@ rule train_dnn_stack:
         runtime=360,
     shell:
         "{LPVKIT} train-dnn --train {input.train} --validation {input.validation} {params.args} --threads {threads} "
-        "--cells {params.cells} --out {DNN_STACK} --manifest {output} > {log} 2>&1"
+        # the stack is the run's longest job: its progress lines (epoch, rate, ETA every 30 s) go to the terminal too
+        "--cells {params.cells} --out {DNN_STACK} --manifest {output} 2>&1 | tee {log}"
 
 
 rule train_dnn:
