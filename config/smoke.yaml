@@ -1,6 +1,8 @@
 # Smoke configuration: the whole pipeline in seconds; what the test suite runs.
 # An overlay: `snakemake --cores 2 --configfile config/smoke.yaml` merges it over config/config.yaml, and
 # every key it leaves out keeps that value (the schema's default, workflow/schemas/config.schema.yaml).
+# Its outputs and MLflow store go under results/smoke/ (the tests write into temporary folders instead).
+results: results/smoke
 embedding:
   region_samples: 20000
 simulation:

@@ -40,3 +40,23 @@ def add_pi_options(parser: argparse.ArgumentParser) -> None:
     """
     parser.add_argument("--pi-train", required=True, help="training Π table (Parquet)")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
+
+
+def add_config_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """Add ``--config``: the workflow config overlay(s) a command reads, as ``snakemake --configfile`` takes them.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+    what : str
+        What the command takes from the config, for the help.
+
+    Returns
+    -------
+    None
+        The option's value is a list of files (default empty: config/config.yaml alone), for
+        `lpvkit.configuration.load_config`.
+    """
+    parser.add_argument("--config", nargs="*", default=[], metavar="FILE",
+                        help=f"workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does: {what}")

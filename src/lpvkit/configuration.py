@@ -27,6 +27,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 SCHEMA = ROOT / "workflow" / "schemas" / "config.schema.yaml"
 WORKFLOW_CONFIG = ROOT / "config" / "config.yaml"  # the Snakefile's configfile
+CONFIG_FOLDER = WORKFLOW_CONFIG.parent  # config.yaml and the overlays (quick, smoke, robot_arm)
 
 
 class ConfigFileError(ValueError):
@@ -268,3 +269,64 @@ def load_config(*paths: Path | str, base: Path | str | None = WORKFLOW_CONFIG) -
     for _, content in sources:
         config = merge(config, content)
     return with_defaults(config, str(SCHEMA), sources)
+
+
+def results_folder(config: Mapping[str, Any]) -> Path:
+    """The folder a config's run writes everything to (its outputs, its local MLflow store).
+
+    Parameters
+    ----------
+    config : Mapping
+        A config with its defaults filled in (`load_config`, or a running workflow's ``config``).
+
+    Returns
+    -------
+    Path
+        The config's ``results`` key, as given (relative to the working directory of the run).
+    """
+    return Path(config["results"])
+
+
+def config_results(*paths: Path | str) -> Path:
+    """The results folder of the config a run on `paths` sees (none: the default config's).
+
+    Parameters
+    ----------
+    *paths : Path or str
+        Overlays merged over config/config.yaml in order, as ``snakemake --configfile a b``.
+
+    Returns
+    -------
+    Path
+        `results_folder` of `load_config` on `paths`.
+    """
+    return results_folder(load_config(*paths))
+
+
+def configs_by_results(folder: Path | str | None = None) -> dict[Path, str]:
+    """The config files of a config folder by the results folder each writes to: which config made a results folder.
+
+    Parameters
+    ----------
+    folder : Path or str, optional
+        Folder of the ``*.yaml`` configs; default ``config/`` of the working directory where it has one
+        (a checkout), else the checkout's `CONFIG_FOLDER`.
+
+    Returns
+    -------
+    dict of Path to str
+        Each results folder (resolved) to the first config file writing there, config.yaml first, named as
+        ``--configfile`` takes it (relative to the working directory where it lies under it). Files that do
+        not load as a valid config are left out.
+    """
+    if folder is None:
+        folder = Path("config") if (Path("config") / WORKFLOW_CONFIG.name).is_file() else CONFIG_FOLDER
+    files = sorted(Path(folder).glob("*.yaml"), key=lambda path: (path.name != WORKFLOW_CONFIG.name, path.name))
+    found: dict[Path, str] = {}
+    for path in files:
+        try:
+            results = results_folder(load_config(path)).resolve()
+        except ConfigFileError:
+            continue
+        found.setdefault(results, _display(path))
+    return found

@@ -1,7 +1,9 @@
 """What the workflow prints at the end of a run: the Snakefile's ``onsuccess:`` and ``onerror:`` hooks.
 
-On success: the wall time, the best cell per method from the summary table (results/summary.csv), and
-where the summary, the figures, the HTML report and the MLflow UI are. On error: each failed job, the
+On success: the wall time, the best cell per method from the summary table (<results>/summary.csv), and
+where the summary, the figures, the HTML report and the MLflow UI are, with the commands that rerun a cell,
+build the report and compare the runs, each naming the run's config files (every config has its own
+results folder and store, so a command without them would read the default config's). On error: each failed job, the
 last lines of its log, and the command that reruns the workflow; the failed jobs' outputs are marked
 incomplete, so that the next run rebuilds them (the earlier outputs Snakemake restored stay in place until
 then, see the Snakefile's ``outputflags: update``).
@@ -115,9 +117,19 @@ def snakemake_command(configfiles: Sequence[str], *extra: str, cores: int = 2) -
     return " ".join(shlex.quote(w) for w in words)
 
 
+def compare_command(configfiles: Sequence[str]) -> str:
+    """`lpvkit compare [--config a b]`: the comparison table of this run's config, from its store."""
+    words = ["lpvkit", "compare", *(["--config", *configfiles] if configfiles else [])]
+    return " ".join(shlex.quote(w) for w in words)
+
+
 def success_text(*, seconds: float, summary: Path | str, figures: Sequence[Path | str], report: str,
-                 tracking_uri: str | None, rows: Sequence[Mapping[str, str]] | None = None) -> str:
-    """The end of a successful run: wall time, best cell per method, where the results are."""
+                 tracking_uri: str | None, rows: Sequence[Mapping[str, str]] | None = None,
+                 rerun: str | None = None, compare: str | None = None) -> str:
+    """The end of a successful run: wall time, best cell per method, where the results are.
+
+    `report`, `rerun` (one cell and what depends on it) and `compare` are the commands for this run's config.
+    """
     summary = Path(summary)
     rows = read_summary(summary) if rows is None else rows
     lines = [f"lpvkit: workflow finished in {duration(seconds)}"]
@@ -133,6 +145,10 @@ def success_text(*, seconds: float, summary: Path | str, figures: Sequence[Path 
     lines.append(f"report:  {report}")
     if tracking_uri:
         lines.append(f"MLflow:  {mlflow_ui_command(tracking_uri)}")
+    if compare:
+        lines.append(f"compare: {compare}")
+    if rerun:
+        lines.append(f"rerun one cell: {rerun}")
     return "\n".join(lines)
 
 
@@ -201,14 +217,19 @@ def run_configfiles(workflow: Any) -> list[str]:
 
 def on_success(workflow: Any, config: Mapping[str, Any], started: float, figures: Sequence[str]) -> None:
     """``onsuccess:``: print the end-of-run text to stderr (where Snakemake's own messages go)."""
+    from lpvkit.cells import sweep_keys
+    from lpvkit.configuration import results_folder
     from lpvkit.tracking.store import resolve_tracking_uri
 
-    results = Path(config["results"])
+    results = results_folder(config)
     configfiles = run_configfiles(workflow)
     report = snakemake_command(configfiles, "--report", str(results / "report.html"))
     uri = resolve_tracking_uri(config.get("mlflow", {}).get("tracking_uri"), results)
+    sweep = config["sweep"]
+    cell = sweep_keys(sweep["methods"], sweep["normalizations"], sweep["n"])[0].folder(results / "sweep")
+    rerun = snakemake_command(configfiles, "-R", str(cell / "model.npz"))
     text = success_text(seconds=time.time() - started, summary=results / "summary.csv", figures=figures,
-                        report=report, tracking_uri=uri)
+                        report=report, tracking_uri=uri, rerun=rerun, compare=compare_command(configfiles))
     print(text, file=sys.stderr)
 
 

@@ -7,12 +7,13 @@ import hashlib
 import json
 from pathlib import Path
 
+from lpvkit.configuration import results_folder
 from lpvkit.cells import BOXES_JSON, CellKey, is_dnn, is_pca, map_name, map_names, methods, sweep_keys, wildcard_constraints
 from lpvkit.io import write_json
 from lpvkit.provenance import code_digest
 from lpvkit.reduction import PCA_METHODS
 
-RESULTS = Path(config["results"])
+RESULTS = results_folder(config)  # one per config: results, results/quick, results/smoke, ...
 SYSTEM = config["system"]
 LPVKIT = "lpvkit"
 # Every rule has the param code=code_digest("lpvkit.<stage>.cli"): the digest of the lpvkit source that

@@ -8,11 +8,11 @@ MLFLOW_TRACKING_URI first, and is a param of every rule: pointing at another sto
 """
 
 from lpvkit.tracking.settings import cell_settings
-from lpvkit.tracking.store import resolve_tracking_uri
+from lpvkit.tracking.store import resolve_tracking_uri, store_file
 
 MLFLOW = config["mlflow"]
 TRACKING_URI = resolve_tracking_uri(MLFLOW["tracking_uri"], RESULTS)
-MLFLOW_STORE = results("mlflow", "experiment.json")
+MLFLOW_STORE = str(store_file(RESULTS))
 MLFLOW_DATASET = results("mlflow", "dataset.json")
 MLFLOW_SWEEP = results("mlflow", "sweep.json")
 CELL_FILES = ["cell.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat", "metrics.json"]

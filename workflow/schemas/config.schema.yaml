@@ -39,7 +39,7 @@ properties:
   results:
     type: string
     minLength: 1
-    description: folder everything is written to
+    description: "folder everything is written to, the local MLflow store too (<results>/mlflow.db); one per config: results/quick, results/smoke, ..."
     default: "results"
   seed:
     type: integer

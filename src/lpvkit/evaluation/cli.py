@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lpvkit.cli_options import add_config_option
 from lpvkit.systems import REGISTRY, get_system
 
 
@@ -159,12 +160,19 @@ def summarize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _in_results(given: str | None, config: Sequence[str], name: str) -> Path:
+    """A folder given on the command line, else `name` under the results folder of the config (overlays `config`)."""
+    from lpvkit.configuration import config_results
+
+    return Path(given) if given else config_results(*config) / name
+
+
 def stage_times(args: argparse.Namespace) -> int:
     """Print (and optionally write) the time and peak memory per workflow stage from the benchmark files."""
     from lpvkit.evaluation.stage_times import stage_table_markdown, stage_times as collect
     from lpvkit.io import atomic_write
 
-    table = stage_table_markdown(collect(args.benchmarks))
+    table = stage_table_markdown(collect(_in_results(args.benchmarks, args.config, "benchmarks")))
     print(table, end="")
     if args.markdown:
         with atomic_write(Path(args.markdown), "w") as handle:
@@ -178,7 +186,7 @@ def results_tables(args: argparse.Namespace) -> int:
     from lpvkit.evaluation.summary import summary_rows
     from lpvkit.io import atomic_write
 
-    rows = summary_rows(cell_folders([], args.sweep))
+    rows = summary_rows(cell_folders([], _in_results(args.sweep, args.config, "sweep")))
     if args.grid:
         from lpvkit.evaluation.results_tables import grid_table
 
@@ -227,12 +235,14 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=summarize)
 
     parser = subparsers.add_parser("stage-times", help="time and peak memory per workflow stage (Snakemake benchmark files)")
-    parser.add_argument("--benchmarks", default="results/benchmarks", help="the workflow's benchmark folder")
+    add_config_option(parser, "whose benchmark folder to read")
+    parser.add_argument("--benchmarks", default=None, help="the workflow's benchmark folder (default: the config's results/benchmarks)")
     parser.add_argument("--markdown", help="also write the table to this markdown file")
     parser.set_defaults(handler=stage_times)
 
     parser = subparsers.add_parser("results-tables", help="the results page's tables: rank, conservatism, errors at chosen n")
-    parser.add_argument("--sweep", default="results/sweep", help="the sweep folder with the cell folders")
+    add_config_option(parser, "whose sweep folder to read")
+    parser.add_argument("--sweep", default=None, help="the sweep folder with the cell folders (default: the config's results/sweep)")
     parser.add_argument("--n", type=int, nargs="+", default=[1, 2, 3, 5, 10], help="n_θ̂ of the error table's rows")
     parser.add_argument("--regions-n", type=int, default=3, help="n_θ̂ of the conservatism table")
     parser.add_argument("--grid", nargs="+", metavar="COLUMN",

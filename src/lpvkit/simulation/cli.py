@@ -6,7 +6,8 @@ import argparse
 import csv
 from pathlib import Path
 
-from lpvkit.configuration import load_config
+from lpvkit.cli_options import add_config_option
+from lpvkit.configuration import load_config, results_folder
 from lpvkit.io import atomic_write, json_argument
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.simulation.seeds import SPLITS
@@ -58,7 +59,7 @@ def check_descents(args: argparse.Namespace) -> int:
             raise ValueError("give shard paths or --config")
         section = config.get("simulation", {})
         for split in args.split:
-            paths += [shard_path(config.get("results", "results"), split, k) for k in range(int(section.get(f"{split}_descents", 0)))]
+            paths += [shard_path(results_folder(config), split, k) for k in range(int(section.get(f"{split}_descents", 0)))]
     if system.trajectories != "guided-descent":
         return _check_trajectories(system, paths, args.output)
     summaries = [summarize_shard(system, p) for p in paths]
@@ -111,7 +112,7 @@ def register(subparsers) -> None:
     """Add ``simulate`` and ``check-descents`` to the lpvkit command line."""
     parser = subparsers.add_parser("simulate", help="simulate one guided descent (RK4, 400 Hz) and write its Parquet shard")
     parser.add_argument("--system", choices=sorted(REGISTRY), help="system name (default: the config's, else gprv)")
-    parser.add_argument("--config", nargs="*", default=[], help="workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does")
+    add_config_option(parser, "the simulation section, seed and system")
     parser.add_argument("--settings", help="the simulation section (overrides the config's): a JSON file, or inline JSON")
     parser.add_argument("--seed", type=int, help="master seed (default: the config's)")
     parser.add_argument("--split", required=True, choices=SPLITS)
@@ -121,7 +122,7 @@ def register(subparsers) -> None:
 
     parser = subparsers.add_parser("check-descents", help="per-descent duration, touchdown, peaks and envelope report")
     parser.add_argument("shards", nargs="*", help="shard files (default: every shard the config lists)")
-    parser.add_argument("--config", nargs="*", default=[], help="workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does")
+    add_config_option(parser, "the shards to check (its results folder) and the system")
     parser.add_argument("--system", choices=sorted(REGISTRY), help="system name (default: the config's, else gprv)")
     parser.add_argument("--split", nargs="+", default=list(SPLITS), choices=SPLITS, help="splits to check with --config")
     parser.add_argument("--output", help="also write the table as CSV")

@@ -1,7 +1,7 @@
 """``lpvkit track-init``, ``track-dataset``, ``track-cell``, ``track-sweep`` and ``compare``: MLflow tracking.
 
 The first four are what workflow/rules/track.smk runs (in that order); ``compare`` prints the sweep's
-comparison table from MLflow for people in a terminal.
+comparison table from MLflow for people in a terminal, from the store of the config it is given (``--config``).
 """
 
 from __future__ import annotations
@@ -10,13 +10,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from lpvkit.cli_options import add_pi_options
+from lpvkit.cli_options import add_config_option, add_pi_options
 from lpvkit.io import json_argument, write_json
 from lpvkit.termination import terminate_as_exit
 
 from .compare import FORMATS
 
-DEFAULT_STORE = "results/mlflow/experiment.json"
+DEFAULT_STORE = "results/mlflow/experiment.json"  # the workflow stage commands' default (the rules always name it)
 
 
 def track_init(args: argparse.Namespace) -> int:
@@ -91,15 +91,45 @@ def track_sweep(args: argparse.Namespace) -> int:
 
 
 def compare(args: argparse.Namespace) -> int:
-    """Print the comparison table of the sweep's cells from MLflow."""
-    from .compare import comparison
-    from .store import StoreInfo, find_store, resolve_tracking_uri
+    """Print the comparison table of the sweep's cells from MLflow.
+
+    The store is ``--store``, else the experiment.json of the results folder of ``--config`` (default: the
+    default config's); with ``--experiment`` the experiment is looked up by name in that config's store. When
+    the store has no finished cell run, or no run has initialised it, the error names the other local stores
+    under the default results folder and the command comparing each.
+    """
+    from lpvkit.configuration import configs_by_results, load_config, results_folder
+
+    from .compare import NoCellRuns, comparison, no_runs_text, other_stores
+    from .store import (
+        StoreInfo,
+        find_store,
+        resolve_tracking_uri,
+        store_file,
+        store_name,
+    )
+
+    config = load_config(*args.config)
+    results = Path(args.results) if args.results else results_folder(config)
+    default_results = results_folder(load_config())
+
+    def hint(what: str, read: str | None) -> str:
+        return no_runs_text(what, other_stores(read, default_results, configs_by_results()))
 
     if args.experiment:
-        store = find_store(resolve_tracking_uri(args.tracking_uri, args.results), args.experiment, args.sweep_run)
+        uri = resolve_tracking_uri(args.tracking_uri or config["mlflow"]["tracking_uri"], results)
+        store = find_store(uri, args.experiment, args.sweep_run)
     else:
-        store = StoreInfo.read(args.store)
-    print(comparison(store, args.format, args.columns), end="")
+        path = Path(args.store) if args.store else store_file(results)
+        if not path.is_file():
+            uri = resolve_tracking_uri(config["mlflow"]["tracking_uri"], results)
+            raise ValueError(hint(f"no {path}: no run of this config has logged into {store_name(uri)}", uri))
+        store = StoreInfo.read(path)
+    try:
+        text = comparison(store, args.format, args.columns)
+    except NoCellRuns as error:
+        raise ValueError(hint(str(error), store.tracking_uri)) from None
+    print(text, end="")
     return 0
 
 
@@ -147,10 +177,12 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=track_sweep)
 
     parser = subparsers.add_parser("compare", help="the sweep's comparison table from MLflow (columns of summary.csv)")
-    add_store_argument(parser)
+    add_config_option(parser, "whose store to read (its results folder's mlflow/experiment.json)")
+    parser.add_argument("--store", default=None, help="experiment.json from track-init (default: the config's)")
     parser.add_argument("--experiment", default=None, help="look the experiment up by name instead (e.g. on a tracking server)")
-    parser.add_argument("--tracking-uri", default=None, help="with --experiment: the store (env MLFLOW_TRACKING_URI wins)")
-    parser.add_argument("--results", default="results", help="with --experiment: results folder of the default store")
+    parser.add_argument("--tracking-uri", default=None,
+                        help="with --experiment: the store (default: the config's; env MLFLOW_TRACKING_URI wins)")
+    parser.add_argument("--results", default=None, help="with --experiment: results folder of the default store (default: the config's)")
     parser.add_argument("--sweep-run", default="sweep", help="with --experiment: name of the sweep run")
     parser.add_argument("--format", default="table", choices=FORMATS, help="table (aligned), csv (as summary.csv), markdown")
     parser.add_argument("--columns", nargs="+", default=None, metavar="COLUMN",

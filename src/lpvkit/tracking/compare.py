@@ -4,16 +4,31 @@ One row per cell: its newest FINISHED active run under the sweep run (the loggin
 RUNNING by a killed job is not counted). Each summary column is the run's metric of that name (the
 integer columns back as integers) or else its tag of that name (method, normalization, flight_status),
 so `--format csv` gives the same text as summary.csv for the same cell files.
+
+Each config has its own results folder and store (`lpvkit.configuration.results_folder`); `lpvkit compare`
+reads the default config's unless given ``--config``, and when the store it reads has no finished cell run
+it names the other stores it sees and the command reading each (`other_stores`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .retry import retrying
-from .store import KIND_TAG, PARENT_TAG, StoreInfo, fluent_uri
+from .store import (
+    DEFAULT_DB,
+    KIND_TAG,
+    PARENT_TAG,
+    StoreInfo,
+    absolute_uri,
+    fluent_uri,
+    local_stores,
+    store_file,
+    store_name,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -22,6 +37,61 @@ if TYPE_CHECKING:
 INTEGER_COLUMNS = ("n", "n_samples", "numerical_rank", "n_theta", "flight_descents_flown", "flight_descents_landed")
 FORMATS = ("table", "csv", "markdown")
 KEY_COLUMNS = ("method", "normalization", "n")
+
+
+class NoCellRuns(ValueError):
+    """The store read has no finished cell run under the sweep run (e.g. another config's run wrote elsewhere)."""
+
+
+def other_stores(read: str | None, root: Path | str, configs: dict[Path, str]) -> list[str]:
+    """The local stores under `root` other than `read`, each with the command that compares its runs.
+
+    Parameters
+    ----------
+    read : str or None
+        Tracking URI of the store that was read (None: none was).
+    root : Path or str
+        The default config's results folder, under which the other configs' results folders lie.
+    configs : dict of Path to str
+        Config files by their resolved results folder (`lpvkit.configuration.configs_by_results`).
+
+    Returns
+    -------
+    list of str
+        E.g. ``results/quick/mlflow.db: lpvkit compare --config config/quick.yaml``; a store of no known
+        config is compared through its results folder's experiment.json (``--store``).
+    """
+    skip = absolute_uri(read) if read else None
+    found = []
+    for path in local_stores(root):
+        uri = absolute_uri(f"sqlite:///{path}")
+        if uri == skip:
+            continue
+        config = configs.get(path.parent.resolve())
+        if config is not None:
+            command = f"lpvkit compare --config {config}"
+        else:
+            command = f"lpvkit compare --store {store_file(path.parent)}"
+        found.append(f"{store_name(uri)}: {command}")
+    return found
+
+
+def no_runs_text(what: str, found: Sequence[str]) -> str:
+    """'<what>; found <store>: <command>, ...' (or '; no other store under results/'): why nothing is compared, what to run.
+
+    Parameters
+    ----------
+    what : str
+        What is missing, e.g. ``no finished cell runs in results/mlflow.db``.
+    found : sequence of str
+        `other_stores`.
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    return f"{what}; found " + "; ".join(found) if found else f"{what}; no other {DEFAULT_DB} found"
 
 
 def finished_cell_runs(store: StoreInfo) -> pd.DataFrame:
@@ -88,7 +158,8 @@ def comparison(store: StoreInfo, output_format: str = "table", columns: Sequence
     chosen = list(dict.fromkeys([*KEY_COLUMNS, *columns])) if columns else known
     rows = summary_rows_from_runs(frame, chosen)
     if not rows:
-        raise ValueError(f"no finished cell runs under the sweep run {store.sweep_run_id} of {store.experiment_name!r}")
+        raise NoCellRuns(f"no finished cell runs in {store_name(store.tracking_uri)} (experiment {store.experiment_name!r}, "
+                         f"sweep run {store.sweep_run_id})")
     if output_format == "csv":
         return to_csv(rows, chosen)
     if output_format == "markdown":

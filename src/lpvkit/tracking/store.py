@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
 ENV_URI = "MLFLOW_TRACKING_URI"
 DEFAULT_DB = "mlflow.db"
+STORE_FILE = Path("mlflow") / "experiment.json"  # under the results folder: what track-init writes
 DEFAULT_ARTIFACTS = "mlartifacts"
 REMOTE_SCHEMES = ("http", "https", "databricks")
 KIND_TAG = "lpvkit.kind"
@@ -66,6 +67,66 @@ class StoreInfo:
 def resolve_tracking_uri(configured: str | None, results: Path | str) -> str:
     """The tracking URI: env MLFLOW_TRACKING_URI, else the configured one, else sqlite:///<results>/mlflow.db."""
     return os.environ.get(ENV_URI) or configured or f"sqlite:///{Path(results) / DEFAULT_DB}"
+
+
+def store_file(results: Path | str) -> Path:
+    """The experiment.json of a results folder: the store, experiment and sweep run its workflow run logs to.
+
+    Parameters
+    ----------
+    results : Path or str
+        A config's results folder (`lpvkit.configuration.results_folder`).
+
+    Returns
+    -------
+    Path
+        ``<results>/mlflow/experiment.json`` (rule mlflow_init writes it).
+    """
+    return Path(results) / STORE_FILE
+
+
+def store_name(uri: str) -> str:
+    """A store as people read it: a local sqlite store by its file (relative to the working directory where it
+    lies under it), any other store by its URI.
+
+    Parameters
+    ----------
+    uri : str
+        Tracking URI.
+
+    Returns
+    -------
+    str
+        E.g. ``results/quick/mlflow.db``.
+    """
+    prefix = "sqlite:///"
+    if not uri.startswith(prefix):
+        return uri
+    path = Path(uri[len(prefix):]).resolve()
+    try:
+        return str(path.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def local_stores(root: Path | str, depth: int = 2) -> list[Path]:
+    """The local sqlite stores of the results folders at and below `root`: ``root/mlflow.db``, ``root/*/mlflow.db``, ...
+
+    Parameters
+    ----------
+    root : Path or str
+        The default config's results folder, below which the other configs' results folders lie.
+    depth : int
+        How many folder levels below `root` to look (``results/robot_arm``: 1).
+
+    Returns
+    -------
+    list of Path
+        The store files found, shallowest first, then by name.
+    """
+    root = Path(root)
+    return [path for level in range(depth + 1) for path in sorted(root.glob("/".join(["*"] * level + [DEFAULT_DB])))
+            if path.is_file()]
 
 
 def is_remote(uri: str) -> bool:

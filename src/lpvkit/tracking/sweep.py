@@ -42,7 +42,7 @@ def _check_runs(mlflow_client: Any, store: StoreInfo, runs: Mapping[str, str]) -
         if run.info.lifecycle_stage != LifecycleStage.ACTIVE or run.info.status != "FINISHED" \
                 or run.data.tags.get("mlflow.parentRunId") != store.sweep_run_id:
             raise ValueError(f"the run {run_id} of cell {cell} is no longer its active finished run in this sweep: "
-                             f"log the cell again (snakemake -R results/sweep/{cell}/mlflow_run.json)")
+                             f"log the cell again (snakemake -R <results>/sweep/{cell}/mlflow_run.json with the run's --configfile, if any)")
 
 
 def note(runs: Mapping[str, str], summary: Sequence[Path], experiment_id: str = "") -> str:
