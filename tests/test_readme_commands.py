@@ -169,3 +169,20 @@ def test_the_readme_mlflow_ui_names_the_config_store(quick_layout):
     command = quick_command("mlflow ui ")
     uri = shlex.split(command)[shlex.split(command).index("--backend-store-uri") + 1]
     assert uri == "sqlite:///results/quick/mlflow.db" and (quick_layout / uri.removeprefix("sqlite:///")).is_file()
+
+
+def test_compare_without_runs_names_the_other_stores_and_their_commands(tmp_path, monkeypatch, capsys):
+    from lpvkit.cli import main
+
+    for folder in ("results/quick", "results/mine"):
+        (tmp_path / folder).mkdir(parents=True)
+        (tmp_path / folder / "mlflow.db").write_bytes(b"")
+    (tmp_path / "config").mkdir()
+    (tmp_path / "config" / "config.yaml").write_text("results: results\n")
+    (tmp_path / "config" / "quick.yaml").write_text("results: results/quick\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare"]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"lpvkit compare: error: no {Path('results/mlflow/experiment.json')}: ")
+    assert "found results/mine/mlflow.db: lpvkit compare --store results/mine/mlflow/experiment.json; " \
+           "results/quick/mlflow.db: lpvkit compare --config config/quick.yaml" in error

@@ -8,6 +8,7 @@ from pathlib import Path
 from lpvkit.run_summary import (
     FailedJob,
     best_cells,
+    compare_command,
     duration,
     error_text,
     mark_incomplete,
@@ -116,3 +117,15 @@ def test_small_helpers():
     assert mlflow_ui_command("http://host:5000").startswith("open http://host:5000")
     assert snakemake_command([]) == "snakemake --cores 2"
     assert snakemake_command(["my config.yaml"]) == "snakemake --cores 2 --configfile 'my config.yaml'"
+
+
+def test_success_text_names_the_config_in_its_compare_and_rerun_commands(tmp_path):
+    configfiles = ["config/quick.yaml"]
+    text = success_text(seconds=1.0, summary=tmp_path / "summary.csv", figures=[],
+                        report=snakemake_command(configfiles, "--report", "results/quick/report.html"), tracking_uri=None,
+                        rerun=snakemake_command(configfiles, "-R", "results/quick/sweep/pca/std/n1/model.npz"),
+                        compare=compare_command(configfiles))
+    lines = text.splitlines()
+    assert "compare: lpvkit compare --config config/quick.yaml" in lines
+    assert "rerun one cell: snakemake --cores 2 -R results/quick/sweep/pca/std/n1/model.npz --configfile config/quick.yaml" in lines
+    assert compare_command([]) == "lpvkit compare"
