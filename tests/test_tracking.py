@@ -344,6 +344,30 @@ def test_torch_encoder_equals_dnn_scheduling_map(angles):
         check_encoder(module, smap, rows)
 
 
+@pytest.mark.parametrize("angles", [(3, 4, 5), (), (0, 1)])
+def test_the_torch_encoder_exports_and_reloads_with_the_maps_values(angles, tmp_path):
+    """torch.export saves the encoder (what mlflow.pytorch.log_model does) and the reloaded program gives the map's θ̂,
+    also when no column precedes the first angle (the arm's q1, q2: an empty leading part once broke the save)."""
+    import torch
+
+    from lpvkit.tracking.encoder import SchedulingEncoder, encoder_output
+
+    rng = np.random.default_rng(3)
+    n_inputs, widths, n = 6, (8,), 2
+    features = n_inputs + len(angles)
+    smap = DNNSchedulingMap(angles, rng.normal(size=features), rng.uniform(0.5, 2.0, features),
+                            [rng.normal(size=pair) for pair in pairwise((features, *widths))], [rng.normal(size=b) for b in widths],
+                            rng.normal(size=(widths[-1], n)), rng.normal(size=n), rng.normal(size=(features, n)), n_inputs)
+    rows = rng.normal(size=(50, n_inputs))
+    module = SchedulingEncoder(smap).eval()
+    path = tmp_path / "encoder.pt2"
+    torch.export.save(torch.export.export(module, (torch.from_numpy(rows),)), path)
+    reloaded = torch.export.load(path).module()
+    expected = smap.encode(smap.normalized_features(rows))  # the NumPy map
+    np.testing.assert_allclose(encoder_output(reloaded, rows), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(encoder_output(module, rows), encoder_output(reloaded, rows), rtol=0, atol=0)
+
+
 def test_metric_names_put_the_key_metrics_first_and_keep_the_summary_columns(smoke):
     results, _ = smoke
     directory = results / "sweep" / PCA_CELL

@@ -39,8 +39,10 @@ class SchedulingEncoder(torch.nn.Module):
         """Copy the map's arrays into buffers and parameters."""
         super().__init__()
         head, angles, tail = feature_columns(scheduling_map.n_inputs, scheduling_map.angle_columns)
-        for name, columns in (("head", head), ("angles", angles), ("tail", tail)):
-            self.register_buffer(name, torch.from_numpy(columns.astype(np.int64)))
+        # one buffer of every feature's column, split in forward: a part can be empty (no leading column before
+        # the first angle, as for the arm), and torch.export cannot save an empty buffer (numel overflow)
+        self.register_buffer("columns", torch.tensor(np.concatenate([head, angles, tail]), dtype=torch.int64))
+        self.split = (int(head.size), int(head.size + angles.size))
         self.register_buffer("center", torch.tensor(scheduling_map.input_center, dtype=torch.float64))
         self.register_buffer("scale", torch.tensor(scheduling_map.input_scale, dtype=torch.float64))
         self.hidden_weights = torch.nn.ParameterList(_stacked(W) for W in scheduling_map.hidden_weights)
@@ -61,7 +63,9 @@ class SchedulingEncoder(torch.nn.Module):
         torch.Tensor, shape (N, n)
             θ̂.
         """
-        z = normalize(torch_features(rows, self.head, self.angles, self.tail), self.center, self.scale)
+        first, last = self.split
+        head, angles, tail = self.columns[:first], self.columns[first:last], self.columns[last:]
+        z = normalize(torch_features(rows, head, angles, tail), self.center, self.scale)
         return torch_encode(z.unsqueeze(0), list(self.hidden_weights), list(self.hidden_biases), self.readout, self.out_bias)[0]
 
 
