@@ -66,6 +66,7 @@ sweep:
   normalizations: [std, minmax]
   n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
   regions: [hypercube, min-volume, mvee-axes]
+  conservatism_max_n: 6
   vertices: false
 dnn:
   protocol: paper
@@ -82,6 +83,14 @@ evaluation:
   regions_normalization: minmax
   regions_methods: [pca, dnn]
   figure_formats: [png, pdf]
+control:                  # inner-loop LPV controllers of chosen cells (docs/control.md); none by default
+  cells: []
+  boxes: [hypercube]
+  trim_altitude: 1000.0
+  trim_brake: 0.25
+  decay_rate: 0.02
+  step: 0.6
+  step_seconds: 90.0
 mlflow:
   experiment: lpvkit-gprv
   tracking_uri: null

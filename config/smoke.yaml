@@ -27,3 +27,8 @@ dnn:
   settings: {hidden: [64, 64]}
 mlflow:
   experiment: lpvkit-gprv-smoke
+control:
+  cells: [pca-xdot-ls-ga/minmax/n3]   # one inner-loop controller through the workflow (docs/control.md)
+  boxes: [hypercube, min-volume]
+  trim_altitude: 200.0                # inside the smoke descents' 300 m
+  step_seconds: 60.0

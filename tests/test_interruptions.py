@@ -47,8 +47,9 @@ def test_killed_workflow_completes_to_a_clean_runs_results(tmp_path):
     shards = results / "data" / "shards"
     log = killed_dir / "first.log"
     first = start_snakemake(configfile, *targets(results), log=log)
-    # Wait for a finished job, not a file: Snakemake deletes the output of a job it kills, even a complete one.
-    wait_for(lambda: "Finished jobid" in log.read_text(), first, 300, "first finished descent")
+    # Wait for a finished descent job, not a file: Snakemake deletes the output of a job it kills, even a complete
+    # one. (Not any finished job: the settings files, the embedding and the MLflow store finish before a descent.)
+    wait_for(lambda: "(Rule: simulate_descent)" in log.read_text(), first, 300, "first finished descent")
     interrupt(first, grace=10)
     written = sorted(shards.rglob("traj-*.parquet"))
     assert 1 <= len(written) < 3, f"the kill did not land while shards were being written: {written}"

@@ -113,7 +113,7 @@ def test_the_error_names_the_file_that_set_the_key(tmp_path):
         load_config(first, second)
     assert raised.value.problems == [f"config error in {second}: seed = -1: below the minimum 0; allowed: an integer >= 0",
                                      f"config error in {second}: unknown key sweep.vertice; did you mean sweep.vertices? "
-                                     "(keys of sweep: methods, normalizations, n, regions, vertices)"]
+                                     "(keys of sweep: methods, normalizations, n, regions, conservatism_max_n, vertices)"]
 
 
 @pytest.mark.parametrize(
@@ -162,13 +162,13 @@ def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(
     commands = [line for line in _snakemake(tmp_path, "-n", "-p").splitlines() if line.startswith("Shell command: lpvkit")]
     assert len(commands) > 100 and not [c for c in commands if '{"' in c]  # settings travel as files
     simulate = [c for c in commands if c.startswith("Shell command: lpvkit simulate ")]
-    assert len(simulate) == 3 and all("--settings results/settings/simulation.json " in c and len(c) < 300 for c in simulate)
-    assert all("--settings results/settings/track-cell-" in c for c in commands if " track-cell " in c)
+    assert len(simulate) == 3 and all("--settings results/smoke/settings/simulation.json " in c and len(c) < 300 for c in simulate)
+    assert all("--settings results/smoke/settings/track-cell-" in c for c in commands if " track-cell " in c)
     assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default
 
 
 def test_a_settings_file_is_rewritten_only_when_its_settings_change(tmp_path):
-    target = ("results/settings/simulation.json",)
+    target = ("results/smoke/settings/simulation.json",)
     _snakemake(tmp_path, targets=target)
     written = json.loads((tmp_path / target[0]).read_text())
     simulation = load_config(ROOT / "config" / "smoke.yaml")["simulation"]

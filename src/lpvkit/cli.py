@@ -30,6 +30,7 @@ STAGE_MODULES = (
     "lpvkit.reduction.dnn.cli",
     "lpvkit.regions.cli",
     "lpvkit.evaluation.cli",
+    "lpvkit.control.cli",
     "lpvkit.plots.cli",
     "lpvkit.tracking.cli",
 )

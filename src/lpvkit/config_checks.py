@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from lpvkit.cells import is_dnn, methods
+from lpvkit.cells import is_dnn, methods, sweep_keys
 from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
 from lpvkit.reduction import NORMALIZATION_KINDS
 from lpvkit.reduction.dnn.protocol import PROTOCOLS, resolve_protocol
@@ -211,8 +211,25 @@ def _train_samples(config: Config) -> Iterator[str]:
                f"allowed: 1..{available}, or more simulation.train_descents")
 
 
+def _control(config: Config) -> Iterator[str]:
+    """The controlled cells are cells of the sweep, their boxes boxes of its regions, on a system with an inner loop."""
+    control, sweep = config["control"], config["sweep"]
+    if not control["cells"]:
+        return
+    if config["system"] != "gprv":
+        yield f"control.cells: the controllers are built for the GPRV's inner loop, not {config['system']!r}; leave it empty"
+    cells = [key.name for key in sweep_keys(sweep["methods"], sweep["normalizations"], sweep["n"])]
+    for name in control["cells"]:
+        if name not in cells:
+            close = difflib.get_close_matches(name, cells, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            yield (f"control.cells: {name!r} is not a cell of the sweep (sweep.methods × sweep.normalizations × "
+                   f"sweep.n){hint}")
+    yield from _unknown("control.boxes", control["boxes"], sweep["regions"])
+
+
 CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (
-    _names, _simulation, _whole_steps, _scheduling_dimension, _flight_descent, _dnn, _train_samples,
+    _names, _simulation, _whole_steps, _scheduling_dimension, _flight_descent, _dnn, _train_samples, _control,
 )
 
 __all__ = ["CHECKS", "ConfigError", "available_samples", "check_config", "scheduling_entries", "steps_per"]

@@ -123,6 +123,10 @@ rule figure_fitness:
         "{PLOT} fitness --cells {params.cells} --output {params.stem} --formats {params.formats} > {log} 2>&1"
 
 
+# Fig. 5 draws the paper's minimum-volume box, or the first box of a sweep that builds none (the arm's hypercube).
+REGIONS_BOX = "min-volume" if "min-volume" in SWEEP["regions"] else SWEEP["regions"][0]
+
+
 rule figure_regions:
     input:
         models=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}", "model.npz") for m in REGIONS_METHODS],
@@ -138,6 +142,7 @@ rule figure_regions:
         cells=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}") for m in REGIONS_METHODS],
         stem=lambda wc, output: figure_stem(output),
         formats=" ".join(EVALUATION["figure_formats"]),
+        box=REGIONS_BOX,
         code=code_digest("lpvkit.plots.cli"),
     log:
         results("logs", "figures", "fig5_regions_{norm}_n{n}.log"),
@@ -148,8 +153,8 @@ rule figure_regions:
         mem_mb=2000,
         runtime=10,
     shell:
-        "{PLOT} regions --system {SYSTEM} --cells {params.cells} --pi {input.pi} --output {params.stem} "
-        "--formats {params.formats} > {log} 2>&1"
+        "{PLOT} regions --system {SYSTEM} --cells {params.cells} --pi {input.pi} --box {params.box} "
+        "--output {params.stem} --formats {params.formats} > {log} 2>&1"
 
 
 FIGURES = []

@@ -303,6 +303,50 @@ properties:
         uniqueItems: true
         description: file formats of every figure
         default: ["png", "pdf"]
+  control:
+    type: object
+    default: {}
+    description: "inner-loop LPV controllers (docs/control.md): LMI state feedback over each box of the chosen cells, checked in NumPy, flown on the nonlinear model"
+    additionalProperties: false
+    properties:
+      cells:
+        type: array
+        items: {type: string, pattern: "^[a-z0-9-]+/[a-z]+/n[0-9]+$"}
+        uniqueItems: true
+        description: "cells (method/normalization/nN, each in the sweep) whose controller is synthesized; empty: none"
+        default: []
+      boxes:
+        type: array
+        items: {type: string}
+        minItems: 1
+        uniqueItems: true
+        description: "boxes (of sweep.regions) each controller is synthesized over"
+        default: ["hypercube"]
+      trim_altitude:
+        type: number
+        exclusiveMinimum: 0
+        description: "altitude of the braked trim the controller works about [m]"
+        default: 1000.0
+      trim_brake:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        description: "symmetric brake of that trim [1]: leaves authority both ways"
+        default: 0.25
+      decay_rate:
+        type: number
+        minimum: 0
+        description: "decay rate every gain guarantees over its box [1/s]"
+        default: 0.02
+      step:
+        type: number
+        description: "heading step the nonlinear check flies [rad]"
+        default: 0.6
+      step_seconds:
+        type: number
+        exclusiveMinimum: 0
+        description: "duration of that check [s]"
+        default: 90.0
   mlflow:
     type: object
     default: {}

@@ -39,6 +39,9 @@ def panel_from_cell(title: str, theta: np.ndarray, regions_json: Path | str | No
     path = Path(regions_json) if regions_json else None
     if path is not None and path.is_file():
         regions = json.loads(path.read_text())
+        if box_method not in regions["regions"]:
+            raise ValueError(f"{path} has no box {box_method!r} (it has {sorted(regions['regions'])}): "
+                             f"draw one of those with --box")
         spec = regions["regions"][box_method]
         box = Box(np.array(spec["center"]), np.array(spec["rotation"]), np.array(spec["lower"]), np.array(spec["upper"]), spec["kind"])
         return RegionPanel(title, theta, np.array(regions["ball"]["center"]), float(regions["ball"]["radius"]), box)

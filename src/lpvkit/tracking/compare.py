@@ -34,7 +34,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
 # Summary columns that hold integers (MLflow keeps every metric as a float).
-INTEGER_COLUMNS = ("n", "n_samples", "numerical_rank", "n_theta", "flight_descents_flown", "flight_descents_landed")
+INTEGER_COLUMNS = ("n", "n_samples", "numerical_rank", "n_theta", "flight_descents_flown", "flight_descents_landed",
+                   "flight_descents_diverged")
 FORMATS = ("table", "csv", "markdown")
 KEY_COLUMNS = ("method", "normalization", "n")
 
