@@ -12,6 +12,7 @@ import pytest
 import yaml
 from filelock import FileLock
 
+from lpvkit.cells import sweep_keys
 from lpvkit.configuration import load_config
 from lpvkit.systems import gprv, robot_arm
 
@@ -64,10 +65,16 @@ def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
 
 def smoke_config(directory: Path, **overrides) -> Path:
     """The whole smoke config (config/smoke.yaml over the defaults) writing into ``directory``/results, with
-    top-level overrides (each replaces its section)."""
+    top-level overrides (each replaces its section; control keeps only the cells and boxes of the sweep)."""
     config = load_config(ROOT / "config" / "smoke.yaml")
     config["results"] = str(directory / "results")
     config.update(overrides)
+    if "control" not in overrides:  # a smaller sweep keeps the controllers of its own cells and boxes only
+        sweep = config["sweep"]
+        cells = {key.name for key in sweep_keys(sweep["methods"], sweep["normalizations"], sweep["n"])}
+        boxes = [box for box in config["control"]["boxes"] if box in sweep["regions"]]
+        kept = [cell for cell in config["control"]["cells"] if cell in cells] if boxes else []
+        config["control"] = {**config["control"], "cells": kept, "boxes": boxes or sweep["regions"][:1]}
     path = directory / "config.yaml"
     path.write_text(yaml.safe_dump(config, sort_keys=False))
     return path
