@@ -9,6 +9,7 @@ from lpvkit.run_summary import (
     FailedJob,
     best_cells,
     compare_command,
+    conservatism_box,
     duration,
     error_text,
     mark_incomplete,
@@ -129,3 +130,13 @@ def test_success_text_names_the_config_in_its_compare_and_rerun_commands(tmp_pat
     assert "compare: lpvkit compare --config config/quick.yaml" in lines
     assert "rerun one cell: snakemake --cores 2 -R results/quick/sweep/pca/std/n1/model.npz --configfile config/quick.yaml" in lines
     assert compare_command([]) == "lpvkit compare"
+
+
+def test_the_conservatism_column_is_the_min_volume_box_or_the_sweeps_first_box_with_values():
+    rows = [{"method": "pca", "normalization": "none", "n": "1", "rms_e_pi": "24", "rms_e_xdot": "10.3",
+             "conservatism_hypercube": "5.5", "conservatism_min-volume": ""}]  # the arm's sweep builds the hypercube only
+    text = success_text(seconds=1.0, summary=Path("absent.csv"), figures=[], report="r", tracking_uri=None, rows=rows)
+    assert "conservatism of the hypercube box" in text and text.splitlines()[2].split()[-1] == "conservatism"
+    assert text.splitlines()[3].split() == ["pca", "none", "1", "10.3", "24", "5.5"]
+    assert conservatism_box(rows + [{**rows[0], "conservatism_min-volume": "2.0"}]) == "min-volume"
+    assert conservatism_box([{**rows[0], "conservatism_hypercube": ""}]) is None

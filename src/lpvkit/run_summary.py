@@ -27,8 +27,17 @@ from typing import Any
 BEST_BY = "rms_e_xdot"
 """The column the best cell of a method minimizes (RMS e_ẋ on Π_validation, paper eq. 14)."""
 BEST_COLUMNS = (("method", "method"), ("norm", "normalization"), ("n", "n"), ("RMS e_ẋ", "rms_e_xdot"),
-                ("RMS e_Π", "rms_e_pi"), ("conservatism", "conservatism_min-volume"))
-"""(header, summary column) of the end-of-run table; conservatism of the minimum-volume box."""
+                ("RMS e_Π", "rms_e_pi"))
+"""(header, summary column) of the end-of-run table, before the conservatism column (`conservatism_box`)."""
+CONSERVATISM_BOX = "min-volume"
+"""The box whose conservatism the end-of-run table shows when the sweep builds it (the paper's)."""
+
+
+def conservatism_box(rows: Sequence[Mapping[str, str]]) -> str | None:
+    """The box of the table's conservatism column: the min-volume box, else the first box with values (or None)."""
+    columns = [c for c in (rows[0] if rows else {}) if c.startswith("conservatism_")]
+    filled = [c.removeprefix("conservatism_") for c in columns if any(r.get(c) not in (None, "") for r in rows)]
+    return CONSERVATISM_BOX if CONSERVATISM_BOX in filled else (filled[0] if filled else None)
 LOG_LINES = 5
 
 
@@ -135,8 +144,11 @@ def success_text(*, seconds: float, summary: Path | str, figures: Sequence[Path 
     lines = [f"lpvkit: workflow finished in {duration(seconds)}"]
     best = best_cells(rows)
     if best:
-        lines.append(f"best cell per method (lowest RMS e_ẋ of {len(rows)} cells; conservatism of the min-volume box):")
-        lines += text_table([h for h, _ in BEST_COLUMNS], [[_cell(r.get(c)) for _, c in BEST_COLUMNS] for r in best])
+        box = conservatism_box(rows)
+        columns = BEST_COLUMNS + ((("conservatism", f"conservatism_{box}"),) if box else ())
+        what = f"conservatism of the {box} box" if box else "no conservatism computed"
+        lines.append(f"best cell per method (lowest RMS e_ẋ of {len(rows)} cells; {what}):")
+        lines += text_table([h for h, _ in columns], [[_cell(r.get(c)) for _, c in columns] for r in best])
     present = [Path(f) for f in figures if Path(f).is_file()]
     folders = sorted({str(f.parent) for f in present})
     lines.append(f"summary: {summary} and {summary.with_suffix('.md')}" if summary.is_file() else "summary: not built by this run")

@@ -433,7 +433,9 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
     -------
     Synthesis
         Feasible with the gain, X, the cost bound and the check; or infeasible with the solver's status
-        (or the failed check) as the reason.
+        (or the failed check) as the reason. When every solver fails on a guaranteed-cost problem without
+        proving it infeasible, the decay-rate solution scaled into a cost solution (`_cost_by_scaling`) is
+        returned if it passes the check, its status saying so.
 
     Raises
     ------
