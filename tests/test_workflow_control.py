@@ -1,7 +1,8 @@
-"""The smoke run's inner-loop controller (rule control_cell): written, checked again from its files, flown."""
+"""The smoke run's inner-loop controller (rule control_cell): written, checked again from its files, flown, summarized."""
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -40,3 +41,11 @@ def test_the_smoke_runs_controller_is_checked_and_holds_the_heading(smoke_run) -
                                    input_scale=GPRV_INNER_LOOP.input_scales)
             assert check.passed, check.summary()
         assert record["boxes"]["hypercube"]["feasible"], record["boxes"]["hypercube"]["status"]
+        # the summary (and so the cell's MLflow run, which logs its row) carries each box's figures
+        method, norm, n = cell.split("/")
+        with open(results / "summary.csv", newline="") as handle:
+            row = next(r for r in csv.DictReader(handle) if (r["method"], r["normalization"], r["n"]) == (method, norm, n[1:]))
+        for box, figures in record["boxes"].items():
+            assert float(row[f"control_max_decay_rate_{box}"]) == figures["max_decay_rate"]
+            if figures["feasible"]:
+                assert float(row[f"control_saturation_fraction_{box}"]) == figures["step"]["saturation_fraction"]

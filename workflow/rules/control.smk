@@ -36,4 +36,4 @@ rule control_cell:
         "--output {output.json} > {log} 2>&1"
 
 
-ALL_TARGETS.extend(results("sweep", cell, "controller.json") for cell in CONTROL["cells"])
+ALL_TARGETS.extend(results("sweep", cell, "controller.json") for cell in CONTROL_CELLS)

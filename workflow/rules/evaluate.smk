@@ -93,6 +93,7 @@ rule summarize:
         cells=sweep_files("cell.json"),
         metrics=sweep_files("metrics.json"),
         flights=sweep_files("flight.json", FLIGHT_CELLS),
+        controllers=sweep_files("controller.json", CONTROL_CELLS),
     output:
         csv=results("summary.csv"),
         md=results("summary.md"),

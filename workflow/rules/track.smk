@@ -30,9 +30,11 @@ for _key in SWEEP_KEYS:
 
 
 def track_inputs(wildcards):
-    """The files of one cell that its run logs: flight files where the cell is flown, training.json for DNN cells."""
+    """The files of one cell that its run logs: flight files where the cell is flown, controller files where it has
+    one, training.json for DNN cells."""
     cell = cell_key(wildcards).name
     names = CELL_FILES + (["flight.json", "flight.npz"] if cell in FLIGHT_CELLS else [])
+    names += ["controller.json", "controller.npz", "controller.mat"] if cell in CONTROL_CELLS else []
     names += ["training.json"] if is_dnn(wildcards.method) else []
     return {name.replace(".", "_"): results("sweep", cell, name) for name in names}
 

@@ -37,6 +37,11 @@ COLUMNS = (
 )
 """The fixed columns; each trim point of the system adds its own after them (`table_columns`)."""
 TRIM_PREFIX = "trim_"  # the trim points' names (System.trim_points) start with it, and so do their columns
+CONTROL_PREFIX = "control_"
+"""Columns of a cell with an inner-loop controller (controller.json), per box: control_<figure>_<box>."""
+CONTROL_FIGURES = ("max_decay_rate", "cost_bound_over_lqr", "settling_s", "saturation_fraction")
+"""The best guaranteed decay rate [1/s], the cost bound over the trim LQR's cost, and the heading step on the
+nonlinear model: settling time in the band [s] and the fraction of steps with a saturated brake."""
 TRIM_KEYS = ("_s2", "max_real_eig")  # per trim: the rate residuals (v̇, ω̇) and the eigenvalues, reduced and exact
 
 
@@ -74,11 +79,24 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
     for trim, values in dynamics.get("trims", {}).items():
         if trim.startswith(TRIM_PREFIX):
             row.update({f"{trim}_{key}": value for key, value in values.items() if key.endswith(TRIM_KEYS)})
+    row.update(control_columns(read_optional_json(directory / "controller.json")))
     return row
 
 
+def control_columns(controller: dict[str, Any]) -> dict[str, Any]:
+    """The summary columns of a cell's controller.json (`CONTROL_FIGURES` per box); none without one."""
+    columns = {}
+    for box, figures in controller.get("boxes", {}).items():
+        step = figures.get("step") or {}
+        values = (figures.get("max_decay_rate"), figures.get("cost_bound_over_lqr"), step.get("settling_time_s"),
+                  step.get("saturation_fraction"))
+        columns.update({f"{CONTROL_PREFIX}{name}_{box}": value for name, value in zip(CONTROL_FIGURES, values)})
+    return columns
+
+
 def table_columns(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
-    """`COLUMNS`, then the trim-point columns the rows hold (e.g. trim_5500m_residual_m_s2), sorted by name."""
+    """`COLUMNS`, then the trim-point and controller columns the rows hold (e.g. trim_5500m_residual_m_s2,
+    control_max_decay_rate_hypercube), sorted by name."""
     return (*COLUMNS, *sorted({c for r in rows for c in r if c not in COLUMNS}))
 
 

@@ -146,13 +146,19 @@ def comparison(store: StoreInfo, output_format: str = "table", columns: Sequence
 
     `columns`: summary columns to show after the cell's method, normalization and n (default: all).
     """
-    from lpvkit.evaluation.summary import COLUMNS, TRIM_PREFIX, to_csv, to_markdown
+    from lpvkit.evaluation.summary import (
+        COLUMNS,
+        CONTROL_PREFIX,
+        TRIM_PREFIX,
+        to_csv,
+        to_markdown,
+    )
 
     if output_format not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {output_format!r}")
     frame = finished_cell_runs(store)
-    trims = sorted(c.removeprefix("metrics.") for c in frame.columns if c.startswith(f"metrics.{TRIM_PREFIX}"))
-    known = [*COLUMNS, *trims]
+    dynamic = (f"metrics.{TRIM_PREFIX}", f"metrics.{CONTROL_PREFIX}")  # the columns only some runs have
+    known = [*COLUMNS, *sorted(c.removeprefix("metrics.") for c in frame.columns if c.startswith(dynamic))]
     unknown = [c for c in columns or () if c not in known]
     if unknown:
         raise ValueError(f"unknown columns {', '.join(unknown)}; the summary columns are {', '.join(known)}")
