@@ -24,7 +24,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -108,9 +108,13 @@ def _unknown(key: str, given: str | list[str], allowed: Iterable[str]) -> Iterat
     allowed = tuple(allowed)
     for name in [given] if isinstance(given, str) else given:
         if name not in allowed:
-            close = difflib.get_close_matches(name, allowed, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            yield f"{key}: unknown name {name!r}{hint}; allowed: {', '.join(allowed)}"
+            yield f"{key}: unknown name {name!r}{_did_you_mean(name, allowed)}; allowed: {', '.join(allowed)}"
+
+
+def _did_you_mean(name: str, allowed: Sequence[str]) -> str:
+    """" (did you mean 'x'?)" with the closest allowed name, or nothing when none is close."""
+    close = difflib.get_close_matches(name, allowed, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _names(config: Config) -> Iterator[str]:
@@ -221,10 +225,8 @@ def _control(config: Config) -> Iterator[str]:
     cells = [key.name for key in sweep_keys(sweep["methods"], sweep["normalizations"], sweep["n"])]
     for name in control["cells"]:
         if name not in cells:
-            close = difflib.get_close_matches(name, cells, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
             yield (f"control.cells: {name!r} is not a cell of the sweep (sweep.methods × sweep.normalizations × "
-                   f"sweep.n){hint}")
+                   f"sweep.n){_did_you_mean(name, cells)}")
     yield from _unknown("control.boxes", control["boxes"], sweep["regions"])
 
 

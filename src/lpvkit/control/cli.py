@@ -43,7 +43,7 @@ def control_cell(args: argparse.Namespace) -> int:
     from lpvkit.control.polytope import box_vertex_systems
     from lpvkit.io import atomic_write, write_json
     from lpvkit.reduction import load_model
-    from lpvkit.regions.scheduling import REGIONS_NPZ
+    from lpvkit.regions.scheduling import REGIONS_NPZ, box_key
     from lpvkit.systems import get_system
 
     folder = Path(args.cell)
@@ -66,7 +66,7 @@ def control_cell(args: argparse.Namespace) -> int:
                                      "names": np.array(loop.names), "state_scale": loop.state_scale()}
     boxes: dict[str, Any] = {}
     for box in args.boxes:
-        prefix = box.replace("-", "_")
+        prefix = box_key(box)
         if f"{prefix}.M0_box" not in regions.files:
             raise ValueError(f"{regions_file} has no box {box!r} (it has "
                              f"{sorted({k.split('.')[0].replace('_', '-') for k in regions.files if '.' in k})}): "
@@ -102,7 +102,7 @@ def control_cell(args: argparse.Namespace) -> int:
         np.savez(handle, **arrays)
     mat = {"x_trim": point.x, "u_trim": point.u, "lqr_K": K_trim, "names": np.array(loop.names, dtype=object)}
     for box in boxes:
-        prefix = box.replace("-", "_")
+        prefix = box_key(box)
         mat[prefix] = {k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith(prefix + ".")}
     with atomic_write(folder / CONTROLLER_MAT, "wb") as handle:
         scipy.io.savemat(handle, mat, long_field_names=True, do_compression=True)

@@ -27,6 +27,7 @@ tried in that order (`SOLVERS`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -300,6 +301,16 @@ def _to_scaled(problem: _Problem, X: NDArray, K: NDArray) -> tuple[NDArray, NDAr
     return X / problem.Dx[:, None] / problem.Dx[None, :], K * (problem.Dx[None, None, :] / problem.Du[None, :, None])
 
 
+def _from_scaled(problem: _Problem, X: NDArray, K: NDArray) -> tuple[NDArray, NDArray]:
+    """X and K of the scaled coordinates in the original units (the inverse of `_to_scaled`)."""
+    return X * problem.Dx[:, None] * problem.Dx[None, :], K * (problem.Du[None, :, None] / problem.Dx[None, None, :])
+
+
+def _cost_bound(problem: _Problem, X: NDArray) -> float:
+    """trace(W X⁻¹) at the scaled X: the guaranteed cost averaged over initial states of covariance W."""
+    return float(np.trace(problem.W_half @ np.linalg.solve(X, problem.W_half)))
+
+
 def check_solution(A_vertices: ArrayLike, B_vertices: ArrayLike, X: ArrayLike, K: ArrayLike, *, decay_rate: float = 0.0,
                    Q: ArrayLike | None = None, R: ArrayLike | None = None, input_bounds: ArrayLike | None = None,
                    initial_states: ArrayLike | None = None, state_scale: ArrayLike | None = None,
@@ -461,11 +472,8 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
                 break  # a certificate of infeasibility: another solver would not change the answer
             continue
         check = _check_scaled(problem, X_s, K_s)
-        X = X_s * problem.Dx[:, None] * problem.Dx[None, :]
-        K = K_s * (problem.Du[None, :, None] / problem.Dx[None, None, :])
-        bound = None
-        if problem.Cq is not None and check.lyapunov_margin > 0:
-            bound = float(np.trace(problem.W_half @ np.linalg.solve(X_s, problem.W_half)))
+        X, K = _from_scaled(problem, X_s, K_s)
+        bound = _cost_bound(problem, X_s) if problem.Cq is not None and check.lyapunov_margin > 0 else None
         result = Synthesis(check.passed, status if check.passed else f"rejected by the check ({solver}: {status}): "
                            + check.summary(), problem.decay_rate, gain, K, X, bound, check, solver)
         if check.passed:
@@ -478,19 +486,16 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
             X_s, K_s, solver = scaled
             check = _check_scaled(problem, X_s, K_s)
             if check.passed:
-                bound = float(np.trace(problem.W_half @ np.linalg.solve(X_s, problem.W_half)))
                 status = ("the decay-rate solution scaled to a guaranteed cost (the cost SDP failed: "
                           + "; ".join(statuses) + ")")
-                result = Synthesis(True, status, problem.decay_rate, gain,
-                                   K_s * (problem.Du[None, :, None] / problem.Dx[None, None, :]),
-                                   X_s * problem.Dx[:, None] * problem.Dx[None, :], bound, check, solver)
+                X, K = _from_scaled(problem, X_s, K_s)
+                result = Synthesis(True, status, problem.decay_rate, gain, K, X, _cost_bound(problem, X_s), check, solver)
     seconds = time.perf_counter() - start
     if result is None or not result.feasible:
         status = "; ".join(statuses) if statuses else "no solver answered"
         kept = {} if result is None else {"K": result.K, "X": result.X, "check": result.check, "solver": result.solver}
         return Synthesis(False, status, problem.decay_rate, gain, seconds=seconds, **kept)
-    return Synthesis(True, result.status, result.decay_rate, gain, result.K, result.X, result.cost_bound, result.check,
-                     result.solver, seconds)
+    return dataclasses.replace(result, seconds=seconds)
 
 
 def max_decay_rate(A_vertices: ArrayLike, B_vertices: ArrayLike, *, lower: float = 0.0, tol: float = 1e-3,
@@ -539,6 +544,5 @@ def max_decay_rate(A_vertices: ArrayLike, B_vertices: ArrayLike, *, lower: float
             best, low = trial, middle
         else:
             high = middle
-    info = {**best.info, "bracket": [low, high], "solves": solves}
-    return Synthesis(best.feasible, best.status, best.decay_rate, best.gain, best.K, best.X, best.cost_bound,
-                     best.check, best.solver, time.perf_counter() - start, info)
+    return dataclasses.replace(best, seconds=time.perf_counter() - start,
+                               info={**best.info, "bracket": [low, high], "solves": solves})

@@ -313,6 +313,11 @@ def read_boxes(path: Path | str) -> SchedulingBoxes:
     )
 
 
+def box_key(method: str) -> str:
+    """The prefix of a box's arrays in regions.npz and its struct in regions.mat: "min-volume" → "min_volume"."""
+    return method.replace("-", "_")
+
+
 def vertex_systems(M0_box: np.ndarray, M_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The 2^n vertex matrices M'_0 + Σ s_i M'_i, s ∈ {−1, 1}^n, and the sign patterns (2^n, n)."""
     n = M_box.shape[0]
@@ -368,7 +373,7 @@ def write_regions(directory: Path | str, report: RegionReport, n_x: int, *, vert
     arrays: dict[str, np.ndarray] = {"ball_center": ball_center, "ball_radius": np.array(ball_radius)}
     mat: dict[str, object] = {"ball_center": ball_center, "ball_radius": ball_radius}
     for method, r in report.regions.items():
-        key = method.replace("-", "_")
+        key = box_key(method)
         fields = {"center": r.box.center, "rotation": r.box.rotation, "lower": r.box.lower, "upper": r.box.upper,
                   "M0_box": r.M0_box, "M_box": r.M_box}
         if vertices:
