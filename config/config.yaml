@@ -91,6 +91,11 @@ control:                  # inner-loop LPV controllers of chosen cells (docs/con
   decay_rate: 0.02
   step: 0.6
   step_seconds: 90.0
+  landing:                # guided landings of every controller from the validation starts, calm and in wind
+    descents: null        # null: all validation descents
+    wind: true
+    guidance: {home_radius: 600.0, final_altitude: 250.0, flare_altitude: 8.0, flare_rate: 0.5, reach_margin: 0.15,
+               turn_rate: 0.08}
 mlflow:
   experiment: lpvkit-gprv
   tracking_uri: null

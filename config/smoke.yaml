@@ -32,3 +32,5 @@ control:
   boxes: [hypercube, min-volume]
   trim_altitude: 200.0                # inside the smoke descents' 300 m
   step_seconds: 60.0
+  landing:
+    guidance: {home_radius: 300.0, final_altitude: 100.0}   # a 300 m descent

@@ -49,3 +49,40 @@ def test_the_smoke_runs_controller_is_checked_and_holds_the_heading(smoke_run) -
             assert float(row[f"control_max_decay_rate_{box}"]) == figures["max_decay_rate"]
             if figures["feasible"]:
                 assert float(row[f"control_saturation_fraction_{box}"]) == figures["step"]["saturation_fraction"]
+
+
+def test_the_smoke_runs_controllers_land_the_gprv_and_fly_the_lpv_model(smoke_run) -> None:
+    """control_landings: every controller lands the nonlinear GPRV from every validation start, calm and in wind,
+    never diverging; each box's gain flies the cell's own LPV model too; the figures reach the summary."""
+    results, configfile = smoke_run
+    config = yaml.safe_load(configfile.read_text())
+    control = config["control"]
+    for cell in control["cells"]:
+        folder = results / "sweep" / cell
+        record = json.loads((folder / "landings.json").read_text())
+        feasible = {box for box, figures in json.loads((folder / "controller.json").read_text())["boxes"].items()
+                    if figures["feasible"]}
+        assert set(record["controllers"]) == {"lqr-trim", "lqr-scheduled", *feasible}
+        assert record["conditions"] == ["calm", "wind"]
+        starts = config["simulation"]["validation_descents"]
+        for name, conditions in record["flights"].items():
+            for condition, flights in conditions.items():
+                assert len(flights) == starts
+                for flight in flights:
+                    assert flight["landed"], (name, condition, flight["status"])  # never diverging, whatever the miss
+                    assert flight["miss_m"] >= 0.0 and 0.0 <= flight["saturation_fraction"] <= 1.0
+                    assert "final" in flight["phases_s"] and "flare" in flight["phases_s"]
+        for box in feasible:
+            lpv = record["lpv_flights"][box]
+            assert len(lpv) == starts
+            for flight in lpv:  # reported whatever it is: the reduced model may leave the vehicle in closed loop too
+                assert flight["deviation"]["max_m"] >= 0.0
+        tracks = np.load(folder / "landings.npz")
+        assert {f"calm.0.{name}" for name in record["controllers"]} <= set(tracks.files)
+        assert (folder / "landings.png").stat().st_size > 10_000
+        method, norm, n = cell.split("/")
+        with open(results / "summary.csv", newline="") as handle:
+            row = next(r for r in csv.DictReader(handle) if (r["method"], r["normalization"], r["n"]) == (method, norm, n[1:]))
+        for name, conditions in record["controllers"].items():
+            for condition, figures in conditions.items():
+                assert float(row[f"control_miss_max_{condition}_{name}"]) == figures["miss_max_m"]

@@ -31,6 +31,7 @@ STAGE_MODULES = (
     "lpvkit.regions.cli",
     "lpvkit.evaluation.cli",
     "lpvkit.control.cli",
+    "lpvkit.control.landings",
     "lpvkit.plots.cli",
     "lpvkit.tracking.cli",
 )

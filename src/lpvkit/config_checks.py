@@ -228,6 +228,10 @@ def _control(config: Config) -> Iterator[str]:
             yield (f"control.cells: {name!r} is not a cell of the sweep (sweep.methods × sweep.normalizations × "
                    f"sweep.n){_did_you_mean(name, cells)}")
     yield from _unknown("control.boxes", control["boxes"], sweep["regions"])
+    starts, validation = control["landing"]["descents"], config["simulation"]["validation_descents"]
+    if starts is not None and starts > validation:
+        yield (f"control.landing.descents: {starts} landings start from the validation descents, of which there are "
+               f"{validation} (simulation.validation_descents); lower it or set it to null (all)")
 
 
 CHECKS: tuple[Callable[[Config], Iterator[str]], ...] = (

@@ -32,6 +32,7 @@ SWEEP = config["sweep"]
 SWEEP_KEYS = sweep_keys(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])
 SWEEP_CELLS = [key.name for key in SWEEP_KEYS]
 CONTROL_CELLS = config["control"]["cells"]  # cells with an inner-loop controller (control.smk)
+CONTROL_FILES = ["controller.json", "controller.npz", "controller.mat", "landings.json", "landings.npz", "landings.png"]
 CELL_WILDCARDS = wildcard_constraints()
 PCA_WILDCARDS = wildcard_constraints(PCA_METHODS)
 DNN_WILDCARDS = wildcard_constraints(m for m in methods() if is_dnn(m))

@@ -94,6 +94,7 @@ rule summarize:
         metrics=sweep_files("metrics.json"),
         flights=sweep_files("flight.json", FLIGHT_CELLS),
         controllers=sweep_files("controller.json", CONTROL_CELLS),
+        landings=sweep_files("landings.json", CONTROL_CELLS),
     output:
         csv=results("summary.csv"),
         md=results("summary.md"),

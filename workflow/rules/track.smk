@@ -34,7 +34,7 @@ def track_inputs(wildcards):
     one, training.json for DNN cells."""
     cell = cell_key(wildcards).name
     names = CELL_FILES + (["flight.json", "flight.npz"] if cell in FLIGHT_CELLS else [])
-    names += ["controller.json", "controller.npz", "controller.mat"] if cell in CONTROL_CELLS else []
+    names += CONTROL_FILES if cell in CONTROL_CELLS else []
     names += ["training.json"] if is_dnn(wildcards.method) else []
     return {name.replace(".", "_"): results("sweep", cell, name) for name in names}
 

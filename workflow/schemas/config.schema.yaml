@@ -347,6 +347,33 @@ properties:
         exclusiveMinimum: 0
         description: "duration of that check [s]"
         default: 90.0
+      landing:
+        type: object
+        default: {}
+        description: "guided closed-loop landings of every controller from the validation descents' starts (docs/control.md)"
+        additionalProperties: false
+        properties:
+          descents:
+            type: [integer, "null"]
+            minimum: 1
+            description: "validation starts to land from; null: all of simulation.validation_descents"
+            default: null
+          wind:
+            type: boolean
+            description: "also land in the §6 wind (simulation.wind's model, switched on), besides calm air"
+            default: true
+          guidance:
+            type: object
+            default: {}
+            description: "the landing guidance (lpvkit.control.guidance.GuidanceConfig)"
+            additionalProperties: false
+            properties:
+              home_radius: {type: number, exclusiveMinimum: 0, default: 600.0, description: "homing ends this close to the final-approach point [m]"}
+              final_altitude: {type: number, exclusiveMinimum: 0, default: 250.0, description: "the final approach starts at this altitude at the latest [m]"}
+              flare_altitude: {type: number, minimum: 0, default: 8.0, description: "the flare starts at this altitude [m]"}
+              flare_rate: {type: number, exclusiveMinimum: 0, default: 0.5, description: "both brakes ramp to 1 at this rate in the flare [1/s]"}
+              reach_margin: {type: number, minimum: 0, default: 0.15, description: "energy management ends once the height left is within this fraction above a glide to the target [1]"}
+              turn_rate: {type: number, exclusiveMinimum: 0, default: 0.08, description: "the turn rate that reach check plans with [rad/s]"}
   mlflow:
     type: object
     default: {}

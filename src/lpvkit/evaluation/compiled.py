@@ -26,7 +26,8 @@ OP_IDENTITY, OP_SIN, OP_COS = 0, 1, 2
 
 @dataclass(frozen=True)
 class CompiledDerivative:
-    """A compiled ẋ = derivative(x, u, w): its family, kernel arguments and bound loops."""
+    """A compiled ẋ = derivative(x, u, w): its family, kernel arguments, bound loops and the scalar kernel bound in them
+    (the system's f, the embedding's Γ, or None for the MLP family)."""
 
     family: str
     params: tuple
@@ -35,6 +36,7 @@ class CompiledDerivative:
     n_x: int
     n_u: int
     n_w: int
+    kernel: Any = None
 
     def __call__(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
         """Evaluate the compiled derivative on rows.
@@ -80,7 +82,7 @@ def compile_nonlinear(system: System) -> CompiledDerivative:
         Family "nonlinear".
     """
     loop, many = bound_functions("nonlinear", system.f_point)
-    return CompiledDerivative("nonlinear", (np.zeros(1),), loop, many, system.n_x, system.n_u, system.n_w)
+    return CompiledDerivative("nonlinear", (np.zeros(1),), loop, many, system.n_x, system.n_u, system.n_w, system.f_point)
 
 
 def quadrature(embedding: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -189,15 +191,17 @@ def compile_model(model: AffineLPV) -> CompiledDerivative:
         embedding = smap.embedding
         nodes, weights = quadrature(embedding)
         params = (*matrices, _c(smap.center), _c(smap.scale), _c(smap.components.T), nodes, weights)
-        loop, many = bound_functions("pca", embedding._kernels.point("schedule"))
+        kernel = embedding._kernels.point("schedule")
+        loop, many = bound_functions("pca", kernel)
         family, n_w = "pca", embedding.n_w
     elif smap.kind == "dnn":
         params = (*matrices, *mlp_params(smap))
+        kernel = None
         loop, many = bound_functions("mlp")
         family, n_w = "mlp", get_system(model.system_name).n_w if model.system_name else 0
     else:
         raise ValueError(f"no compiled flight kernel for scheduling map kind {smap.kind!r} (known: pca, dnn)")
-    return CompiledDerivative(family, params, loop, many, model.n_x, model.n_u, n_w)
+    return CompiledDerivative(family, params, loop, many, model.n_x, model.n_u, n_w, kernel)
 
 
 def check_against(compiled: CompiledDerivative, model: AffineLPV, x: np.ndarray, u: np.ndarray, rtol: float = 1e-9) -> None:

@@ -244,6 +244,30 @@ pca_work = numba.njit(cache=True)(_pca_work)
 nonlinear_work = numba.njit(cache=True)(_nonlinear_work)
 
 
+def family_parts(family: str, kernel=None) -> dict[str, numba.core.registry.CPUDispatcher]:
+    """The compiled derivative of a model family and its scratch maker, the hooks every flight loop binds.
+
+    Parameters
+    ----------
+    family : str
+        "nonlinear", "pca" or "mlp".
+    kernel : numba dispatcher or None
+        The system's scalar f kernel (nonlinear), the embedding's scalar Γ kernel (pca), None (mlp).
+
+    Returns
+    -------
+    dict
+        ``derivative(x, u, w, params, work, out)`` and ``make_work(params, n_w)``.
+    """
+    if family == "mlp":
+        return {"derivative": mlp_derivative, "make_work": mlp_work}
+    if family == "pca":
+        return {"derivative": bind(_pca_derivative, error_model="numpy", gamma_kernel=kernel), "make_work": pca_work}
+    if family == "nonlinear":
+        return {"derivative": bind(_nonlinear_derivative, error_model="numpy", f_kernel=kernel), "make_work": nonlinear_work}
+    raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca' or 'mlp'")
+
+
 def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDispatcher, numba.core.registry.CPUDispatcher]:
     """The compiled flight loop and batch evaluator of a model family.
 
@@ -261,13 +285,6 @@ def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDi
         ``stops`` is `lpvkit.evaluation.flight.FlightStops.arguments`)
         and ``many(X, U, w, params, out)`` (the derivative on rows).
     """
-    if family == "mlp":
-        parts = {"derivative": mlp_derivative, "make_work": mlp_work}
-    elif family == "pca":
-        parts = {"derivative": bind(_pca_derivative, error_model="numpy", gamma_kernel=kernel), "make_work": pca_work}
-    elif family == "nonlinear":
-        parts = {"derivative": bind(_nonlinear_derivative, error_model="numpy", f_kernel=kernel), "make_work": nonlinear_work}
-    else:
-        raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca' or 'mlp'")
+    parts = family_parts(family, kernel)
     loop = bind(_flight_loop, error_model="numpy", rhs=parts["derivative"], inputs=hold, make_work=parts["make_work"])
     return loop, bind(_evaluate_many, error_model="numpy", **parts)

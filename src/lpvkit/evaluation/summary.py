@@ -79,18 +79,26 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
     for trim, values in dynamics.get("trims", {}).items():
         if trim.startswith(TRIM_PREFIX):
             row.update({f"{trim}_{key}": value for key, value in values.items() if key.endswith(TRIM_KEYS)})
-    row.update(control_columns(read_optional_json(directory / "controller.json")))
+    row.update(control_columns(read_optional_json(directory / "controller.json"),
+                               read_optional_json(directory / "landings.json")))
     return row
 
 
-def control_columns(controller: dict[str, Any]) -> dict[str, Any]:
-    """The summary columns of a cell's controller.json (`CONTROL_FIGURES` per box); none without one."""
+def control_columns(controller: dict[str, Any], landings: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The summary columns of a cell's controller.json (`CONTROL_FIGURES` per box) and landings.json (the largest
+    landing miss per condition and controller, the largest nonlinear-vs-LPV closed-loop deviation per box); none
+    without them."""
     columns = {}
     for box, figures in controller.get("boxes", {}).items():
         step = figures.get("step") or {}
         values = (figures.get("max_decay_rate"), figures.get("cost_bound_over_lqr"), step.get("settling_time_s"),
                   step.get("saturation_fraction"))
         columns.update({f"{CONTROL_PREFIX}{name}_{box}": value for name, value in zip(CONTROL_FIGURES, values)})
+    for name, conditions in (landings or {}).get("controllers", {}).items():
+        columns.update({f"{CONTROL_PREFIX}miss_max_{condition}_{name}": figures["miss_max_m"]
+                        for condition, figures in conditions.items()})
+    for box, figures in (landings or {}).get("lpv_model", {}).items():
+        columns[f"{CONTROL_PREFIX}lpv_deviation_max_{box}"] = figures["deviation_max_m"]
     return columns
 
 

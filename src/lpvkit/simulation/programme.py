@@ -93,12 +93,17 @@ def _uniform(lo: float, hi: float, z: float) -> float:
     return lo + (hi - lo) * z
 
 
+@numba.njit(cache=True, inline="always")
+def density_ratio(h: float) -> float:
+    """ρ(h) / ρ(0) of the standard troposphere (`lpvkit.systems.atmosphere.density`) at altitude h [m]."""
+    hg = GEOPOTENTIAL_EARTH_RADIUS * h / (GEOPOTENTIAL_EARTH_RADIUS + h)
+    return ((SEA_LEVEL_TEMPERATURE - LAPSE_RATE * hg) / SEA_LEVEL_TEMPERATURE) ** DENSITY_EXPONENT
+
+
 @numba.njit(cache=True)
 def delta_a_cap(h: float, prog: np.ndarray) -> float:
     """Largest |δ_a| whose expected yaw rate at altitude h [m] stays below max_turn_rate."""
-    hg = GEOPOTENTIAL_EARTH_RADIUS * h / (GEOPOTENTIAL_EARTH_RADIUS + h)
-    density_ratio = ((SEA_LEVEL_TEMPERATURE - LAPSE_RATE * hg) / SEA_LEVEL_TEMPERATURE) ** DENSITY_EXPONENT
-    return min(1.0, prog[P_MAX_TURN_RATE] / (prog[P_TURN_GAIN] / math.sqrt(density_ratio)))
+    return min(1.0, prog[P_MAX_TURN_RATE] / (prog[P_TURN_GAIN] / math.sqrt(density_ratio(h))))
 
 
 @numba.njit(cache=True, inline="always")

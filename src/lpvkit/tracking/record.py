@@ -40,7 +40,8 @@ from .settings import flatten, param_value, settings_params
 
 # Files of a cell folder logged as the run's artifacts, where present.
 ARTIFACTS = ("cell.json", "metrics.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat",
-             "training.json", "flight.json", "flight.npz", "controller.json", "controller.npz", "controller.mat")
+             "training.json", "flight.json", "flight.npz", "controller.json", "controller.npz", "controller.mat",
+             "landings.json", "landings.npz", "landings.png")
 MAX_TAG = 5000
 _NAME = re.compile(r"[^\w./\- :]+")
 _METRICS_SKIP = ("cell", "method", "normalization", "n", "pi_validation", "definitions", "seconds")
