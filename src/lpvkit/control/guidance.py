@@ -18,7 +18,7 @@ air-relative heading reference ψ_ref [rad]; it never touches the brakes except 
   glide to it takes, its turn included, within ``reach_margin``): the same law towards the target with the
   budget h − h_flare, aiming the flare's own glide short of it: into the wind by construction of A,
   S-turning off a surplus.
-* **flare** below h_flare: both brakes to 1 at the flare rate (`flare_brakes`), the heading held.
+* **flare** below h_flare: both brakes from the trim's δ* to 1 at the flare rate (`flare_brakes`), the heading held.
 
 Everything runs inside the compiled closed-loop flight (`lpvkit.control.landing`) at every step.
 Guidance and control are apart: the loop calls `guide` for ψ_ref and the controller for δ; either can be
@@ -219,7 +219,8 @@ def guide(t: float, x: np.ndarray, h: float, wind_x: float, wind_y: float, surfa
 
 @numba.njit(cache=True)
 def flare_brakes(t: float, gp: np.ndarray, g: np.ndarray, u: np.ndarray) -> None:
-    """The flare's brakes at time t [s]: from their values when it began, ramping to 1 at the flare rate (u (2,) in place)."""
+    """The flare's brakes at time t [s]: from u's values at its first call (the landing loop passes the trim's δ*),
+    ramping to 1 at the flare rate (u (2,) in place)."""
     if g[GS_FLARE_T] <= 0.0:
         g[GS_FLARE_T], g[GS_FLARE_L], g[GS_FLARE_R] = t if t > 0.0 else 1e-12, u[0], u[1]
     ramp = gp[GP_FLARE_RATE] * (t - g[GS_FLARE_T])
