@@ -2,7 +2,8 @@
 
 Fig. 2 fig2_singular_values, Fig. 3a/3b fig3_errors_pi / fig3_errors_xdot, Fig. 4 fig4_flights_{method}_{norm},
 Fig. 5 fig5_regions_{norm}_n3 (one panel per evaluation.regions_methods entry in the sweep), and ours:
-fig_fitness (shortest flight, worst touchdown, spurious eigenvalue against n_θ̂, docs/results.md).
+fig_fitness (shortest flight, worst touchdown, spurious eigenvalue against n_θ̂, docs/results.md) and, where
+control.cells names cells, fig_landings (largest closed-loop landing miss against n_θ̂, docs/control.md).
 
 Each figure draws the cells the config's sweep lists; the plotting commands skip cells whose files are
 absent, so a partial sweep still draws what is there.
@@ -123,6 +124,28 @@ rule figure_fitness:
         "{PLOT} fitness --cells {params.cells} --output {params.stem} --formats {params.formats} > {log} 2>&1"
 
 
+rule figure_landings:
+    input:
+        sweep_files("landings.json", CONTROL_CELLS),
+    output:
+        [report(f, caption="../report/fig_landings.rst", category="Figures", labels={"figure": "Landings", "file": Path(f).name})
+         for f in figure("fig_landings")],
+    params:
+        stem=lambda wc, output: figure_stem(output),
+        formats=" ".join(EVALUATION["figure_formats"]),
+        code=code_digest("lpvkit.plots.cli"),
+    log:
+        results("logs", "figures", "fig_landings.log"),
+    benchmark:
+        results("benchmarks", "figures", "fig_landings.tsv")
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "{PLOT} landings --landings {input} --output {params.stem} --formats {params.formats} > {log} 2>&1"
+
+
 # Fig. 5 draws the paper's minimum-volume box, or the first box of a sweep that builds none (the arm's hypercube).
 REGIONS_BOX = "min-volume" if "min-volume" in SWEEP["regions"] else SWEEP["regions"][0]
 
@@ -165,4 +188,6 @@ if FLIGHT_N:
     FIGURES += [f for m in SWEEP["methods"] for norm in SWEEP["normalizations"] for f in figure(f"fig4_flights_{m}_{norm}")]
 if REGIONS_METHODS and 3 in SWEEP["n"] and REGIONS_NORM in SWEEP["normalizations"]:
     FIGURES += figure(f"fig5_regions_{REGIONS_NORM}_n3")
+if CONTROL_CELLS:
+    FIGURES += figure("fig_landings")
 ALL_TARGETS.extend(FIGURES)

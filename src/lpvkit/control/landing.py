@@ -47,9 +47,9 @@ from lpvkit.evaluation.compiled import CompiledDerivative
 from lpvkit.evaluation.kernels import (
     STATUS_LANDED,
     STATUS_NAMES,
-    STATUS_NONFINITE,
     STATUS_RUNNING,
     family_parts,
+    step_stop,
 )
 from lpvkit.rk4 import bind, rk4_scratch, rk4_step
 from lpvkit.simulation.programme import density_ratio, wrap_angle
@@ -164,7 +164,7 @@ def _wind_inputs(s, xs, source, u, w):
 def _landing_loop(X, U, REF, PHASE, CLIPPED, dt, start, stop, K, law, c, gp, g, wind, stops, params):
     """RK4 rows start+1..stop of X under guidance and control; returns (last row, status, fraction) as `_flight_loop`."""
     wind_params, turbulence, gusts = wind
-    limit_state, limit_value, limit_status, position, radius = stops
+    radius = stops[4]
     work = make_work(params, 3)
     n_x = X.shape[1]
     k1, k2, k3, k4, tmp = rk4_scratch(n_x)
@@ -181,21 +181,9 @@ def _landing_loop(X, U, REF, PHASE, CLIPPED, dt, start, stop, K, law, c, gp, g, 
         CLIPPED[n] = control(t, x, h, w, REF[n], dt, K, law, c, gp, g, air, z, u)
         PHASE[n] = g[GS_PHASE]
         rk4_step(t, dt, x, u, w, (params, work), source, k1, k2, k3, k4, tmp, x_new)
-        for j in range(n_x):
-            if not math.isfinite(x_new[j]):
-                return n + 1, STATUS_NONFINITE, 0.0
-        for k in range(limit_state.size):
-            if abs(x_new[limit_state[k]]) > limit_value[k]:
-                return n + 1, limit_status[k], 0.0
-        r2 = 0.0
-        for j in position:
-            r2 += x_new[j] * x_new[j]
-        h_new = math.sqrt(r2) - radius
-        if h_new <= 0.0:
-            a = h / (h - h_new)
-            for j in range(n_x):
-                x_new[j] = x[j] + a * (x_new[j] - x[j])
-            return n + 1, STATUS_LANDED, a
+        status, fraction = step_stop(x, x_new, stops)
+        if status != STATUS_RUNNING:
+            return n + 1, status, fraction
     return stop, STATUS_RUNNING, 0.0
 
 
@@ -327,7 +315,7 @@ def fly_landing(compiled: CompiledDerivative, x0: ArrayLike, controller: Control
     Landing
     """
     wind = wind if wind is not None else calm()
-    steps = int(math.ceil(max_seconds / dt))
+    steps = math.ceil(max_seconds / dt)
     X = np.empty((steps + 1, compiled.n_x))
     X[0] = np.asarray(x0, dtype=float)
     U = np.zeros((steps + 1, compiled.n_u))

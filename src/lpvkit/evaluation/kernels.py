@@ -196,6 +196,48 @@ def _nonlinear_work(params, n_w):
     return (np.empty(0),)
 
 
+@numba.njit(cache=True, inline="always")
+def step_stop(x: np.ndarray, x_new: np.ndarray, stops: tuple) -> tuple[int, float]:
+    """Whether the step x → x_new ends a flight: (status, fraction), STATUS_RUNNING if it goes on.
+
+    ``stops`` = (limit_state, limit_value, limit_status, position, radius) (`FlightStops.arguments`): a non-finite
+    x_new stops with STATUS_NONFINITE; state limit_state[k] beyond ±limit_value[k] with limit_status[k]; with
+    radius > 0, |x_new[position]| − radius ≤ 0 is touchdown (STATUS_LANDED), and x_new is then interpolated in
+    place to h = 0 at the returned fraction of the step.
+
+    Parameters
+    ----------
+    x, x_new : ndarray, shape (n_x,)
+        The states before and after the step.
+    stops : tuple
+        The system's stops (see above).
+
+    Returns
+    -------
+    tuple of (int, float)
+        The status and, at touchdown, the fraction of the step at h = 0 (else 0).
+    """
+    limit_state, limit_value, limit_status, position, radius = stops
+    for j in range(x_new.size):
+        if not math.isfinite(x_new[j]):
+            return STATUS_NONFINITE, 0.0
+    for k in range(limit_state.size):
+        if abs(x_new[limit_state[k]]) > limit_value[k]:
+            return limit_status[k], 0.0
+    if radius > 0.0:
+        r2, r2_new = 0.0, 0.0
+        for j in position:
+            r2 += x[j] * x[j]
+            r2_new += x_new[j] * x_new[j]
+        h, h_new = math.sqrt(r2) - radius, math.sqrt(r2_new) - radius
+        if h_new <= 0.0:
+            a = h / (h - h_new)
+            for j in range(x_new.size):
+                x_new[j] = x[j] + a * (x_new[j] - x[j])
+            return STATUS_LANDED, a
+    return STATUS_RUNNING, 0.0
+
+
 def _flight_loop(X, U, w, dt, start, stop, stops, params):
     """RK4 rows start+1..stop of X from X[start] with U[n] held over step n; returns (last row, status, fraction).
 
@@ -204,30 +246,15 @@ def _flight_loop(X, U, w, dt, start, stop, stops, params):
     radius > 0 (none otherwise). Status STATUS_RUNNING: reached ``stop``; STATUS_LANDED: row ``last`` is
     the touchdown state at t = (last − 1 + fraction)·dt; otherwise the non-finite / limit stop at row ``last``.
     """
-    limit_state, limit_value, limit_status, position, radius = stops
     work = make_work(params, w.size)
     n_x = X.shape[1]
     k1, k2, k3, k4, tmp = rk4_scratch(n_x)
     for n in range(start, stop):
         x, u, x_new = X[n], U[n], X[n + 1]
         rk4_step(n * dt, dt, x, u, w, (params, work), None, k1, k2, k3, k4, tmp, x_new)
-        for j in range(n_x):
-            if not math.isfinite(x_new[j]):
-                return n + 1, STATUS_NONFINITE, 0.0
-        for k in range(limit_state.size):
-            if abs(x_new[limit_state[k]]) > limit_value[k]:
-                return n + 1, limit_status[k], 0.0
-        if radius > 0.0:
-            r2, r2_new = 0.0, 0.0
-            for j in position:
-                r2 += x[j] * x[j]
-                r2_new += x_new[j] * x_new[j]
-            h, h_new = math.sqrt(r2) - radius, math.sqrt(r2_new) - radius
-            if h_new <= 0.0:
-                a = h / (h - h_new)
-                for j in range(n_x):
-                    x_new[j] = x[j] + a * (x_new[j] - x[j])
-                return n + 1, STATUS_LANDED, a
+        status, fraction = step_stop(x, x_new, stops)
+        if status != STATUS_RUNNING:
+            return n + 1, status, fraction
     return stop, STATUS_RUNNING, 0.0
 
 

@@ -67,6 +67,15 @@ def plot_fitness(args: argparse.Namespace) -> int:
     return _save(fitness_figure(cells), args, f"fit-to-fly figure of {len(cells)} cells", start)
 
 
+def plot_landings(args: argparse.Namespace) -> int:
+    """Landing miss against n_θ̂ per method and box, calm and in wind, from the controlled cells' landings.json."""
+    from lpvkit.plots.landings import landing_miss_figure, load_landings
+
+    start = time.perf_counter()
+    records = load_landings(args.landings)
+    return _save(landing_miss_figure(records), args, f"landing misses of {len(records)} controlled cells", start)
+
+
 def plot_regions(args: argparse.Namespace) -> int:
     """Fig. 5 from n = 3 cells: θ̂ of the Π tables, the minimum enclosing ball and the minimum-volume box."""
     import json
@@ -126,6 +135,9 @@ def register(subparsers) -> None:
     sub = figure("fitness", "can the models fly: shortest flight, worst touchdown, spurious eigenvalue against n_theta_hat",
                  plot_fitness)
     sub.add_argument("--cells", nargs="+", required=True, help="cell folders (those without metrics.json are skipped)")
+    sub = figure("landings", "closed loop: largest landing miss against n_theta_hat per method and box, calm and in wind",
+                 plot_landings)
+    sub.add_argument("--landings", nargs="+", required=True, help="landings.json of the controlled cells (missing ones are skipped)")
     sub = figure("regions", "Fig. 5: theta_hat points, minimum enclosing ball and box at n_theta_hat = 3", plot_regions)
     sub.add_argument("--cells", nargs="+", required=True, help="n = 3 cell folders (missing ones are skipped)")
     sub.add_argument("--pi", nargs="+", required=True,
