@@ -112,6 +112,8 @@ def test_smoke_workflow_figures(smoke_run):
     stems |= {f"fig4_flights_{m}_{norm}": 4.4 for m in sweep["methods"] for norm in sweep["normalizations"]}
     if len([m for m in settings["evaluation"]["regions_methods"] if m in sweep["methods"]]) == 1:
         stems["fig5_regions_minmax_n3"] = 3.2
+    if settings["control"]["cells"]:
+        stems["fig_landings"] = 2.8  # calm and wind panels
     for stem, height in stems.items():
         assert_png(results / "figures" / f"{stem}.png", height)
         assert_pdf(results / "figures" / f"{stem}.pdf")
