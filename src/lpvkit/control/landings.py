@@ -107,9 +107,16 @@ def control_landings(args: argparse.Namespace) -> int:
     embedding = system.embedding(route=SCHEDULE_ROUTE)
     Q, R = loop.weights()
 
+    held = {"K": gains[TRIM], "failures": 0}
+
     def scheduled_gain(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The LQR of the frozen A(θ), B(θ) at (x, u); the last gain again where that has no stabilizing solution."""
         A, B, _ = embedding.matrices(x, u)
-        return lqr(*augment(A, B, system.state_names, loop), Q, R)[0]
+        try:
+            held["K"] = lqr(*augment(A, B, system.state_names, loop), Q, R)[0]
+        except ValueError:
+            held["failures"] += 1
+        return held["K"]
 
     stops = flight_stops(system)
     nonlinear = compile_nonlinear(system)
@@ -158,6 +165,7 @@ def control_landings(args: argparse.Namespace) -> int:
     result = {"cell": key.name, "trim": summary["trim"], "guidance": dataclasses.asdict(guidance_settings),
               "descents": args.descents, "conditions": list(conditions), "dt": dt,
               "controllers": controllers_out, "lpv_model": lpv_out, "flights": flights, "lpv_flights": lpv,
+              "scheduled_gain_failures": held["failures"],
               "seconds": time.perf_counter() - start}
     write_npz(folder / LANDINGS_NPZ, radius=np.float64(radius), target=np.asarray(guidance_settings.target), **tracks)
     save_figure(landings_figure(tracks, radius, guidance_settings.target, title=key.name), folder / LANDINGS_STEM, ("png",))
