@@ -22,11 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from lpvkit.configuration import load_config
-from lpvkit.control.design import GPRV_INNER_LOOP, augment, linearization, trim_lqr
+from lpvkit.control.design import GPRV_INNER_LOOP, linearization, trim_lqr
 from lpvkit.control.guidance import GuidanceConfig
 from lpvkit.control.landing import Controller, fly_landing
-from lpvkit.control.landings import SCHEDULE_ROUTE, _scenarios
-from lpvkit.control.lqr import lqr
+from lpvkit.control.landings import ScheduledLQR, _scenarios
 from lpvkit.evaluation.compiled import compile_nonlinear
 from lpvkit.evaluation.flight import flight_stops
 from lpvkit.systems import get_system
@@ -78,13 +77,6 @@ def main() -> None:
     radius = float(system.parameters["earth_radius"].value)
     guidance = GuidanceConfig(**control["landing"]["guidance"]).vector(radius, point.glide_ratio, point.sink_rate,
                                                                        control["trim_altitude"])
-    embedding = system.embedding(route=SCHEDULE_ROUTE)
-    Q, R = GPRV_INNER_LOOP.weights()
-
-    def scheduled(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        A_x, B_x, _ = embedding.matrices(x, u)
-        return lqr(*augment(A_x, B_x, system.state_names, GPRV_INNER_LOOP), Q, R)[0]
-
     compiled, stops = compile_nonlinear(system), flight_stops(system)
     section = config["simulation"]
     calm = _scenarios(system, section, config["seed"], args.descents, False)
@@ -102,7 +94,7 @@ def main() -> None:
     print(f"landings from {args.descents} validation starts of {args.config} (miss distance [m]):")
     for condition in ("calm", "wind"):
         starts = calm if condition == "calm" else _scenarios(system, section, config["seed"], args.descents, True)
-        for name, schedule in (("lqr-trim", None), ("lqr-scheduled", scheduled)):
+        for name, schedule in (("lqr-trim", None), ("lqr-scheduled", ScheduledLQR(system, GPRV_INNER_LOOP, K))):
             controller = dataclasses.replace(trim_controller, name=name)
             begin = time.perf_counter()
             flights = [fly_landing(compiled, s.x0, controller, guidance, stops, system.state_names, wind=s.wind,

@@ -143,14 +143,14 @@ def _crabbed(beta: float, wind_x: float, wind_y: float, airspeed: float) -> tupl
 
 
 @numba.njit(cache=True)
-def _closing(x, y, aim_x, aim_y, budget, short, side, wind_x, wind_y, sink, airspeed) -> float:
+def _closing(x, y, aim_x, aim_y, budget, short_height, side, wind_x, wind_y, sink, airspeed) -> float:
     """The closing law: the air heading whose closing speed on the aim point spends the height budget [m] on arrival
-    ``short`` [m] before it."""
+    the glide of ``short_height`` [m] (over ground, along the crabbed track) before it."""
     d = math.hypot(aim_x - x, aim_y - y)
     heading, ground = _crabbed(_bearing(x, y, aim_x, aim_y), wind_x, wind_y, airspeed)
     if ground <= 0.0 or budget <= 0.0:  # cannot make way (wind stronger than airspeed) or no height left
         return heading
-    needed = max(d - short, 0.0) * sink / budget
+    needed = max(d - short_height * ground / sink, 0.0) * sink / budget
     return heading + side * math.acos(min(max(needed / ground, -1.0), 1.0))
 
 
@@ -213,8 +213,7 @@ def guide(t: float, x: np.ndarray, h: float, wind_x: float, wind_y: float, surfa
     if g[GS_PHASE] == PH_ENERGY:
         return _closing(px, py, aim_x, aim_y, h - gp[GP_H_FINAL], 0.0, g[GS_SIDE], wind_x, wind_y, sink, airspeed)
     # final: reach the flare altitude the flare's glide (at the trim's ratio over ground) short of the target
-    flare_glide = gp[GP_H_FLARE] * max(_crabbed(_bearing(px, py, aim_x, aim_y), wind_x, wind_y, airspeed)[1], 0.0) / sink
-    return _closing(px, py, aim_x, aim_y, h - gp[GP_H_FLARE], flare_glide, g[GS_SIDE], wind_x, wind_y, sink, airspeed)
+    return _closing(px, py, aim_x, aim_y, h - gp[GP_H_FLARE], gp[GP_H_FLARE], g[GS_SIDE], wind_x, wind_y, sink, airspeed)
 
 
 @numba.njit(cache=True)

@@ -48,6 +48,39 @@ def _scenarios(system, section: dict, seed: int, descents: int, windy: bool) -> 
     return [draw_scenario(system, config, seed, "validation", k) for k in range(descents)]
 
 
+class ScheduledLQR:
+    """The exact-model gain schedule: K(x, u) the LQR of the frozen A(θ), B_u(θ) of the `SCHEDULE_ROUTE` embedding.
+
+    Called as ``schedule(x, u)`` by `lpvkit.control.landing.fly_landing`; where the frozen model has no
+    stabilizing LQR the last gain is returned again and ``failures`` counts it.
+
+    Parameters
+    ----------
+    system : System
+        The GPRV.
+    loop : InnerLoop
+        The controlled states, integrals and Bryson weights.
+    K : ndarray, shape (n_u, n_z)
+        The gain before the first solve (the trim LQR's).
+    """
+
+    def __init__(self, system: Any, loop: Any, K: np.ndarray):
+        self.system, self.loop, self.K, self.failures = system, loop, K, 0
+        self.embedding = system.embedding(route=SCHEDULE_ROUTE)
+        self.Q, self.R = loop.weights()
+
+    def __call__(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        from lpvkit.control.design import augment
+        from lpvkit.control.lqr import lqr
+
+        A, B, _ = self.embedding.matrices(x, u)
+        try:
+            self.K = lqr(*augment(A, B, self.system.state_names, self.loop), self.Q, self.R)[0]
+        except ValueError:
+            self.failures += 1
+        return self.K
+
+
 def _deviation(nonlinear, lpv) -> dict[str, float | None]:
     """The horizontal-position deviation [m] between two closed-loop flights on their common time grid, and at touchdown."""
     rows = min(nonlinear.t.size, lpv.t.size) - 1
@@ -70,10 +103,9 @@ def _aggregate(records: list[dict]) -> dict[str, Any]:
 def control_landings(args: argparse.Namespace) -> int:
     """Fly every controller of a cell from every validation start to the target; write the figures, tracks and plot."""
     from lpvkit.cells import CellKey
-    from lpvkit.control.design import GPRV_INNER_LOOP, augment
+    from lpvkit.control.design import GPRV_INNER_LOOP
     from lpvkit.control.guidance import GuidanceConfig
     from lpvkit.control.landing import Controller, fly_landing
-    from lpvkit.control.lqr import lqr
     from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
     from lpvkit.evaluation.flight import flight_stops
     from lpvkit.io import json_argument, write_json, write_npz
@@ -104,27 +136,14 @@ def control_landings(args: argparse.Namespace) -> int:
         gains.update({box: arrays[f"{box_key(box)}.K"] for box in summary["boxes"] if f"{box_key(box)}.K" in arrays.files})
     controllers = {name: Controller(name, K, loop, point.x, point.u, altitude, limits) for name, K in gains.items()}
     controllers[SCHEDULED] = dataclasses.replace(controllers[TRIM], name=SCHEDULED)
-    embedding = system.embedding(route=SCHEDULE_ROUTE)
-    Q, R = loop.weights()
-
-    held = {"K": gains[TRIM], "failures": 0}
-
-    def scheduled_gain(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The LQR of the frozen A(θ), B(θ) at (x, u); the last gain again where that has no stabilizing solution."""
-        A, B, _ = embedding.matrices(x, u)
-        try:
-            held["K"] = lqr(*augment(A, B, system.state_names, loop), Q, R)[0]
-        except ValueError:
-            held["failures"] += 1
-        return held["K"]
-
+    scheduled_gain = ScheduledLQR(system, loop, gains[TRIM])
     stops = flight_stops(system)
     nonlinear = compile_nonlinear(system)
     reduced = compile_model(model)
     conditions = CONDITIONS[:1] if args.calm_only else CONDITIONS
     starts = {c: _scenarios(system, section, args.seed, args.descents, c == "wind") for c in conditions}
-    dt = starts["calm"][0].dt if args.descents else 0.0025
-    options = {"dt": dt, "max_seconds": float(starts["calm"][0].max_duration) if args.descents else 0.0}
+    dt = starts["calm"][0].dt
+    options = {"dt": dt, "max_seconds": float(starts["calm"][0].max_duration)}
     flights: dict[str, dict[str, list[dict]]] = {name: {c: [] for c in conditions} for name in controllers}
     lpv: dict[str, list[dict]] = {box: [] for box in gains if box != TRIM}
     tracks: dict[str, np.ndarray] = {}
@@ -165,7 +184,7 @@ def control_landings(args: argparse.Namespace) -> int:
     result = {"cell": key.name, "trim": summary["trim"], "guidance": dataclasses.asdict(guidance_settings),
               "descents": args.descents, "conditions": list(conditions), "dt": dt,
               "controllers": controllers_out, "lpv_model": lpv_out, "flights": flights, "lpv_flights": lpv,
-              "scheduled_gain_failures": held["failures"],
+              "scheduled_gain_failures": scheduled_gain.failures,
               "seconds": time.perf_counter() - start}
     write_npz(folder / LANDINGS_NPZ, radius=np.float64(radius), target=np.asarray(guidance_settings.target), **tracks)
     save_figure(landings_figure(tracks, radius, guidance_settings.target, title=key.name), folder / LANDINGS_STEM, ("png",))
