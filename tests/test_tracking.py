@@ -7,6 +7,7 @@ and, where it needs isolation, under a sweep run (parent run) of its own.
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,6 +25,7 @@ from lpvkit.reduction import load_model
 from lpvkit.io import read_json
 from lpvkit.evaluation.summary import cell_row, summary_rows, to_csv
 from lpvkit.reduction.dnn.scheduling_map import DNNSchedulingMap
+from lpvkit.tracking.batch import log_stale_cells
 from lpvkit.tracking.cell import active_cell_runs, log_cell
 from lpvkit.tracking.compare import INTEGER_COLUMNS, comparison
 from lpvkit.tracking.dataset import dataset_record
@@ -277,6 +279,38 @@ def test_two_processes_logging_two_cells_at_once_lose_nothing(store, smoke, tmp_
         assert [r.info.run_id for r in active_cell_runs(mlflow_client, sweep, cell)] == [recorded["run_id"]]
         assert mlflow_client.get_run(recorded["run_id"]).data.metrics["max_e_pi"] == cell_row(results / "sweep" / cell)["max_e_pi"]
     assert mlflow_client.search_runs(["0"]) == []  # nothing went to the Default experiment
+
+
+def test_track_cells_logs_only_the_cells_whose_run_is_missing_or_out_of_date(store, smoke, dataset, tmp_path, monkeypatch):
+    results, config = smoke
+    sweep, cells = other_sweep(store, "batch"), [PCA_CELL, LS_CELL]
+    folders = [shutil.copytree(results / "sweep" / cell, tmp_path / "sweep" / cell, ignore=shutil.ignore_patterns("mlflow_run.json"))
+               for cell in cells]
+    settings = {cell: settings_of(config, cell) for cell in cells}
+    mlflow_client = client(store.tracking_uri)
+
+    def batch() -> tuple[list[str], dict[str, str]]:
+        """Run the batch; the cells it logged, and cell → its one active run (fails on a cell with two)."""
+        result = log_stale_cells(sweep, folders, settings, dataset, results / "data" / "pi_validation.parquet")
+        active = {cell: [r.info.run_id for r in active_cell_runs(mlflow_client, sweep, cell)] for cell in cells}
+        assert active == {cell: [result.runs[cell]] for cell in cells}
+        assert {cell: read_json(f / "mlflow_run.json")["run_id"] for cell, f in zip(cells, folders)} == result.runs
+        assert sorted([r.cell for r in result.logged] + result.kept) == sorted(cells)
+        return [r.cell for r in result.logged], result.runs
+
+    assert batch()[0] == cells  # no run yet: every cell
+    logged, runs = batch()
+    assert logged == []  # nothing changed: no cell
+    (folders[0] / "metrics.json").write_text((folders[0] / "metrics.json").read_text() + "\n")  # other bytes
+    assert batch()[0] == [PCA_CELL]
+    settings[LS_CELL] = {**settings[LS_CELL], "seed": settings[LS_CELL]["seed"] + 1}
+    logged, runs = batch()
+    assert logged == [LS_CELL]
+    assert mlflow_client.get_run(runs[LS_CELL]).data.params["config.seed"] == str(settings[LS_CELL]["seed"])
+    mlflow_client.delete_run(runs[PCA_CELL])  # e.g. in the UI
+    assert batch()[0] == [PCA_CELL]
+    monkeypatch.setattr("lpvkit.provenance.code_digest", lambda module: "other tracking code")
+    assert batch()[0] == cells
 
 
 def test_compare_rebuilds_the_summary_table(store, logged, smoke):

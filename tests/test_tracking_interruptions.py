@@ -1,17 +1,16 @@
 """A workflow killed outright while cells are being logged to MLflow: the rerun leaves one finished run per cell.
 
 The smoke sweep pca × {std, minmax} × {n1, n2} (no flights) runs in its own process group with the default
-sqlite store. Once Snakemake reports one cell's track_cell job finished and another cell, without an
-mlflow_run.json, has a RUNNING run (its job is logging), the whole group gets SIGKILL, so no job can mark
-its run FAILED. `snakemake --cores 2` then relogs every cell whose logging Snakemake had not seen finish
-(the killed ones, and one that wrote mlflow_run.json just before the kill), each relogging deletes the
-runs the cell had before, and the cells whose logging finished keep their run: the store holds exactly one
-active FINISHED run per cell, the one its mlflow_run.json names, no RUNNING run, and `lpvkit compare
---format csv` equals summary.csv. 1.2 to 2 min on two cores, depending on what else runs there."""
+sqlite store. Once one cell has its mlflow_run.json (the track_cells job logged it) and another cell,
+without one, has a RUNNING run (the job is logging it), the whole group gets SIGKILL, so the job cannot
+mark that run FAILED. `snakemake --cores 2` then reruns the incomplete track_cells job, which logs every
+cell without a finished run on record (the killed one and those not reached), each logging deleting the
+runs the cell had before, and keeps the cells logged before the kill: the store holds exactly one active
+FINISHED run per cell, the one its mlflow_run.json names, no RUNNING run, and `lpvkit compare --format
+csv` equals summary.csv. 1.2 to 2 min on two cores, depending on what else runs there."""
 
 from __future__ import annotations
 
-import re
 import subprocess
 from itertools import product
 from pathlib import Path
@@ -42,15 +41,6 @@ def recorded(results: Path) -> dict[str, str]:
     return {cell: read_json(path)["run_id"] for cell, path in files.items() if path.exists()}
 
 
-def finished_logging(log: Path) -> set[str]:
-    """The cells whose track_cell job the Snakemake log reports finished."""
-    text = log.read_text()
-    finished = set(re.findall(r"Finished jobid: (\d+) \(Rule: track_cell\)", text))
-    jobs = re.findall(r"rule track_cell:\n(?:    .*\n)*?    jobid: (\d+)\n(?:    .*\n)*?    wildcards: method=(\S+), norm=(\S+), n=(\d+)\n",
-                      text)
-    return {f"{method}/{norm}/n{n}" for jobid, method, norm, n in jobs if jobid in finished}
-
-
 def runs_by_cell(store: StoreInfo) -> dict[str, list[Run]]:
     """cell → its active runs (any status) under the sweep run."""
     mlflow_client = client(store.tracking_uri)
@@ -64,10 +54,10 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
     store_file = results / "mlflow" / "experiment.json"
 
     def logging_in_flight() -> bool:
-        """A cell's logging finished and another cell without mlflow_run.json has a RUNNING run."""
-        done, files = finished_logging(log), recorded(results)
-        return bool(done) and any(run.info.status == "RUNNING" for cell, runs in runs_by_cell(store).items()
-                                  if cell not in files for run in runs)
+        """A cell has its mlflow_run.json and another cell without one has a RUNNING run."""
+        files = recorded(results)
+        return bool(files) and any(run.info.status == "RUNNING" for cell, runs in runs_by_cell(store).items()
+                                   if cell not in files for run in runs)
 
     first = start_snakemake(configfile, log=log)
     try:
@@ -76,8 +66,9 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
         wait_for(logging_in_flight, first, 300, "a finished cell logging while another cell's run is RUNNING")
     finally:
         kill(first)
-    kept, before, files = finished_logging(log), runs_by_cell(store), recorded(results)
-    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "sweep.json").exists()
+    before, files = runs_by_cell(store), recorded(results)
+    kept = set(files)
+    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "cells.json").exists()
     assert all([r.info.run_id for r in before[cell]] == [files[cell]] for cell in kept)
     killed = {r.info.run_id for cell, runs in before.items() if cell not in files for r in runs if r.info.status == "RUNNING"}
     assert killed, "the kill did not land while a cell without mlflow_run.json was logging"
@@ -91,9 +82,12 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
     assert {r.info.status for runs in after.values() for r in runs} == {"FINISHED"}
     assert all(files[cell] == before[cell][0].info.run_id for cell in kept)  # finished logging is not repeated
     mlflow_client = client(store.tracking_uri)
+    logged = {line.split("] ")[1].split(": run ")[0]: line for line in (results / "logs" / "mlflow" / "cells.log").read_text().splitlines()
+              if line.startswith("[") and ": run " in line}  # the rerun's track-cells lines, one per logged cell
+    assert sorted(logged) == sorted(set(CELLS) - kept)
     for cell, run_ids in stale.items():
         assert {mlflow_client.get_run(run_id).info.lifecycle_stage for run_id in run_ids} == {"deleted"}
-        assert f"replaced {len(run_ids)} older run(s)" in (results / "logs" / "mlflow" / f"{cell}.log").read_text()
+        assert f"run {files[cell]} " in logged[cell] and f"replaced {len(run_ids)} older run(s)" in logged[cell]
 
     command = [str(BIN / "lpvkit"), "compare", "--store", str(store_file), "--format", "csv"]
     csv = subprocess.run(command, env=env_without_uri(), capture_output=True, text=True, check=True).stdout

@@ -163,7 +163,8 @@ def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(
     assert len(commands) > 100 and not [c for c in commands if '{"' in c]  # settings travel as files
     simulate = [c for c in commands if c.startswith("Shell command: lpvkit simulate ")]
     assert len(simulate) == 3 and all("--settings results/smoke/settings/simulation.json " in c and len(c) < 300 for c in simulate)
-    assert all("--settings results/smoke/settings/track-cell-" in c for c in commands if " track-cell " in c)
+    track = [c for c in commands if c.startswith("Shell command: lpvkit track-cells ")]
+    assert len(track) == 1 and "--settings results/smoke/settings/track-cells.json " in track[0]
     assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default
 
 

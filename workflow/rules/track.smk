@@ -1,9 +1,11 @@
 """MLflow tracking of the sweep (docs/tracking.md): one experiment, a parent "sweep" run, one run per cell.
 
 mlflow_init creates the store, the experiment and the parent run once, before any logging job (two
-MLflow races make concurrent creation unsafe); mlflow_dataset digests the Π tables; track_cell logs one
-cell (replacing the cell's previous run) and writes its mlflow_run.json; track_sweep logs the summary
-table, the figures and the config into the parent run. The tracking URI is resolved here, env
+MLflow races make concurrent creation unsafe); mlflow_dataset digests the Π tables; track_cells logs, in
+one process, every cell whose run is missing or out of date (replacing the cell's previous run; the
+others keep theirs), writes each logged cell's mlflow_run.json and mlflow/cells.json (cell → run id of
+every cell; lpvkit.tracking.batch); track_sweep logs the
+summary table, the figures and the config into the parent run. The tracking URI is resolved here, env
 MLFLOW_TRACKING_URI first, and is a param of every rule: pointing at another store reruns the logging.
 """
 
@@ -14,29 +16,25 @@ MLFLOW = config["mlflow"]
 TRACKING_URI = resolve_tracking_uri(MLFLOW["tracking_uri"], RESULTS)
 MLFLOW_STORE = str(store_file(RESULTS))
 MLFLOW_DATASET = results("mlflow", "dataset.json")
+MLFLOW_CELLS = results("mlflow", "cells.json")
 MLFLOW_SWEEP = results("mlflow", "sweep.json")
 CELL_FILES = ["cell.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat", "metrics.json"]
 
 
-def track_settings(key):
-    """The settings file of a cell's run: the config values that shaped the cell (its method's, its flight's)."""
-    flown = key.name in FLIGHT_CELLS
-    return settings_file(f"track-cell-{key.method}" + ("-flown" if flown else ""), cell_settings(config, key.method, flown))
+# Every cell's settings in one file (cell name → settings): what track-cells logs as the cell's config.* params.
+# A change of a value that shapes some cells reruns the job, and the job logs those cells again, no others.
+TRACK_SETTINGS = settings_file(
+    "track-cells", {key.name: cell_settings(config, key.method, key.name in FLIGHT_CELLS) for key in SWEEP_KEYS}
+)
 
 
-# Registered at parse time, so that every settings file can be a target by itself.
-for _key in SWEEP_KEYS:
-    track_settings(_key)
-
-
-def track_inputs(wildcards):
-    """The files of one cell that its run logs: flight files where the cell is flown, controller files where it has
+def logged_files(key):
+    """The files of a cell that its run logs: flight files where the cell is flown, controller files where it has
     one, training.json for DNN cells."""
-    cell = cell_key(wildcards).name
-    names = CELL_FILES + (["flight.json", "flight.npz"] if cell in FLIGHT_CELLS else [])
-    names += CONTROL_FILES if cell in CONTROL_CELLS else []
-    names += ["training.json"] if is_dnn(wildcards.method) else []
-    return {name.replace(".", "_"): results("sweep", cell, name) for name in names}
+    names = CELL_FILES + (["flight.json", "flight.npz"] if key.name in FLIGHT_CELLS else [])
+    names += CONTROL_FILES if key.name in CONTROL_CELLS else []
+    names += ["training.json"] if is_dnn(key.method) else []
+    return [results("sweep", key.name, name) for name in names]
 
 
 rule mlflow_init:
@@ -84,31 +82,29 @@ rule mlflow_dataset:
         "--output {output} > {log} 2>&1"
 
 
-rule track_cell:
+rule track_cells:
     input:
-        unpack(track_inputs),
+        cells=[path for key in SWEEP_KEYS for path in logged_files(key)],
         store=MLFLOW_STORE,
         dataset=MLFLOW_DATASET,
         validation=results("data", "pi_validation.parquet"),
-        settings=lambda wc: track_settings(cell_key(wc)),
+        settings=TRACK_SETTINGS,
     output:
-        cell_file("mlflow_run.json"),
-    wildcard_constraints:
-        **CELL_WILDCARDS,
+        MLFLOW_CELLS,
     params:
-        outdir=cell_folder,
+        cells=[results("sweep", cell) for cell in SWEEP_CELLS],
         uri=TRACKING_URI,
         code=code_digest("lpvkit.tracking.cli"),
     log:
-        results("logs", "mlflow", "{method}", "{norm}", "n{n}.log"),
+        results("logs", "mlflow", "cells.log"),
     benchmark:
-        results("benchmarks", "mlflow", "{method}-{norm}-n{n}.tsv")
+        results("benchmarks", "mlflow", "cells.tsv")
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=10,
+        runtime=60,
     shell:
-        "{LPVKIT} track-cell --store {input.store} --tracking-uri {params.uri:q} --cell {params.outdir} "
+        "{LPVKIT} track-cells --store {input.store} --tracking-uri {params.uri:q} --cells {params.cells} "
         "--settings {input.settings} --dataset {input.dataset} --pi-validation {input.validation} --output {output} "
         "> {log} 2>&1"
 
@@ -119,7 +115,7 @@ rule track_sweep:
         csv=results("summary.csv"),
         md=results("summary.md"),
         figures=FIGURES,
-        runs=sweep_files("mlflow_run.json"),
+        runs=MLFLOW_CELLS,
         config=settings_file("config", config),
     output:
         MLFLOW_SWEEP,
@@ -139,4 +135,4 @@ rule track_sweep:
         "--runs {input.runs} --config {input.config} --output {output} > {log} 2>&1"
 
 
-ALL_TARGETS.extend(sweep_files("mlflow_run.json") + [MLFLOW_SWEEP])
+ALL_TARGETS.extend([MLFLOW_CELLS, MLFLOW_SWEEP])

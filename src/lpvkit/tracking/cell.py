@@ -74,6 +74,7 @@ class CellRun:
     model_flavor: str | None
     replaced_runs: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    inputs_digest: str | None = None  # what the run holds (`batch.inputs_digest`), when logged by track-cells
 
     def write(self, path: Path | str) -> Path:
         """Write the record as JSON, atomically."""

@@ -1,13 +1,14 @@
-"""``lpvkit track-init``, ``track-dataset``, ``track-cell``, ``track-sweep`` and ``compare``: MLflow tracking.
+"""``lpvkit track-init``, ``track-dataset``, ``track-cells``, ``track-cell``, ``track-sweep`` and ``compare``: MLflow tracking.
 
-The first four are what workflow/rules/track.smk runs (in that order); ``compare`` prints the sweep's
-comparison table from MLflow for people in a terminal, from the store of the config it is given (``--config``).
+``track-init``, ``track-dataset``, ``track-cells`` and ``track-sweep`` are what workflow/rules/track.smk runs (in
+that order; ``track-cell`` logs one cell by hand); ``compare`` prints the sweep's comparison table from MLflow for people in a terminal, from the store of the config it is given (``--config``).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from lpvkit.cli_options import add_config_option, add_pi_options
@@ -75,6 +76,38 @@ def track_cell(args: argparse.Namespace) -> int:
     replaced = f", replaced {len(run.replaced_runs)} older run(s)" if run.replaced_runs else ""
     print(f"{run.cell}: run {run.run_id} in experiment {run.experiment_id}, model {run.model_uri} ({run.model_flavor})"
           f"{replaced}; {run.seconds:.2f} s -> {output}")
+    return 0
+
+
+def track_cells(args: argparse.Namespace) -> int:
+    """Log every listed cell whose run is missing or out of date, in one process (`batch`).
+
+    Writes each logged cell's mlflow_run.json, and, once every cell has its run, ``--output`` (cell → run id).
+
+    SIGTERM stops it between two writes (`terminate_as_exit`): the cell being logged is discarded, and
+    ``lpvkit`` exits with one line and status 143; the cells logged before it keep their runs.
+    """
+    started = time.perf_counter()
+    with terminate_as_exit() as received:
+        from lpvkit.io import read_json
+
+        from .batch import log_stale_cells
+        from .store import StoreInfo, absolute_uri
+
+        store = StoreInfo.read(args.store)
+        if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
+            raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
+        dataset = read_json(args.dataset) if args.dataset else None
+        settings = json_argument(args.settings, "--settings")
+        result = log_stale_cells(store, args.cells, settings, dataset, args.pi_validation, received)
+        if result.done == len(args.cells):
+            write_json(args.output, {"cells": result.runs})
+    if received:  # swallowed: the cell being logged finished and has its record, but stop as asked
+        print(f"terminated after {result.done} of {len(args.cells)} cells: the next run logs the other "
+              f"{len(args.cells) - result.done}", file=sys.stderr)
+        return 128 + received[0]
+    print(f"{len(result.logged)} of {len(args.cells)} cell(s) logged, {len(result.kept)} kept (unchanged, their runs in "
+          f"place); {time.perf_counter() - started:.1f} s -> {args.output}")
     return 0
 
 
@@ -167,11 +200,22 @@ def register(subparsers) -> None:
     parser.add_argument("--output", default=None, help="run record (default: CELL/mlflow_run.json)")
     parser.set_defaults(handler=track_cell)
 
+    parser = subparsers.add_parser("track-cells", help="log every sweep cell whose run is missing or out of date, in one process")
+    add_store_argument(parser)
+    parser.add_argument("--cells", nargs="+", required=True, help="cell folders results/sweep/{method}/{norm}/n{n}")
+    parser.add_argument("--settings", required=True,
+                        help="cell name -> the config values that shaped it (config.* params): a JSON file, or inline JSON")
+    parser.add_argument("--dataset", default=None, help="dataset.json from track-dataset")
+    parser.add_argument("--pi-validation", default=None, help="validation Π table: the models' input example (else no MLflow models)")
+    parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
+    parser.add_argument("--output", required=True, help="cells.json: cell name -> run id of every listed cell")
+    parser.set_defaults(handler=track_cells)
+
     parser = subparsers.add_parser("track-sweep", help="log the summary, figures and config into the sweep's parent run")
     add_store_argument(parser)
     parser.add_argument("--summary", nargs="+", required=True, help="summary.csv and summary.md")
     parser.add_argument("--figures", nargs="*", default=[], help="figure files")
-    parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json (checked against the store)")
+    parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json, or the cells.json of track-cells (checked against the store)")
     parser.add_argument("--config", default=None, help="the workflow config (logged as config.json): a JSON file, or inline JSON")
     parser.add_argument("--output", required=True, help="sweep.json")
     parser.set_defaults(handler=track_sweep)

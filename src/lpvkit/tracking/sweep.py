@@ -1,7 +1,7 @@
 """The parent "sweep" run's content: the summary table, the figures and the workflow config as artifacts.
 
-Logged after every cell (Snakemake rule ``track_sweep``), which also checks that the run each cell's
-mlflow_run.json names is still the cell's active run. Artifacts keep their names, so logging again
+Logged after every cell (Snakemake rule ``track_sweep``), which also checks that the run track-cells'
+cells.json (or a cell's mlflow_run.json) names is still the cell's active run. Artifacts keep their names, so logging again
 replaces them: summary/summary.csv, summary/summary.md, summary/summary_table.json (the summary as an
 MLflow table, shown as a table in the artifact view), figures/<figure>, config.json. The errors against
 n_θ̂ per method (Fig. 3, ``fig3_errors_*.png``) are also logged as images (`ERROR_IMAGES`), which the
@@ -25,11 +25,11 @@ SUMMARY_TABLE = "summary/summary_table.json"
 
 
 def _cell_runs(run_files: Sequence[Path | str]) -> dict[str, str]:
-    """cell name → run id from mlflow_run.json files."""
+    """cell name → run id from cells' mlflow_run.json files or track-cells' cells.json (its "cells")."""
     runs = {}
     for path in run_files:
         record = read_json(path)
-        runs[record["cell"]] = record["run_id"]
+        runs.update(record["cells"] if "cells" in record else {record["cell"]: record["run_id"]})
     return runs
 
 
@@ -42,7 +42,7 @@ def _check_runs(mlflow_client: Any, store: StoreInfo, runs: Mapping[str, str]) -
         if run.info.lifecycle_stage != LifecycleStage.ACTIVE or run.info.status != "FINISHED" \
                 or run.data.tags.get("mlflow.parentRunId") != store.sweep_run_id:
             raise ValueError(f"the run {run_id} of cell {cell} is no longer its active finished run in this sweep: "
-                             f"log the cell again (snakemake -R <results>/sweep/{cell}/mlflow_run.json with the run's --configfile, if any)")
+                             f"log it again (snakemake -R <results>/mlflow/cells.json, with the run's --configfile if any)")
 
 
 def note(runs: Mapping[str, str], summary: Sequence[Path], experiment_id: str = "") -> str:
