@@ -158,7 +158,7 @@ def read_pi(path: Path | str, system: System | None = None, names: Sequence[str]
     if not path.is_file():
         raise ShardError(f"missing Π table {path}: {rerun_hint(path)}")
     try:
-        table = pq.read_table(path)
+        table = pq.ParquetFile(path).read()  # not pq.read_table: its dataset layer costs ~0.3 s of imports per process
     except (OSError, pa.ArrowException) as error:
         raise ShardError(f"corrupt Π table {path} ({error}): {rerun_hint(path)}") from error
     meta = decode_metadata(table.schema.metadata)

@@ -126,7 +126,7 @@ def read_shard(path: Path | str, system: System | None = None, columns: Sequence
     path = Path(path)
     meta, _ = read_shard_metadata(path, system)
     try:
-        table = pq.read_table(path, columns=list(columns) if columns is not None else None)
+        table = pq.ParquetFile(path).read(columns=list(columns) if columns is not None else None)  # not pq.read_table (pi.read_pi)
     except (OSError, pa.ArrowException) as error:
         raise ShardError(f"corrupt trajectory shard {path} ({error}): {rerun_hint(path)}") from error
     if system is not None:

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-import scipy.io
 
 from lpvkit.io import atomic_write
 
@@ -161,6 +160,8 @@ def save_model(model: AffineLPV, directory: str | os.PathLike, extra: Mapping[st
     merged = {**model.extra, **(extra or {})}
     npz = _npz_payload(model, merged)
     mat = _mat_payload(model, merged)
+    import scipy.io  # here: every process that loads a model would pay its import
+
     _atomic_write(directory / MODEL_MAT, lambda f: scipy.io.savemat(f, mat, long_field_names=True, do_compression=True))
     _atomic_write(directory / MODEL_NPZ, lambda f: np.savez(f, **npz))
     return directory / MODEL_NPZ

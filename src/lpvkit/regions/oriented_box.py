@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize
-from scipy.spatial import ConvexHull
 
 from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
 from lpvkit.regions.box import Box, aligned_box
@@ -102,6 +100,8 @@ def _unique_directions(vectors: NDArray[np.float64], weights: NDArray[np.float64
 
 def _candidate_directions(verts: NDArray[np.float64], limit: int) -> NDArray[np.float64]:
     """Hull face normals and hull edge directions, the axes an optimal 3-D box tends to share with the hull."""
+    from scipy.spatial import ConvexHull  # here, like minimize below: scipy's import is for the boxes job alone
+
     hull = ConvexHull(verts)
     tri = verts[hull.simplices]
     areas = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
@@ -115,6 +115,8 @@ def _candidate_directions(verts: NDArray[np.float64], limit: int) -> NDArray[np.
 
 def _refine_3d(verts: NDArray[np.float64], frame: NDArray[np.float64]) -> tuple[NDArray, float]:
     """Nelder–Mead over the direction of one box axis (2 tangent angles), the other two solved exactly."""
+    from scipy.optimize import minimize
+
     best_frame, best_vol = frame, _frame_volume(verts, frame)
     for axis in range(3):
         start = frame[:, axis]
