@@ -100,7 +100,8 @@ def _unique_directions(vectors: NDArray[np.float64], weights: NDArray[np.float64
 
 def _candidate_directions(verts: NDArray[np.float64], limit: int) -> NDArray[np.float64]:
     """Hull face normals and hull edge directions, the axes an optimal 3-D box tends to share with the hull."""
-    from scipy.spatial import ConvexHull  # here, like minimize below: scipy's import is for the boxes job alone
+    # imported here, like minimize below: the import is for the boxes job alone
+    from scipy.spatial import ConvexHull
 
     hull = ConvexHull(verts)
     tri = verts[hull.simplices]

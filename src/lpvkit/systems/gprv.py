@@ -388,7 +388,8 @@ def trim(gprv: System, altitude: float, delta: Sequence[float] = (0.0, 0.0), win
     Solved by least squares over (φ, θ, u, v, w, p, q, r) at fixed position; brake settings far from
     zero are reached by continuation from the unbraked glide.
     """
-    from scipy.optimize import least_squares  # here: every process builds the GPRV, few trim it
+    # imported here: every process builds the GPRV, few trim it
+    from scipy.optimize import least_squares
 
     position = np.array([0.0, 0.0, gprv.parameters["earth_radius"].value + altitude])
     wind = np.asarray(wind, dtype=float)
