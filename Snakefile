@@ -59,6 +59,8 @@ include: "workflow/rules/track.smk"
 
 rule all:
     default_target: True
+    message:
+        "all: every output of the run is in place"
     input:
         ALL_TARGETS,
 

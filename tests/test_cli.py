@@ -154,8 +154,37 @@ sys.exit(cli.main())
 """
 
 
-def _terminated(tmp_path, signals: int) -> subprocess.CompletedProcess:
-    """Run `lpvkit track-cell` (its logging slowed down) and send it SIGTERM `signals` times: once it logs, once it cleans up."""
+TRACK_CELLS_SLEEPER = """
+import sys, time
+from lpvkit.tracking import batch
+from lpvkit.tracking.cell import CellRun
+
+def log_cell(store, directory, *args, **kwargs):
+    # the first cell logs at once; the second is slowed down so that the test stops it halfway, and cleans up
+    name = batch.CellKey.from_folder(directory).name
+    if name.endswith("/n1"):
+        return CellRun(name, "run-1", store.experiment_id, "e", store.tracking_uri, store.sweep_run_id, "a", None, None)
+    try:
+        print("logging", flush=True)
+        time.sleep(30)
+    except BaseException:
+        print("discarding the unfinished run", flush=True)
+        time.sleep(1)
+        print("discarded", flush=True)
+        raise
+
+batch.finished_cell_runs = lambda store: {}  # no store to ask: no cell has a run yet
+batch.log_cell = log_cell
+from lpvkit import cli
+sys.argv = ["lpvkit", "track-cells", *sys.argv[1:]]
+sys.exit(cli.main())
+"""
+
+
+def _terminated(tmp_path, signals: int, script: str = TRACK_SLEEPER, arguments: tuple[str, ...] | None = None
+                ) -> subprocess.CompletedProcess:
+    """Run `lpvkit track-cell` (its logging slowed down; or `script` with `arguments`) and send it SIGTERM
+    `signals` times: once it logs, once it cleans up."""
     import os
     import signal
 
@@ -164,11 +193,14 @@ def _terminated(tmp_path, signals: int) -> subprocess.CompletedProcess:
     (tmp_path / "experiment.json").write_text(json.dumps(store))
     settings = tmp_path / "settings.json"
     settings.write_text('{"seed": 1}')
+    if arguments is None:
+        arguments = ("--cell", str(tmp_path / "cell"), "--settings", str(settings), "--output", str(tmp_path / "run.json"))
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
-    process = subprocess.Popen([sys.executable, "-c", TRACK_SLEEPER, "--store", str(tmp_path / "experiment.json"), "--cell",
-                                str(tmp_path / "cell"), "--settings", str(settings), "--output", str(tmp_path / "run.json")],
+    process = subprocess.Popen([sys.executable, "-c", script, "--store", str(tmp_path / "experiment.json"), *arguments],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     lines = [process.stdout.readline()]
+    while lines[-1].startswith("["):  # track-cells' line for a cell it logged: wait for the slow one
+        lines.append(process.stdout.readline())
     process.send_signal(signal.SIGTERM)
     if signals > 1:
         lines.append(process.stdout.readline())
@@ -184,6 +216,23 @@ def test_sigterm_ends_track_cell_with_one_line_and_status_143_after_its_cleanup(
     assert result.stderr == "lpvkit track-cell: terminated\n"  # no traceback
     assert result.stdout == "logging\ndiscarding the unfinished run\ndiscarded\n"  # a second SIGTERM does not cut the cleanup
     assert not (tmp_path / "run.json").exists()
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+def test_sigterm_ends_track_cells_after_the_cell_it_was_logging_is_cleaned_up(tmp_path, signals):
+    cells = [tmp_path / "sweep" / "pca" / "minmax" / f"n{n}" for n in (1, 2)]
+    for cell in cells:
+        cell.mkdir(parents=True)
+    settings = {"pca/minmax/n1": {"seed": 1}, "pca/minmax/n2": {"seed": 1}}
+    result = _terminated(tmp_path, signals, TRACK_CELLS_SLEEPER, ("--cells", *map(str, cells), "--settings", json.dumps(settings),
+                                                                  "--output", str(tmp_path / "cells.json")))
+    assert result.returncode == 143, result.stderr
+    assert result.stderr == "lpvkit track-cells: terminated\n"  # no traceback
+    logged, rest = result.stdout.split("\n", 1)
+    assert logged.startswith("[1/2] pca/minmax/n1: run run-1 ")
+    assert rest == "logging\ndiscarding the unfinished run\ndiscarded\n"  # a second SIGTERM does not cut the cleanup
+    assert json.loads((cells[0] / "mlflow_run.json").read_text())["run_id"] == "run-1"  # the cell logged before it keeps its record
+    assert not (cells[1] / "mlflow_run.json").exists() and not (tmp_path / "cells.json").exists()
 
 
 def test_terminated_outside_main_still_exits_with_its_status():

@@ -42,4 +42,4 @@ def test_a_failed_job_keeps_the_earlier_output_byte_identical_and_reruns_next_ti
 
     plan = run_snakemake(configfile, str(table), extra=("--dry-run",))  # the kept table is not taken as up to date
     assert plan.returncode == 0, plan.stderr[-3000:]
-    assert "rule pi_table:" in plan.stdout + plan.stderr
+    assert "pi_table train: the Π table" in plan.stdout + plan.stderr  # the job's message (the rule's one line)

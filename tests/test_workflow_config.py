@@ -179,4 +179,5 @@ def test_a_settings_file_is_rewritten_only_when_its_settings_change(tmp_path):
     assert "Nothing to be done" in _snakemake(tmp_path, "-n", targets=target)
     assert "Nothing to be done" in _snakemake(tmp_path, "-n", overlays=(tmp_path / "count.yaml",), targets=target)  # not a setting
     changed = _snakemake(tmp_path, "-n", overlays=(tmp_path / "dt.yaml",), targets=target)
-    assert "rule settings_file:" in changed and "Params have changed" in changed and '"dt"' not in changed  # digests, no JSON
+    assert "settings_file simulation: " in changed and '"dt"' not in changed  # the job's message, no JSON
+    assert "params have changed since last execution:\n        settings_file" in changed  # the dry run's reasons, by rule

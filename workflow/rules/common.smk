@@ -39,6 +39,10 @@ DNN_WILDCARDS = wildcard_constraints(m for m in methods() if is_dnn(m))
 MAP_WILDCARDS = {**wildcard_constraints(), "map": "|".join(map_names())}
 
 
+# A job's cell in its rule's message (the text Snakemake prints for the job), named as lpvkit.cells names it.
+CELL_NAME = "{wildcards.method}/{wildcards.norm}/n{wildcards.n}"
+
+
 def cell_file(name):
     """A file of a sweep cell, with the {method}, {norm}, {n} wildcards."""
     return results("sweep", "{method}", "{norm}", "n{n}", name)
@@ -105,6 +109,8 @@ localrules:
 
 
 rule settings_file:
+    message:
+        "settings_file {wildcards.name}: {output}"
     output:
         results("settings", "{name}.json"),
     wildcard_constraints:

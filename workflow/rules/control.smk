@@ -13,6 +13,8 @@ LANDING_GUIDANCE = settings_file("guidance", LANDING["guidance"])
 
 
 rule control_cell:
+    message:
+        f"control_cell {CELL_NAME}: LPV state feedback over each box (log {{log}})"
     input:
         cell=cell_file("cell.json"),
         model=cell_file("model.npz"),
@@ -42,6 +44,8 @@ rule control_cell:
 
 
 rule control_landings:
+    message:
+        f"control_landings {CELL_NAME}: guided landings, calm and in wind (log {{log}})"
     input:
         controller=cell_file("controller.json"),
         settings=DESCENT_SETTINGS,

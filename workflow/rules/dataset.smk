@@ -4,6 +4,8 @@ DATASET = config["dataset"]
 
 
 rule pi_table:
+    message:
+        "pi_table {wildcards.split}: the Π table {output} (log {log})"
     input:
         lambda wildcards: shard_files(wildcards.split),
     output:
@@ -31,6 +33,8 @@ rule pi_table:
 
 
 rule descent_report:
+    message:
+        "descent_report: the descents' table {output} (log {log})"
     input:
         shard_files("train") + shard_files("validation"),
     output:

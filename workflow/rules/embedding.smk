@@ -2,6 +2,8 @@
 
 
 rule embedding:
+    message:
+        "embedding: the exact LPV embedding and its hypercube Θ (log {log})"
     output:
         summary=results("embedding", SYSTEM, "embedding.json"),
         bounds=results("embedding", SYSTEM, "theta_bounds.csv"),

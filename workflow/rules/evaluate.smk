@@ -14,6 +14,8 @@ REFERENCES = [results("flights", f"validation-{d:04d}", "reference.npz") for d i
 
 
 rule evaluate_cell:
+    message:
+        f"evaluate_cell {CELL_NAME}: error measures, trims and stability (log {{log}})"
     input:
         model=cell_file("model.npz"),
         cell=cell_file("cell.json"),
@@ -38,6 +40,8 @@ rule evaluate_cell:
 
 
 rule fly_reference:
+    message:
+        "fly_reference {wildcards.descent}: the nonlinear reference flight (log {log})"
     input:
         results("data", "shards", "validation", "traj-{descent}.parquet"),
     output:
@@ -63,6 +67,8 @@ rule fly_reference:
 
 
 rule fly_cell:
+    message:
+        f"fly_cell {CELL_NAME}: open-loop flights on the validation descents (log {{log}})"
     input:
         model=cell_file("model.npz"),
         references=REFERENCES,
@@ -89,6 +95,8 @@ rule fly_cell:
 
 
 rule summarize:
+    message:
+        "summarize: {output.csv} and {output.md} (log {log})"
     input:
         cells=sweep_files("cell.json"),
         metrics=sweep_files("metrics.json"),

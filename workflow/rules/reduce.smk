@@ -10,6 +10,8 @@ PCA_CELLS = [key.name for key in SWEEP_KEYS if is_pca(key.method)]
 
 
 rule reduce_pca:
+    message:
+        f"reduce_pca {CELL_NAME}: fit the reduced model (log {{log}})"
     input:
         train=results("data", "pi_train.parquet"),
         validation=results("data", "pi_validation.parquet"),
@@ -63,6 +65,8 @@ DNN_ARGS = (
 
 
 rule train_dnn_stack:
+    message:
+        "train_dnn_stack: every DNN cell trained together on {threads} threads; epoch, rate and ETA lines follow (log {log})"
     input:
         train=results("data", "pi_train.parquet"),
         validation=results("data", "pi_validation.parquet"),
@@ -87,6 +91,8 @@ rule train_dnn_stack:
 
 
 rule train_dnn:
+    message:
+        f"train_dnn {CELL_NAME}: the cell's DNN, from the stack (log {{log}})"
     input:
         train=results("data", "pi_train.parquet"),
         validation=results("data", "pi_validation.parquet"),

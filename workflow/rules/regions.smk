@@ -8,6 +8,8 @@ reruns this stage and what follows, not the reductions.
 
 
 rule boxes:
+    message:
+        "boxes {wildcards.map}/{wildcards.norm}/n{wildcards.n}: the scheduling map's Θ̂ boxes (log {log})"
     input:
         model=map_model,
         train=results("data", "pi_train.parquet"),
@@ -38,6 +40,8 @@ rule boxes:
 
 
 rule regions:
+    message:
+        f"regions {CELL_NAME}: the model in its boxes, then cell.json (log {{log}})"
     input:
         model=cell_file("model.npz"),
         reduction=cell_file("reduction.json"),

@@ -27,6 +27,8 @@ def figure_stem(output):
 
 
 rule figure_singular_values:
+    message:
+        "figure_singular_values: Fig. 2 (log {log})"
     input:
         [results("sweep", SPECTRUM_METHOD, norm, f"n{min(SWEEP['n'])}", "cell.json") for norm in SWEEP["normalizations"]]
         if SPECTRUM_METHOD else [],
@@ -50,6 +52,8 @@ rule figure_singular_values:
 
 
 rule figure_errors:
+    message:
+        "figure_errors {wildcards.measure}: Fig. 3 (log {log})"
     input:
         sweep_files("metrics.json"),
     output:
@@ -74,6 +78,8 @@ rule figure_errors:
 
 
 rule figure_flights:
+    message:
+        "figure_flights {wildcards.method}/{wildcards.norm}: Fig. 4 (log {log})"
     input:
         reference=REFERENCE,
         flights=lambda wc: [results("sweep", wc.method, wc.norm, f"n{n}", "flight.npz") for n in FLIGHT_N],
@@ -101,6 +107,8 @@ rule figure_flights:
 
 
 rule figure_fitness:
+    message:
+        "figure_fitness: fitness to fly against n (log {log})"
     input:
         metrics=sweep_files("metrics.json"),
         flights=sweep_files("flight.json", FLIGHT_CELLS),
@@ -125,6 +133,8 @@ rule figure_fitness:
 
 
 rule figure_landings:
+    message:
+        "figure_landings: landing misses against n (log {log})"
     input:
         sweep_files("landings.json", CONTROL_CELLS),
     output:
@@ -151,6 +161,8 @@ REGIONS_BOX = "min-volume" if "min-volume" in SWEEP["regions"] else SWEEP["regio
 
 
 rule figure_regions:
+    message:
+        "figure_regions {wildcards.norm}/n{wildcards.n}: Fig. 5 (log {log})"
     input:
         models=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}", "model.npz") for m in REGIONS_METHODS],
         regions=lambda wc: [results("sweep", m, wc.norm, f"n{wc.n}", "regions.json") for m in REGIONS_METHODS],

@@ -11,6 +11,8 @@ def shard_files(split):
 
 
 rule simulate_descent:
+    message:
+        "simulate_descent {wildcards.split} {wildcards.descent}: a descent at the configured rate (log {log})"
     input:
         settings=DESCENT_SETTINGS,
     output:

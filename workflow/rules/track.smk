@@ -38,6 +38,8 @@ def logged_files(key):
 
 
 rule mlflow_init:
+    message:
+        "mlflow_init: the MLflow store, experiment and sweep run (log {log})"
     output:
         MLFLOW_STORE,
     params:
@@ -60,6 +62,8 @@ rule mlflow_init:
 
 
 rule mlflow_dataset:
+    message:
+        "mlflow_dataset: the Π tables' digests and their dataset rows in MLflow (log {log})"
     input:
         store=MLFLOW_STORE,
         train=results("data", "pi_train.parquet"),
@@ -83,6 +87,8 @@ rule mlflow_dataset:
 
 
 rule track_cells:
+    message:
+        "track_cells: log to MLflow, in one process, every cell whose run is missing or out of date (log {log})"
     input:
         cells=[path for key in SWEEP_KEYS for path in logged_files(key)],
         store=MLFLOW_STORE,
@@ -106,10 +112,13 @@ rule track_cells:
     shell:
         "{LPVKIT} track-cells --store {input.store} --tracking-uri {params.uri:q} --cells {params.cells} "
         "--settings {input.settings} --dataset {input.dataset} --pi-validation {input.validation} --output {output} "
-        "> {log} 2>&1"
+        # a long job on the default run: its progress lines (cells, rate, ETA every 30 s) go to the terminal too
+        "--log {log}"
 
 
 rule track_sweep:
+    message:
+        "track_sweep: the summary, the figures and the config into the sweep's MLflow run (log {log})"
     input:
         store=MLFLOW_STORE,
         csv=results("summary.csv"),

@@ -37,6 +37,8 @@ from lpvkit.cells import CellKey
 from lpvkit.io import read_json
 
 from .cell import CellRun, log_cell
+from lpvkit.progress import Progress
+
 from .record import ARTIFACTS
 from .store import PARENT_TAG, StoreInfo, client
 
@@ -117,7 +119,7 @@ class BatchResult:
 
 def log_stale_cells(store: StoreInfo, directories: Sequence[Path | str], settings: Mapping[str, Mapping[str, Any]],
                     dataset: Mapping[str, Any] | None, pi_validation: Path | str | None,
-                    received: Sequence[int] = ()) -> BatchResult:
+                    received: Sequence[int] = (), progress: Progress | None = None) -> BatchResult:
     """Log every listed cell whose run is missing or out of date (module docstring); write each one's mlflow_run.json.
 
     Parameters
@@ -136,6 +138,9 @@ def log_stale_cells(store: StoreInfo, directories: Sequence[Path | str], setting
     received : sequence of int
         The signals `terminate_as_exit` swallowed: when one arrives, the job stops after the cell it is
         logging, whose record is written.
+    progress : Progress or None
+        Told after each cell (a line every 30 s on the terminal under `job_log`); each logged cell also
+        gets a line on stdout.
     """
     from lpvkit.provenance import code_digest
 
@@ -153,14 +158,16 @@ def log_stale_cells(store: StoreInfo, directories: Sequence[Path | str], setting
         if is_current(record, digest, finished, name):
             result.kept.append(name)
             result.runs[name] = record["run_id"]
-            continue
-        run = dataclasses.replace(log_cell(store, directory, settings[name], dataset, pi_validation), inputs_digest=digest)
-        run.write(directory / RUN_FILE)
-        result.logged.append(run)
-        result.runs[name] = run.run_id
-        replaced = f", replaced {len(run.replaced_runs)} older run(s)" if run.replaced_runs else ""
-        print(f"[{index}/{len(cells)}] {name}: run {run.run_id} ({run.seconds:.1f} s{replaced}); "
-              f"{time.perf_counter() - started:.0f} s so far", flush=True)
+        else:
+            run = dataclasses.replace(log_cell(store, directory, settings[name], dataset, pi_validation), inputs_digest=digest)
+            run.write(directory / RUN_FILE)
+            result.logged.append(run)
+            result.runs[name] = run.run_id
+            replaced = f", replaced {len(run.replaced_runs)} older run(s)" if run.replaced_runs else ""
+            print(f"[{index}/{len(cells)}] {name}: run {run.run_id} ({run.seconds:.1f} s{replaced}); "
+                  f"{time.perf_counter() - started:.0f} s so far", flush=True)
+        if progress is not None:
+            progress.update(index, f"{len(result.logged)} logged, {len(result.kept)} kept")
         if received:
             break
     return result

@@ -83,12 +83,16 @@ def track_cells(args: argparse.Namespace) -> int:
     """Log every listed cell whose run is missing or out of date, in one process (`batch`).
 
     Writes each logged cell's mlflow_run.json, and, once every cell has its run, ``--output`` (cell → run id).
+    With ``--log`` everything it writes goes to that file, and a progress line every 30 s (cells done,
+    rate, ETA) also to the terminal (`lpvkit.progress`).
 
     SIGTERM stops it between two writes (`terminate_as_exit`): the cell being logged is discarded, and
     ``lpvkit`` exits with one line and status 143; the cells logged before it keep their runs.
     """
+    from lpvkit.progress import Progress, job_log
+
     started = time.perf_counter()
-    with terminate_as_exit() as received:
+    with job_log(args.log) as terminal, terminate_as_exit() as received:
         from lpvkit.io import read_json
 
         from .batch import log_stale_cells
@@ -99,15 +103,15 @@ def track_cells(args: argparse.Namespace) -> int:
             raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
         dataset = read_json(args.dataset) if args.dataset else None
         settings = json_argument(args.settings, "--settings")
-        result = log_stale_cells(store, args.cells, settings, dataset, args.pi_validation, received)
-        if result.done == len(args.cells):
-            write_json(args.output, {"cells": result.runs})
-    if received:  # swallowed: the cell being logged finished and has its record, but stop as asked
-        print(f"terminated after {result.done} of {len(args.cells)} cells: the next run logs the other "
-              f"{len(args.cells) - result.done}", file=sys.stderr)
-        return 128 + received[0]
-    print(f"{len(result.logged)} of {len(args.cells)} cell(s) logged, {len(result.kept)} kept (unchanged, their runs in "
-          f"place); {time.perf_counter() - started:.1f} s -> {args.output}")
+        progress = Progress("track_cells", len(args.cells), "cells", terminal)
+        result = log_stale_cells(store, args.cells, settings, dataset, args.pi_validation, received, progress)
+        if received:  # swallowed: the cell being logged finished and has its record, but stop as asked
+            print(f"terminated after {result.done} of {len(args.cells)} cells: the next run logs the other "
+                  f"{len(args.cells) - result.done}", file=sys.stderr)
+            return 128 + received[0]
+        write_json(args.output, {"cells": result.runs})
+        print(f"{len(result.logged)} of {len(args.cells)} cell(s) logged, {len(result.kept)} kept (unchanged, their runs "
+              f"in place); {time.perf_counter() - started:.1f} s -> {args.output}")
     return 0
 
 
@@ -209,6 +213,7 @@ def register(subparsers) -> None:
     parser.add_argument("--pi-validation", default=None, help="validation Π table: the models' input example (else no MLflow models)")
     parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
     parser.add_argument("--output", required=True, help="cells.json: cell name -> run id of every listed cell")
+    parser.add_argument("--log", default=None, help="write everything here, and progress lines (every 30 s) also to the terminal")
     parser.set_defaults(handler=track_cells)
 
     parser = subparsers.add_parser("track-sweep", help="log the summary, figures and config into the sweep's parent run")

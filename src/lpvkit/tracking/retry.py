@@ -1,7 +1,7 @@
 """Bounded retries of the MLflow writes that another process can make fail for a moment.
 
-Several logging jobs write to one store at once (Snakemake runs one ``track_cell`` job per core, a team
-shares one ``mlflow server``). Two kinds of failure then mean "try again", not "give up":
+Several processes can write to one store at once (the workflow's logging jobs, ``track-cell`` by hand,
+a second workflow on the same store, a team sharing one ``mlflow server``). Two kinds of failure then mean "try again", not "give up":
 
 - a unique-constraint error: MLflow's SQL store checks for a row and inserts it in separate steps
   (dataset rows, tags, a logged model's rows), so two writers can both find nothing and the second insert

@@ -1,0 +1,46 @@
+"""lpvkit.progress: a job's output goes to its log, its progress lines to the terminal as well."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from lpvkit.progress import Progress
+
+JOB = """
+import os, subprocess, sys, warnings
+from lpvkit.progress import Progress, job_log
+
+with job_log(sys.argv[1]) as terminal:
+    print("python stdout")
+    print("python stderr", file=sys.stderr)
+    os.write(1, b"fd 1\\n")
+    warnings.warn("a warning")
+    subprocess.run([sys.executable, "-c", "import sys; print('child'); print('child err', file=sys.stderr)"], check=True)
+    progress = Progress("job", 2, "cells", terminal, every=3600.0)
+    progress.update(1)  # within `every` of the start: no line
+    progress.update(2, "2 logged")  # the last one: always a line
+print("after the block")
+"""
+
+
+def test_a_job_log_takes_every_write_and_the_terminal_gets_the_progress_lines(tmp_path):
+    log = tmp_path / "job.log"
+    result = subprocess.run([sys.executable, "-c", JOB, str(log)], capture_output=True, text=True, check=True, timeout=60)
+    text = log.read_text()
+    for line in ("python stdout", "python stderr", "fd 1", "a warning", "child", "child err"):
+        assert line in text
+    progress = [line for line in text.splitlines() if line.startswith("job: ")]
+    assert len(progress) == 1 and progress[0].startswith("job: 2/2 cells in ") and progress[0].endswith("ETA 0 s; 2 logged")
+    assert result.stderr == progress[0] + "\n"  # the terminal: the progress line alone
+    assert result.stdout == "after the block\n"  # the descriptors are back after the block
+
+
+def test_progress_lines_are_throttled_and_carry_rate_and_eta(monkeypatch):
+    clock = iter([0.0, 10.0, 20.0, 50.0, 60.0])
+    monkeypatch.setattr("lpvkit.progress.time.perf_counter", lambda: next(clock))
+    progress = Progress("track_cells", 4, "cells", every=30.0)  # started at 0 s
+    assert progress.update(1) is None  # 10 s: too soon
+    assert progress.update(2) is None  # 20 s
+    assert progress.update(3) == "track_cells: 3/4 cells in 50 s, 0.06 cells/s, ETA 17 s"  # 50 s: 3 cells at 0.06 cells/s
+    assert progress.update(4) == "track_cells: 4/4 cells in 60 s, 0.07 cells/s, ETA 0 s"  # the last cell, 10 s later
