@@ -132,11 +132,8 @@ def test_keyboard_interrupt_in_process_returns_130(monkeypatch, capsys):
     assert capsys.readouterr().err == "lpvkit info: interrupted\n"
 
 
-TRACK_SLEEPER = """
-import sys, time
-from lpvkit.tracking import cell
-
-def log_cell(*args, **kwargs):
+SLOW_LOGGING = """
+def slow_logging():
     # the logging, slowed down so that the test stops it halfway; on any error it cleans up as log_cell does
     try:
         print("logging", flush=True)
@@ -146,6 +143,14 @@ def log_cell(*args, **kwargs):
         time.sleep(1)
         print("discarded", flush=True)
         raise
+"""
+
+TRACK_SLEEPER = """
+import sys, time
+from lpvkit.tracking import cell
+""" + SLOW_LOGGING + """
+def log_cell(*args, **kwargs):
+    slow_logging()
 
 cell.log_cell = log_cell
 from lpvkit import cli
@@ -158,20 +163,13 @@ TRACK_CELLS_SLEEPER = """
 import sys, time
 from lpvkit.tracking import batch
 from lpvkit.tracking.cell import CellRun
-
+""" + SLOW_LOGGING + """
 def log_cell(store, directory, *args, **kwargs):
-    # the first cell logs at once; the second is slowed down so that the test stops it halfway, and cleans up
+    # the first cell logs at once; the second is slowed down so that the test stops it halfway
     name = batch.CellKey.from_folder(directory).name
     if name.endswith("/n1"):
         return CellRun(name, "run-1", store.experiment_id, "e", store.tracking_uri, store.sweep_run_id, "a", None, None)
-    try:
-        print("logging", flush=True)
-        time.sleep(30)
-    except BaseException:
-        print("discarding the unfinished run", flush=True)
-        time.sleep(1)
-        print("discarded", flush=True)
-        raise
+    slow_logging()
 
 batch.finished_cell_runs = lambda store: {}  # no store to ask: no cell has a run yet
 batch.log_cell = log_cell

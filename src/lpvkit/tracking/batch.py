@@ -35,10 +35,9 @@ from typing import Any
 
 from lpvkit.cells import CellKey
 from lpvkit.io import read_json
-
-from .cell import CellRun, log_cell
 from lpvkit.progress import Progress
 
+from .cell import CellRun, log_cell
 from .record import ARTIFACTS
 from .store import PARENT_TAG, StoreInfo, client
 

@@ -10,12 +10,16 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from lpvkit.cli_options import add_config_option, add_pi_options
 from lpvkit.io import json_argument, write_json
 from lpvkit.termination import terminate_as_exit
 
 from .compare import FORMATS
+
+if TYPE_CHECKING:
+    from .store import StoreInfo
 
 DEFAULT_STORE = "results/mlflow/experiment.json"  # the workflow stage commands' default (the rules always name it)
 
@@ -50,6 +54,18 @@ def track_dataset(args: argparse.Namespace) -> int:
     return 0
 
 
+def _store_and_dataset(args: argparse.Namespace) -> tuple[StoreInfo, dict[str, Any] | None]:
+    """The store of ``--store`` (checked against ``--tracking-uri``) and the record of ``--dataset``, for the logging commands."""
+    from lpvkit.io import read_json
+
+    from .store import StoreInfo, absolute_uri
+
+    store = StoreInfo.read(args.store)
+    if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
+        raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
+    return store, read_json(args.dataset) if args.dataset else None
+
+
 def track_cell(args: argparse.Namespace) -> int:
     """Log one cell as its MLflow run (replacing its previous run); write mlflow_run.json.
 
@@ -57,15 +73,9 @@ def track_cell(args: argparse.Namespace) -> int:
     ``lpvkit`` exits with one line and status 143.
     """
     with terminate_as_exit() as received:
-        from lpvkit.io import read_json
-
         from .cell import log_cell
-        from .store import StoreInfo, absolute_uri
 
-        store = StoreInfo.read(args.store)
-        if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
-            raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
-        dataset = read_json(args.dataset) if args.dataset else None
+        store, dataset = _store_and_dataset(args)
         run = log_cell(store, args.cell, json_argument(args.settings, "--settings"), dataset, args.pi_validation)
         if received:  # the signal was swallowed: the run finished and replaced the older ones, but stop as asked
             print(f"{run.cell}: terminated after run {run.run_id} had finished; {args.output or 'mlflow_run.json'} not "
@@ -93,15 +103,9 @@ def track_cells(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     with job_log(args.log) as terminal, terminate_as_exit() as received:
-        from lpvkit.io import read_json
-
         from .batch import log_stale_cells
-        from .store import StoreInfo, absolute_uri
 
-        store = StoreInfo.read(args.store)
-        if args.tracking_uri and absolute_uri(args.tracking_uri) != store.tracking_uri:
-            raise ValueError(f"{args.store} names the store {store.tracking_uri}, not {args.tracking_uri}: rerun track-init")
-        dataset = read_json(args.dataset) if args.dataset else None
+        store, dataset = _store_and_dataset(args)
         settings = json_argument(args.settings, "--settings")
         progress = Progress("track_cells", len(args.cells), "cells", terminal)
         result = log_stale_cells(store, args.cells, settings, dataset, args.pi_validation, received, progress)
@@ -170,6 +174,13 @@ def compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_logging_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the cell-logging commands beside --store: the data set, the input example, the store check."""
+    parser.add_argument("--dataset", default=None, help="dataset.json from track-dataset")
+    parser.add_argument("--pi-validation", default=None, help="validation Π table: the models' input example (else no MLflow model)")
+    parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
+
+
 def add_store_argument(parser: argparse.ArgumentParser) -> None:
     """The --store option of the commands that log to, or read from, an initialised store."""
     parser.add_argument("--store", default=DEFAULT_STORE, help="experiment.json from track-init")
@@ -198,9 +209,7 @@ def register(subparsers) -> None:
     add_store_argument(parser)
     parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
     parser.add_argument("--settings", default=None, help="the config values that shaped the cell (config.* params): a JSON file, or inline JSON")
-    parser.add_argument("--dataset", default=None, help="dataset.json from track-dataset")
-    parser.add_argument("--pi-validation", default=None, help="validation Π table: the model's input example (else no MLflow model)")
-    parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
+    add_logging_arguments(parser)
     parser.add_argument("--output", default=None, help="run record (default: CELL/mlflow_run.json)")
     parser.set_defaults(handler=track_cell)
 
@@ -209,9 +218,7 @@ def register(subparsers) -> None:
     parser.add_argument("--cells", nargs="+", required=True, help="cell folders results/sweep/{method}/{norm}/n{n}")
     parser.add_argument("--settings", required=True,
                         help="cell name -> the config values that shaped it (config.* params): a JSON file, or inline JSON")
-    parser.add_argument("--dataset", default=None, help="dataset.json from track-dataset")
-    parser.add_argument("--pi-validation", default=None, help="validation Π table: the models' input example (else no MLflow models)")
-    parser.add_argument("--tracking-uri", default=None, help="check that the store file names this store")
+    add_logging_arguments(parser)
     parser.add_argument("--output", required=True, help="cells.json: cell name -> run id of every listed cell")
     parser.add_argument("--log", default=None, help="write everything here, and progress lines (every 30 s) also to the terminal")
     parser.set_defaults(handler=track_cells)
