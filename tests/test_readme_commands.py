@@ -137,7 +137,7 @@ def test_the_readme_rerun_of_one_cell_plans_that_cell_and_what_follows_only(quic
     jobs = job_counts(run.stdout + run.stderr)
     assert jobs.get("reduce_pca") == 1 and jobs.get("summarize") == 1, jobs
     assert not set(jobs) & set(DATA_RULES), jobs  # no new descents, Π tables or training
-    assert "results/quick/sweep/pca/minmax/n3/model.npz" in run.stdout + run.stderr
+    assert "reduce_pca pca/minmax/n3: fit the reduced model (log results/quick/logs/sweep/pca/minmax/n3.log)" in run.stdout + run.stderr
 
 
 def test_the_readme_report_goes_to_the_config_results_and_names_its_experiment(quick_layout):

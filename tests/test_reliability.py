@@ -140,7 +140,7 @@ def test_corrupt_shard_names_the_file_and_its_rerun(computed, tmp_path):
     assert {k: v for k, v in after.items() if k not in rerun} == {k: v for k, v in before.items() if k not in rerun}
     plan = run_snakemake(configfile, *targets(results), extra=("--dry-run", "-R", str(shard)))
     assert plan.returncode == 0, plan.stderr[-3000:]
-    assert f"output: {shard}" in plan.stdout, "the suggested rerun does not simulate the corrupt descent"
+    assert f"simulate_descent train 0001: the descent {shard} " in plan.stdout, "the suggested rerun does not simulate the corrupt descent"
 
 
 def test_missing_shard_says_what_to_rerun(computed, tmp_path, capsys):

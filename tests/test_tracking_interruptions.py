@@ -1,17 +1,19 @@
 """A workflow killed outright while cells are being logged to MLflow: the rerun leaves one finished run per cell.
 
 The smoke sweep pca × {std, minmax} × {n1, n2} (no flights) runs in its own process group with the default
-sqlite store. Once one cell has its mlflow_run.json (the track_cells job logged it) and another cell,
-without one, has a RUNNING run (the job is logging it), the whole group gets SIGKILL, so the job cannot
-mark that run FAILED. `snakemake --cores 2` then reruns the incomplete track_cells job, which logs every
+sqlite store. Its `lpvkit` is a wrapper whose track-cells holds the second cell's run RUNNING (its logging
+paused), so the kill lands on a schedule-proof state: one cell has its mlflow_run.json and another, without
+one, has a RUNNING run. Then the whole group gets SIGKILL, so the job cannot mark that run FAILED.
+`snakemake --cores 2` (the plain `lpvkit`) then reruns the incomplete track_cells job, which logs every
 cell without a finished run on record (the killed one and those not reached), each logging deleting the
-runs the cell had before, and keeps the cells logged before the kill: the store holds exactly one active
+runs the cell had before, and keeps the cell logged before the kill: the store holds exactly one active
 FINISHED run per cell, the one its mlflow_run.json names, no RUNNING run, and `lpvkit compare --format
 csv` equals summary.csv. 1.2 to 2 min on two cores, depending on what else runs there."""
 
 from __future__ import annotations
 
 import subprocess
+import sys
 from itertools import product
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -33,6 +35,39 @@ if TYPE_CHECKING:
 pytestmark = pytest.mark.slow
 SWEEP = {"methods": ["pca"], "normalizations": ["std", "minmax"], "n": [1, 2], "regions": ["hypercube"], "vertices": False}
 CELLS = [f"{m}/{k}/n{n}" for m, k, n in product(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])]
+
+
+# `lpvkit track-cells` with the second cell's logging paused once its run exists (RUNNING); any other command as it is.
+PAUSED_TRACK_CELLS = """
+import sys, time
+from lpvkit.tracking import cell
+
+log_values, logged = cell._log_values, []
+
+def paused(client, run_id, record):
+    logged.append(record.key.name)
+    if len(logged) == 2:  # the first cell has its record; this one stays RUNNING until the test kills the job
+        time.sleep(600)
+    return log_values(client, run_id, record)
+
+cell._log_values = paused
+from lpvkit import cli
+sys.argv = ["lpvkit", *sys.argv[1:]]
+sys.exit(cli.main())
+"""
+
+
+def lpvkit_wrapper(folder: Path) -> Path:
+    """A folder holding an `lpvkit` that runs track-cells as PAUSED_TRACK_CELLS and everything else as lpvkit."""
+    folder.mkdir()
+    (folder / "paused_track_cells.py").write_text(PAUSED_TRACK_CELLS)
+    wrapper = folder / "lpvkit"
+    wrapper.write_text(f"""#!/bin/sh
+if [ "$1" = "track-cells" ]; then exec {sys.executable} {folder / 'paused_track_cells.py'} "$@"; fi
+exec {BIN / 'lpvkit'} "$@"
+""")
+    wrapper.chmod(0o755)
+    return folder
 
 
 def recorded(results: Path) -> dict[str, str]:
@@ -59,16 +94,16 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
         return bool(files) and any(run.info.status == "RUNNING" for cell, runs in runs_by_cell(store).items()
                                    if cell not in files for run in runs)
 
-    first = start_snakemake(configfile, log=log)
+    first = start_snakemake(configfile, log=log, path_first=lpvkit_wrapper(tmp_path / "bin"))
     try:
         wait_for(store_file.exists, first, 300, "experiment.json")
         store = StoreInfo.read(store_file)
-        wait_for(logging_in_flight, first, 300, "a finished cell logging while another cell's run is RUNNING")
+        wait_for(logging_in_flight, first, 600, "a finished cell logging while another cell's run is RUNNING")
     finally:
         kill(first)
     before, files = runs_by_cell(store), recorded(results)
     kept = set(files)
-    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "cells.json").exists()
+    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "cells" / "pca.json").exists()
     assert all([r.info.run_id for r in before[cell]] == [files[cell]] for cell in kept)
     killed = {r.info.run_id for cell, runs in before.items() if cell not in files for r in runs if r.info.status == "RUNNING"}
     assert killed, "the kill did not land while a cell without mlflow_run.json was logging"
@@ -82,7 +117,7 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
     assert {r.info.status for runs in after.values() for r in runs} == {"FINISHED"}
     assert all(files[cell] == before[cell][0].info.run_id for cell in kept)  # finished logging is not repeated
     mlflow_client = client(store.tracking_uri)
-    logged = {line.split("] ")[1].split(": run ")[0]: line for line in (results / "logs" / "mlflow" / "cells.log").read_text().splitlines()
+    logged = {line.split("] ")[1].split(": run ")[0]: line for line in (results / "logs" / "mlflow" / "cells" / "pca.log").read_text().splitlines()
               if line.startswith("[") and ": run " in line}  # the rerun's track-cells lines, one per logged cell
     assert sorted(logged) == sorted(set(CELLS) - kept)
     for cell, run_ids in stale.items():

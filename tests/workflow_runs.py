@@ -88,9 +88,13 @@ def assert_same_results(reference: Path, other: Path) -> None:
             assert not unequal, f"{name}: arrays {unequal} differ"
 
 
-def start_snakemake(configfile: Path, *targets: str, log: Path) -> subprocess.Popen:
-    """Start the workflow like conftest.run_snakemake, in its own process group (so it can be killed whole)."""
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+def start_snakemake(configfile: Path, *targets: str, log: Path, path_first: Path | None = None) -> subprocess.Popen:
+    """Start the workflow like conftest.run_snakemake, in its own process group (so it can be killed whole).
+
+    ``path_first``: a folder put before everything on PATH (e.g. an ``lpvkit`` wrapper the jobs then run).
+    """
+    folders = ([str(path_first)] if path_first else []) + [str(Path(sys.executable).parent), os.environ["PATH"]]
+    env = dict(os.environ, PATH=os.pathsep.join(folders))
     with open(log, "w") as handle:
         return subprocess.Popen(
             [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", "--configfile", str(configfile)],

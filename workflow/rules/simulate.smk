@@ -12,7 +12,7 @@ def shard_files(split):
 
 rule simulate_descent:
     message:
-        "simulate_descent {wildcards.split} {wildcards.descent}: a descent at the configured rate (log {log})"
+        "simulate_descent {wildcards.split} {wildcards.descent}: the descent {output} (log {log})"
     input:
         settings=DESCENT_SETTINGS,
     output:
