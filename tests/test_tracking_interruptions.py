@@ -103,7 +103,7 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
         kill(first)
     before, files = runs_by_cell(store), recorded(results)
     kept = set(files)
-    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "cells" / "pca.json").exists()
+    assert kept and len(kept) < len(CELLS) and not (results / "mlflow" / "cells.json").exists()
     assert all([r.info.run_id for r in before[cell]] == [files[cell]] for cell in kept)
     killed = {r.info.run_id for cell, runs in before.items() if cell not in files for r in runs if r.info.status == "RUNNING"}
     assert killed, "the kill did not land while a cell without mlflow_run.json was logging"
@@ -117,7 +117,7 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
     assert {r.info.status for runs in after.values() for r in runs} == {"FINISHED"}
     assert all(files[cell] == before[cell][0].info.run_id for cell in kept)  # finished logging is not repeated
     mlflow_client = client(store.tracking_uri)
-    logged = {line.split("] ")[1].split(": run ")[0]: line for line in (results / "logs" / "mlflow" / "cells" / "pca.log").read_text().splitlines()
+    logged = {line.split("] ")[1].split(": run ")[0]: line for line in (results / "logs" / "mlflow" / "cells.log").read_text().splitlines()
               if line.startswith("[") and ": run " in line}  # the rerun's track-cells lines, one per logged cell
     assert sorted(logged) == sorted(set(CELLS) - kept)
     for cell, run_ids in stale.items():

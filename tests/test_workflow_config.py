@@ -164,10 +164,7 @@ def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(
     simulate = [c for c in commands if c.startswith("Shell command: lpvkit simulate ")]
     assert len(simulate) == 3 and all("--settings results/smoke/settings/simulation.json " in c and len(c) < 300 for c in simulate)
     track = [c for c in commands if c.startswith("Shell command: lpvkit track-cells ")]
-    methods = load_config(ROOT / "config" / "smoke.yaml")["sweep"]["methods"]
-    # one logging job per method, each with its method's settings file
-    assert len(track) == len(methods) and all(any(f"--settings results/smoke/settings/track-cells-{m}.json " in c for c in track)
-                                              for m in methods)
+    assert len(track) == 1 and "--settings results/smoke/settings/track-cells.json " in track[0]
     assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default
 
 

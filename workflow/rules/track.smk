@@ -1,11 +1,11 @@
 """MLflow tracking of the sweep (docs/tracking.md): one experiment, a parent "sweep" run, one run per cell.
 
 mlflow_init creates the store, the experiment and the parent run once, before any logging job (two
-MLflow races make concurrent creation unsafe); mlflow_dataset digests the Π tables; track_cells logs, one
-job per method and one process per job, the method's cells whose run is missing or out of date (replacing
-the cell's previous run; the others keep theirs), and writes each logged cell's mlflow_run.json and
-mlflow/cells/{method}.json (cell → run id of each of its cells; lpvkit.tracking.batch); track_sweep logs
-the summary table, the figures and the config into the parent run. The tracking URI is resolved here, env
+MLflow races make concurrent creation unsafe); mlflow_dataset digests the Π tables; track_cells logs, in
+one process, every cell whose run is missing or out of date (replacing the cell's previous run; the
+others keep theirs), writes each logged cell's mlflow_run.json and mlflow/cells.json (cell → run id of
+every cell; lpvkit.tracking.batch); track_sweep logs the
+summary table, the figures and the config into the parent run. The tracking URI is resolved here, env
 MLFLOW_TRACKING_URI first, and is a param of every rule: pointing at another store reruns the logging.
 """
 
@@ -16,28 +16,16 @@ MLFLOW = config["mlflow"]
 TRACKING_URI = resolve_tracking_uri(MLFLOW["tracking_uri"], RESULTS)
 MLFLOW_STORE = str(store_file(RESULTS))
 MLFLOW_DATASET = results("mlflow", "dataset.json")
-MLFLOW_CELLS = [results("mlflow", "cells", f"{method}.json") for method in SWEEP["methods"]]  # one logging job per method
+MLFLOW_CELLS = results("mlflow", "cells.json")
 MLFLOW_SWEEP = results("mlflow", "sweep.json")
 CELL_FILES = ["cell.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat", "metrics.json"]
 
 
-def method_keys(method):
-    """The sweep cells of one method."""
-    return [key for key in SWEEP_KEYS if key.method == method]
-
-
-def track_settings(method):
-    """The settings file of a method's cells (cell name → the config values its run logs as config.* params).
-
-    A change of a value that shapes some of them reruns that method's logging job, which logs those cells
-    again, no others."""
-    cells = {key.name: cell_settings(config, method, key.name in FLIGHT_CELLS) for key in method_keys(method)}
-    return settings_file(f"track-cells-{method}", cells)
-
-
-# Registered at parse time, so that every settings file can be a target by itself.
-for _method in SWEEP["methods"]:
-    track_settings(_method)
+# Every cell's settings in one file (cell name → settings): what track-cells logs as the cell's config.* params.
+# A change of a value that shapes some cells reruns the job, and the job logs those cells again, no others.
+TRACK_SETTINGS = settings_file(
+    "track-cells", {key.name: cell_settings(config, key.method, key.name in FLIGHT_CELLS) for key in SWEEP_KEYS}
+)
 
 
 def logged_files(key):
@@ -100,26 +88,23 @@ rule mlflow_dataset:
 
 rule track_cells:
     message:
-        "track_cells {wildcards.method}: log to MLflow, in one process, the method's cells whose run is missing or out "
-        "of date (log {log})"
+        "track_cells: log to MLflow, in one process, every cell whose run is missing or out of date (log {log})"
     input:
-        cells=lambda wildcards: [path for key in method_keys(wildcards.method) for path in logged_files(key)],
+        cells=[path for key in SWEEP_KEYS for path in logged_files(key)],
         store=MLFLOW_STORE,
         dataset=MLFLOW_DATASET,
         validation=results("data", "pi_validation.parquet"),
-        settings=lambda wildcards: track_settings(wildcards.method),
+        settings=TRACK_SETTINGS,
     output:
-        results("mlflow", "cells", "{method}.json"),
-    wildcard_constraints:
-        method=CELL_WILDCARDS["method"],
+        MLFLOW_CELLS,
     params:
-        cells=lambda wildcards: [results("sweep", key.name) for key in method_keys(wildcards.method)],
+        cells=[results("sweep", cell) for cell in SWEEP_CELLS],
         uri=TRACKING_URI,
         code=code_digest("lpvkit.tracking.cli"),
     log:
-        results("logs", "mlflow", "cells", "{method}.log"),
+        results("logs", "mlflow", "cells.log"),
     benchmark:
-        results("benchmarks", "mlflow", "cells", "{method}.tsv")
+        results("benchmarks", "mlflow", "cells.tsv")
     threads: 1
     resources:
         mem_mb=2000,
@@ -159,4 +144,4 @@ rule track_sweep:
         "--runs {input.runs} --config {input.config} --output {output} > {log} 2>&1"
 
 
-ALL_TARGETS.extend([*MLFLOW_CELLS, MLFLOW_SWEEP])
+ALL_TARGETS.extend([MLFLOW_CELLS, MLFLOW_SWEEP])

@@ -1,9 +1,9 @@
 """Logging the sweep's cells in one process: every cell whose run is missing or out of date, and no other.
 
-Rule ``track_cells`` runs this once per method instead of one ``track-cell`` process per cell. A
+Rule ``track_cells`` runs this once per workflow run instead of one ``track-cell`` process per cell. A
 ``track-cell`` job on a smoke cell spends ~8 of its ~9 s importing MLflow, opening the store and compiling
 Γ(x, u) for the model's input example; one process pays that once (the 24 smoke cells: ~30 s in one
-job, against ~250 job-s in 24 jobs). Each cell's runs have one writer: the job of its method.
+job, against ~250 job-s in 24 jobs). It is also the only writer of cell runs in a workflow run.
 
 A cell is logged (`cell.log_cell`: a new run that replaces the cell's older ones) when
 
@@ -16,7 +16,7 @@ A cell is logged (`cell.log_cell`: a new run that replaces the cell's older ones
 
 Any other cell keeps its run and its ``mlflow_run.json`` as they are. A change in one cell (a rerun of
 that cell) therefore logs that cell alone; a change in the tracking code logs every cell again. The job's
-output is ``results/mlflow/cells/{method}.json`` (cell → run id of each of its cells), which ``track_sweep`` reads.
+output is ``results/mlflow/cells.json`` (cell → run id of every cell), which ``track_sweep`` reads.
 
 SIGTERM (`terminate_as_exit`) stops the job between two writes: the cell being logged is discarded
 (`log_cell` deletes its unfinished run), the cells logged before it keep their runs and records, and the

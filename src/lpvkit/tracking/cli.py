@@ -103,14 +103,11 @@ def track_cells(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     with job_log(args.log) as terminal, terminate_as_exit() as received:
-        from lpvkit.cells import CellKey
-
         from .batch import log_stale_cells
 
         store, dataset = _store_and_dataset(args)
         settings = json_argument(args.settings, "--settings")
-        methods = sorted({CellKey.from_folder(cell).method for cell in args.cells})
-        progress = Progress(f"track_cells {', '.join(methods)}", len(args.cells), "cells", terminal)
+        progress = Progress("track_cells", len(args.cells), "cells", terminal)
         result = log_stale_cells(store, args.cells, settings, dataset, args.pi_validation, received, progress)
         if received:  # swallowed: the cell being logged finished and has its record, but stop as asked
             print(f"terminated after {result.done} of {len(args.cells)} cells: the next run logs the other "
@@ -222,7 +219,7 @@ def register(subparsers) -> None:
     parser.add_argument("--settings", required=True,
                         help="cell name -> the config values that shaped it (config.* params): a JSON file, or inline JSON")
     add_logging_arguments(parser)
-    parser.add_argument("--output", required=True, help="cells/{method}.json: cell name -> run id of every listed cell")
+    parser.add_argument("--output", required=True, help="cells.json: cell name -> run id of every listed cell")
     parser.add_argument("--log", default=None, help="write everything here, and progress lines (every 30 s) also to the terminal")
     parser.set_defaults(handler=track_cells)
 
@@ -230,7 +227,7 @@ def register(subparsers) -> None:
     add_store_argument(parser)
     parser.add_argument("--summary", nargs="+", required=True, help="summary.csv and summary.md")
     parser.add_argument("--figures", nargs="*", default=[], help="figure files")
-    parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json, or the cells/{method}.json of track-cells (checked against the store)")
+    parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json, or the cells.json of track-cells (checked against the store)")
     parser.add_argument("--config", default=None, help="the workflow config (logged as config.json): a JSON file, or inline JSON")
     parser.add_argument("--output", required=True, help="sweep.json")
     parser.set_defaults(handler=track_sweep)

@@ -1,7 +1,7 @@
 """The parent "sweep" run's content: the summary table, the figures and the workflow config as artifacts.
 
 Logged after every cell (Snakemake rule ``track_sweep``), which also checks that the run track-cells'
-cells/{method}.json (or a cell's mlflow_run.json) names is still the cell's active run. Artifacts keep their names, so logging again
+cells.json (or a cell's mlflow_run.json) names is still the cell's active run. Artifacts keep their names, so logging again
 replaces them: summary/summary.csv, summary/summary.md, summary/summary_table.json (the summary as an
 MLflow table, shown as a table in the artifact view), figures/<figure>, config.json. The errors against
 n_θ̂ per method (Fig. 3, ``fig3_errors_*.png``) are also logged as images (`ERROR_IMAGES`), which the
@@ -25,7 +25,7 @@ SUMMARY_TABLE = "summary/summary_table.json"
 
 
 def _cell_runs(run_files: Sequence[Path | str]) -> dict[str, str]:
-    """cell name → run id from cells' mlflow_run.json files or the cells/{method}.json of track-cells (their "cells")."""
+    """cell name → run id from cells' mlflow_run.json files or track-cells' cells.json (its "cells")."""
     runs = {}
     for path in run_files:
         record = read_json(path)
@@ -42,7 +42,7 @@ def _check_runs(mlflow_client: Any, store: StoreInfo, runs: Mapping[str, str]) -
         if run.info.lifecycle_stage != LifecycleStage.ACTIVE or run.info.status != "FINISHED" \
                 or run.data.tags.get("mlflow.parentRunId") != store.sweep_run_id:
             raise ValueError(f"the run {run_id} of cell {cell} is no longer its active finished run in this sweep: "
-                             f"log it again (snakemake --cores 2 -R track_cells, with the run's --configfile if any)")
+                             f"log it again (snakemake -R <results>/mlflow/cells.json, with the run's --configfile if any)")
 
 
 def note(runs: Mapping[str, str], summary: Sequence[Path], experiment_id: str = "") -> str:
