@@ -171,7 +171,7 @@ def log_cell(store, directory, *args, **kwargs):
         return CellRun(name, "run-1", store.experiment_id, "e", store.tracking_uri, store.sweep_run_id, "a", None, None)
     slow_logging()
 
-batch.finished_cell_runs = lambda store: {}  # no store to ask: no cell has a run yet
+batch.finished_runs_by_cell = lambda store: {}  # no store to ask: no cell has a run yet
 batch.log_cell = log_cell
 from lpvkit import cli
 sys.argv = ["lpvkit", "track-cells", *sys.argv[1:]]

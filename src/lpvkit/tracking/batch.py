@@ -80,7 +80,7 @@ def recorded_run(directory: Path) -> dict[str, Any] | None:
     return record if isinstance(record, dict) and "run_id" in record else None
 
 
-def finished_cell_runs(store: StoreInfo) -> dict[str, set[str]]:
+def finished_runs_by_cell(store: StoreInfo) -> dict[str, set[str]]:
     """cell name → ids of its active FINISHED runs under the store's sweep run (one query for the whole sweep)."""
     query = f"tags.`{PARENT_TAG}` = '{store.sweep_run_id}' and attributes.status = 'FINISHED'"
     runs: dict[str, set[str]] = {}
@@ -148,7 +148,7 @@ def log_stale_cells(store: StoreInfo, directories: Sequence[Path | str], setting
     if missing:
         raise ValueError(f"the settings name no entry for the cell(s) {', '.join(missing)}: rerun the workflow's settings_file job")
     code = code_digest(CODE_MODULE)
-    finished = finished_cell_runs(store)
+    finished = finished_runs_by_cell(store)
     result = BatchResult([], [], {})
     started = time.perf_counter()
     for index, (directory, name) in enumerate(cells, 1):

@@ -1,7 +1,8 @@
 """``lpvkit track-init``, ``track-dataset``, ``track-cells``, ``track-cell``, ``track-sweep`` and ``compare``: MLflow tracking.
 
 ``track-init``, ``track-dataset``, ``track-cells`` and ``track-sweep`` are what workflow/rules/track.smk runs (in
-that order; ``track-cell`` logs one cell by hand); ``compare`` prints the sweep's comparison table from MLflow for people in a terminal, from the store of the config it is given (``--config``).
+that order; ``track-cell`` logs one cell by hand); ``compare`` prints the sweep's comparison table from MLflow
+for people in a terminal, from the store of the config it is given (``--config``).
 """
 
 from __future__ import annotations
