@@ -106,3 +106,20 @@ def test_single_point_in_single_point_out(gprv_system):
     xdot = gprv_system.f(trim.x, trim.u)
     assert xdot.shape == (12,)
     assert np.max(np.abs(xdot[6:12])) < 1e-8
+
+
+def test_systems_with_one_parameter_set_share_one_symbolic_build():
+    """A job makes several system objects (each get_system call): they share the ~0.45 s SymPy build, and only
+    systems with the same build function, parameter values and signals do."""
+    from dataclasses import replace
+
+    from lpvkit.systems import get_system
+
+    first, second = get_system("gprv"), get_system("gprv")
+    assert first is not second and first.symbolic is second.symbolic
+    heavier = gprv.system({"mass": replace(gprv.PARAMETERS["mass"], value=2600.0)})
+    assert heavier.parameter_hash != first.parameter_hash and heavier.symbolic is not first.symbolic
+    assert gprv.system(variant="snowflake").symbolic is not first.symbolic
+    # the shared model is the one this system's own build gives
+    x, u, w = first.symbols
+    assert first.build(x, u, w, first.parameters).f == first.symbolic.f

@@ -20,7 +20,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lpvkit import __version__
-from lpvkit.data.shards import RERUN_HINT, ShardError, decode_metadata, read_shard, read_shard_metadata, rerun_hint, write_table
+from lpvkit.data.shards import (RERUN_HINT, ShardError, arrow_array, column_array, decode_metadata, read_shard,
+                                 read_shard_metadata, rerun_hint, write_table)
 from lpvkit.simulation.seeds import pi_generator
 from lpvkit.systems.base import System
 
@@ -112,8 +113,8 @@ def build_pi(system: System, shards: Sequence[Path | str], samples: int, seed: i
     for path, meta, rows in zip(shards, metas, picks):
         if rows.size == 0:
             continue
-        table = read_shard(path, system).table.select(signal_names).take(pa.array(rows))
-        parts.append(np.column_stack([table.column(n).to_numpy() for n in signal_names]))
+        table = read_shard(path, system).table.select(signal_names).take(arrow_array(rows))
+        parts.append(np.column_stack([column_array(table, n) for n in signal_names]))
         ids.append(np.full(rows.size, int(meta["descent_id"]), dtype=np.int32))
     data = np.concatenate(parts)
     n_x, n_u = system.n_x, system.n_u
@@ -170,4 +171,4 @@ def read_pi(path: Path | str, system: System | None = None, names: Sequence[str]
     if names is not None and meta["names_hash"] != names_hash(names):
         raise ShardError(f"{path} has a different Γ layout (names hash {meta['names_hash']}, expected {names_hash(names)}): "
                          f"{rerun_hint(path)}")
-    return PiTable(columns={n: table.column(n).to_numpy() for n in table.column_names}, metadata=meta)
+    return PiTable(columns={n: column_array(table, n) for n in table.column_names}, metadata=meta)

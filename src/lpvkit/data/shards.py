@@ -30,6 +30,41 @@ RERUN_HINT = "rerun the simulation: snakemake --cores 2 -R simulate_descent (eve
 WRITE_OPTIONS = {"compression": "zstd", "use_dictionary": False, "use_byte_stream_split": True}
 
 
+# Arrow's NumPy conversions (`pa.array` of an ndarray, `to_numpy`) import pandas on first use, ~0.25 s per
+# process for every workflow job that writes or reads a shard or a Π table. The numeric columns lpvkit writes
+# (float64, int32, no nulls) go through their data buffers instead: the same values, dtype and Parquet bytes.
+
+
+def arrow_array(values: np.ndarray) -> pa.Array:
+    """A 1-D numeric NumPy array as an Arrow array over its (contiguous) buffer; any other array through ``pa.array``."""
+    values = np.ascontiguousarray(values)
+    if values.ndim != 1 or values.dtype.kind not in "fiu" or not values.dtype.isnative:
+        return pa.array(values)
+    return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), len(values), [None, pa.py_buffer(values)])
+
+
+def column_array(table: pa.Table, name: str) -> np.ndarray:
+    """Column ``name`` of ``table`` as a read-only NumPy array (a view of Arrow's memory where it can be).
+
+    Numeric columns without nulls are read from their data buffer, with the values and dtype of Arrow's
+    ``to_numpy``; any other column falls back to ``to_numpy``. The array is read-only, as Arrow's view is.
+    """
+    column = table.column(name)
+    chunks = [_chunk_array(chunk) for chunk in column.chunks]
+    array = chunks[0] if len(chunks) == 1 else np.concatenate(chunks) if chunks else column.to_numpy()
+    array.flags.writeable = False
+    return array
+
+
+def _chunk_array(chunk: pa.Array) -> np.ndarray:
+    kind = chunk.type
+    if chunk.null_count or not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
+        return chunk.to_numpy(zero_copy_only=False)
+    code = "f" if pa.types.is_floating(kind) else ("i" if pa.types.is_signed_integer(kind) else "u")
+    dtype = np.dtype(f"{code}{kind.bit_width // 8}")
+    return np.frombuffer(chunk.buffers()[1], dtype=dtype, count=len(chunk), offset=chunk.offset * dtype.itemsize)
+
+
 class ShardError(ValueError):
     """A shard is missing, unreadable, or does not match the current system: the message names the file."""
 
@@ -66,7 +101,7 @@ def decode_metadata(raw: Mapping[bytes, bytes] | None) -> dict[str, Any]:
 
 def write_table(path: Path | str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, Any]) -> Path:
     """Write float/int columns and lpvkit metadata to a Parquet file atomically (zstd, byte-stream split)."""
-    table = pa.table({name: pa.array(np.ascontiguousarray(values)) for name, values in columns.items()})
+    table = pa.table({name: arrow_array(values) for name, values in columns.items()})
     table = table.replace_schema_metadata(encode_metadata(metadata))
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -96,7 +131,7 @@ class Shard:
     metadata: dict[str, Any]
 
     def column(self, name: str) -> np.ndarray:
-        return self.table.column(name).to_numpy()
+        return column_array(self.table, name)
 
     def matrix(self, names: Sequence[str]) -> np.ndarray:
         """Columns ``names`` stacked as (N, len(names)) float64."""

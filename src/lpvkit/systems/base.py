@@ -214,6 +214,9 @@ class FlightSpec:
     touchdown: bool = False
 
 
+_SYMBOLIC_MODELS: dict[tuple, SymbolicModel] = {}
+"""The symbolic models built in this process, by (build function, parameter hash, signal names): `System.symbolic`."""
+
 BuildFunction = Callable[[Sequence[sp.Symbol], Sequence[sp.Symbol], Sequence[sp.Symbol], Mapping[str, Parameter]], SymbolicModel]
 
 
@@ -318,11 +321,20 @@ class System:
 
     @cached_property
     def symbolic(self) -> SymbolicModel:
-        """The symbolic model, built once per system object."""
+        """The symbolic model, built once per process for each build function, signal set and parameter set.
+
+        Building the GPRV's model takes ~0.45 s and several objects of one system are made in a job (each
+        `lpvkit.systems.get_system` call returns a new one): they share the build, which is immutable
+        (SymPy expressions).
+        """
         x, u, w = self.symbols
-        model = self.build(x, u, w, self.parameters)
-        if model.f.shape != (self.n_x, 1):
-            raise ValueError(f"{self.name}: f has shape {model.f.shape}, expected ({self.n_x}, 1)")
+        key = (self.build, self.parameter_hash, *(tuple(s.name for s in group) for group in (x, u, w)))
+        model = _SYMBOLIC_MODELS.get(key)
+        if model is None:
+            model = self.build(x, u, w, self.parameters)
+            if model.f.shape != (self.n_x, 1):
+                raise ValueError(f"{self.name}: f has shape {model.f.shape}, expected ({self.n_x}, 1)")
+            _SYMBOLIC_MODELS[key] = model
         return model
 
     @cached_property

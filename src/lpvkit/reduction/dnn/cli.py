@@ -119,6 +119,8 @@ def read_pi_table(path: str | Path, columns: Sequence[str], optional: Sequence[S
     """
     import pyarrow.parquet as pq
 
+    from lpvkit.data.shards import column_array
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no Π table at {path}: run the data stage first")
@@ -134,8 +136,8 @@ def read_pi_table(path: str | Path, columns: Sequence[str], optional: Sequence[S
     if missing:
         shown = ", ".join(missing[:10]) + (f", ... ({len(missing) - 10} more)" if len(missing) > 10 else "")
         raise ValueError(f"{path} lacks columns {shown}: it was not written for this system's embedding")
-    table = pq.read_table(path, columns=[*columns, *chosen])
-    return {c: table.column(c).to_numpy() for c in [*columns, *chosen]}
+    table = pq.ParquetFile(path).read(columns=[*columns, *chosen])  # not pq.read_table (lpvkit.data.pi.read_pi)
+    return {c: column_array(table, c) for c in [*columns, *chosen]}
 
 
 def load_split(path: str | Path, system: Any, names: Sequence[str], need_descent: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
