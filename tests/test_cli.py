@@ -132,6 +132,29 @@ def test_keyboard_interrupt_in_process_returns_130(monkeypatch, capsys):
     assert capsys.readouterr().err == "lpvkit info: interrupted\n"
 
 
+FAILING = SLEEPER.replace('sleep.add_argument("--teardown", action="store_true")',
+                          'sleep.add_argument("--teardown", action="store_true")\n'
+                          '    from lpvkit.cli_options import add_log_option\n'
+                          '    add_log_option(sleep)').replace('time.sleep(30)', 'raise FAILURE')
+
+
+@pytest.mark.parametrize("failure", ["ValueError('the input is bad')", "RuntimeError('a bug')"])
+def test_a_command_with_log_writes_its_failure_to_the_log_and_to_the_terminal(tmp_path, failure):
+    """--log (cli_options.add_log_option): the one error line, or a crash's traceback, lands in the log and on the terminal."""
+    log = tmp_path / "job.log"
+    script = FAILING.replace("raise FAILURE", f"raise {failure}")
+    result = subprocess.run([sys.executable, "-c", script, "sleep", "--log", str(log)], capture_output=True, text=True,
+                            timeout=60, check=False)
+    text = log.read_text()
+    assert text.startswith("working\n") and result.stdout == ""  # what the command printed: in the log only
+    if failure.startswith("ValueError"):
+        assert result.returncode == 2
+        assert result.stderr == "lpvkit sleep: error: the input is bad\n" and text.endswith(result.stderr)
+    else:
+        assert result.returncode == 1
+        assert text.rstrip().endswith("RuntimeError: a bug") and result.stderr.rstrip().endswith("RuntimeError: a bug")
+
+
 SLOW_LOGGING = """
 def slow_logging():
     # the logging, slowed down so that the test stops it halfway; on any error it cleans up as log_cell does

@@ -466,7 +466,9 @@ def test_conservatism_stops_at_the_configured_dimension() -> None:
     limited = build_boxes(theta, ("hypercube",), seed=1, conservatism_max_n=2)
     assert limited.conservatism == {"hypercube": None} and limited.hull_volume is None
     assert "sweep.conservatism_max_n" in limited.conservatism_note
-    full = build_boxes(theta, ("hypercube",), seed=1)
+    steps = []
+    full = build_boxes(theta, ("hypercube",), seed=1, on_step=lambda *step: steps.append(step))
+    assert steps == [(1, 3, "hull"), (2, 3, "hypercube"), (3, 3, "ball")]  # a job's progress: each step as it is done
     hull = ConvexHull(theta).volume
     assert full.conservatism["hypercube"] == pytest.approx((np.prod(np.ptp(theta, axis=0)) - hull) / hull, rel=1e-12)
     np.testing.assert_array_equal(limited.boxes["hypercube"].lower, full.boxes["hypercube"].lower)  # the boxes do not change

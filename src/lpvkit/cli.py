@@ -16,9 +16,12 @@ import shutil
 import signal
 import sys
 import textwrap
+import traceback
 from collections.abc import Sequence
+from typing import IO
 
 from lpvkit import __version__
+from lpvkit.progress import job_log
 from lpvkit.termination import Terminated
 from lpvkit.tracking.retry import TrackingWriteError
 
@@ -86,26 +89,46 @@ def main(argv: Sequence[str] | None = None) -> int:
     Exit status 0 on success, 2 on a bad input (one line naming it), 130 on Ctrl-C and 143 on a SIGTERM that
     the command handles (`lpvkit.termination`; one line, no traceback).
     """
-    command = "COMMAND"
     try:
         args = build_parser().parse_args(argv)
-        command = args.command
-        status = int(args.handler(args) or 0)
     except KeyboardInterrupt:
-        print(f"lpvkit {command}: interrupted", file=sys.stderr)
+        print("lpvkit COMMAND: interrupted", file=sys.stderr)
         return 130
-    except Terminated as stop:
-        print(f"lpvkit {command}: terminated", file=sys.stderr)
-        return int(stop.code)
-    except (ValueError, FileNotFoundError, TrackingWriteError) as error:
-        print(f"lpvkit {command}: error: {error}", file=sys.stderr)
-        return 2
+    # A command with --log (cli_options.add_log_option) writes everything to that file, its error line too,
+    # and its progress lines also to the terminal it was started from.
+    with job_log(getattr(args, "log", None)) as terminal:
+        args.terminal = terminal
+        status = _run(args, terminal)
     if status == 0 and argv is None:
         # Run as the console script, the work is done and its outputs are written (atomically): a Ctrl-C that
         # reaches the process while the interpreter exits (library exit hooks, threads joining) must not make a
         # finished job fail. (Called with argv, from Python, the caller's own Ctrl-C handling is left alone.)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     return status
+
+
+def _run(args: argparse.Namespace, terminal: IO[str] | None) -> int:
+    """Run the command's handler; a known failure becomes one line (on the terminal as well, under --log) and a status."""
+    def say(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+        if terminal is not None:
+            print(line, file=terminal, flush=True)
+
+    try:
+        return int(args.handler(args) or 0)
+    except KeyboardInterrupt:
+        say(f"lpvkit {args.command}: interrupted")
+        return 130
+    except Terminated as stop:
+        say(f"lpvkit {args.command}: terminated")
+        return int(stop.code)
+    except (ValueError, FileNotFoundError, TrackingWriteError) as error:
+        say(f"lpvkit {args.command}: error: {error}")
+        return 2
+    except Exception:
+        if terminal is not None:  # the traceback in the log too; Python prints it on the terminal
+            traceback.print_exc()
+        raise
 
 
 if __name__ == "__main__":

@@ -60,3 +60,23 @@ def add_config_option(parser: argparse.ArgumentParser, what: str) -> None:
     """
     parser.add_argument("--config", nargs="*", default=[], metavar="FILE",
                         help=f"workflow config overlay(s), merged over config/config.yaml as snakemake --configfile does: {what}")
+
+
+def add_log_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--log``: a long job's log file, its progress lines also on the terminal (`lpvkit.progress`).
+
+    With ``--log`` the command runs inside `lpvkit.progress.job_log` (`lpvkit.cli.main`): everything it
+    writes goes to the file, its one-line error too, and the command's `Progress` lines also reach the
+    terminal it was started from (``args.terminal``).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+
+    Returns
+    -------
+    None
+    """
+    parser.add_argument("--log", default=None, metavar="FILE",
+                        help="write everything to FILE, and progress lines (rate, ETA; every 30 s) also to the terminal")

@@ -1,10 +1,11 @@
 """Progress of a long job on the terminal, its details in its log.
 
 A Snakemake job whose command writes ``> {log} 2>&1`` is silent on the terminal of ``snakemake --cores 2``
-until it ends. A long job instead takes its log as an option and runs inside `job_log`: everything the
-process writes (Python, MLflow's logging, warnings, C libraries: file descriptors 1 and 2) goes to the log,
-and `Progress` writes a line at most every `PROGRESS_SECONDS` (and the last one) to the log and to the
-terminal the job was started from: what is done, the rate and the ETA.
+until it ends. A long job instead takes its log as an option (``--log``, `lpvkit.cli_options.add_log_option`)
+and runs inside `job_log`: everything the process writes (Python, MLflow's logging, warnings, C libraries:
+file descriptors 1 and 2) goes to the log, and `Progress` writes a line at most every `PROGRESS_SECONDS`
+(and the last one) to the log and, once the job has run that long, to the terminal the job was started
+from: what is done, the rate and the ETA.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ def job_log(path: Path | str | None) -> Iterator[IO[str] | None]:
         return
     sys.stdout.flush()
     sys.stderr.flush()
-    saved = os.dup(1), os.dup(2)
-    terminal = os.fdopen(os.dup(2), "w", buffering=1)
+    saved_stdout = os.dup(1)
+    terminal = os.fdopen(os.dup(2), "w", buffering=1)  # the old fd 2: the terminal, and what fd 2 gets back
     with open(path, "w", buffering=1) as log:
         os.dup2(log.fileno(), 1)
         os.dup2(log.fileno(), 2)
@@ -43,14 +44,19 @@ def job_log(path: Path | str | None) -> Iterator[IO[str] | None]:
         finally:
             sys.stdout.flush()
             sys.stderr.flush()
-            for fd, old in zip((1, 2), saved):
-                os.dup2(old, fd)
-                os.close(old)
+            os.dup2(saved_stdout, 1)
+            os.close(saved_stdout)
+            terminal.flush()
+            os.dup2(terminal.fileno(), 2)
             terminal.close()
 
 
 class Progress:
     """Lines 'what: done/total units, rate, ETA' at most every `every` seconds, and always for the last unit.
+
+    Every line goes to stdout (the job's log under `job_log`). The terminal gets the lines of a job that runs
+    for `every` seconds or more: its last line only after an earlier one or once that long, so a short job
+    adds nothing there beside Snakemake's own line.
 
     Parameters
     ----------
@@ -69,6 +75,7 @@ class Progress:
     def __init__(self, what: str, total: int, unit: str, terminal: IO[str] | None = None, every: float = PROGRESS_SECONDS):
         self.what, self.total, self.unit, self.terminal, self.every = what, total, unit, terminal, every
         self.started = self.last = time.perf_counter()
+        self.shown = False  # whether a line has reached the terminal
 
     def update(self, done: int, note: str = "") -> str | None:
         """Report `done` of the units (with an optional note) if `every` s have passed or all are done; return the line."""
@@ -82,6 +89,7 @@ class Progress:
         line = (f"{self.what}: {done}/{self.total} {self.unit} in {elapsed:.0f} s, {rate:.2f} {self.unit}/s, "
                 f"ETA {eta:.0f} s" + (f"; {note}" if note else ""))
         print(line, flush=True)
-        if self.terminal is not None:
+        if self.terminal is not None and (self.shown or elapsed >= self.every):
             print(line, file=self.terminal, flush=True)
+            self.shown = True
         return line

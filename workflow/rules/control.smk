@@ -40,7 +40,7 @@ rule control_cell:
         runtime=30,
     shell:
         "{LPVKIT} control-cell --cell {params.outdir} --boxes {params.boxes} {params.trim} {params.check} "
-        "--output {output.json} > {log} 2>&1"
+        "--output {output.json} --log {log}"
 
 
 rule control_landings:
@@ -72,7 +72,7 @@ rule control_landings:
         runtime=60,
     shell:
         "{LPVKIT} control-landings --cell {params.outdir} --settings {input.settings} --seed {params.seed} "
-        "--descents {params.descents} --guidance {input.guidance} {params.wind} --output {output.json} > {log} 2>&1"
+        "--descents {params.descents} --guidance {input.guidance} {params.wind} --output {output.json} --log {log}"
 
 
 ALL_TARGETS.extend(results("sweep", cell, name) for cell in CONTROL_CELLS for name in ("controller.json", "landings.json"))

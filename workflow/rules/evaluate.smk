@@ -91,7 +91,7 @@ rule fly_cell:
         runtime=60,
     shell:
         "{EVALUATE} fly --system {SYSTEM} --cell {params.outdir} --reference {input.references} --record-hz {params.record_hz} "
-        "--output-json {output.json} --output-npz {output.npz} > {log} 2>&1"
+        "--output-json {output.json} --output-npz {output.npz} --log {log}"
 
 
 rule summarize:

@@ -36,7 +36,7 @@ rule boxes:
     shell:
         "{LPVKIT} boxes --system {SYSTEM} --route {params.route} --model {params.model} --pi-train {input.train} "
         "--pi-validation {input.validation} --regions {params.regions} --seed {params.seed} "
-        "--conservatism-max-n {params.conservatism_max_n} --output {output} > {log} 2>&1"
+        "--conservatism-max-n {params.conservatism_max_n} --output {output} --log {log}"
 
 
 rule regions:

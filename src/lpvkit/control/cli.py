@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from lpvkit.cli_options import add_log_option
+
 CONTROLLER_JSON, CONTROLLER_NPZ, CONTROLLER_MAT = "controller.json", "controller.npz", "controller.mat"
 SETTLING_BAND = 0.05  # rad: the heading error band of the settling time
 
@@ -42,6 +44,7 @@ def control_cell(args: argparse.Namespace) -> int:
     from lpvkit.control.design import design_box, linearization, trim_lqr
     from lpvkit.control.polytope import box_vertex_systems
     from lpvkit.io import atomic_write, write_json
+    from lpvkit.progress import Progress
     from lpvkit.reduction import load_model
     from lpvkit.regions.scheduling import REGIONS_NPZ, box_key
     from lpvkit.systems import get_system
@@ -65,6 +68,7 @@ def control_cell(args: argparse.Namespace) -> int:
     arrays: dict[str, np.ndarray] = {"x_trim": point.x, "u_trim": point.u, "lqr_K": K_trim,
                                      "names": np.array(loop.names), "state_scale": loop.state_scale()}
     boxes: dict[str, Any] = {}
+    progress = Progress(f"control_cell {key.name}", len(args.boxes), "boxes", args.terminal)
     for box in args.boxes:
         prefix = box_key(box)
         if f"{prefix}.M0_box" not in regions.files:
@@ -88,6 +92,7 @@ def control_cell(args: argparse.Namespace) -> int:
                   f"({record['cost_bound_over_lqr']:.2f} × trim LQR), heading step settles in "
                   f"{record['step']['settling_time_s']:.1f} s" if cost.feasible else f"infeasible: {cost.status}")
         print(f"{key.name} {box}: {status}", flush=True)
+        progress.update(len(boxes), f"{box}: {'feasible' if cost.feasible else 'infeasible'}")
     summary = {
         "cell": key.name,
         "trim": {"altitude_m": args.trim_altitude, "brake": args.trim_brake, "summary": point.summary()},
@@ -122,4 +127,5 @@ def register(subparsers) -> None:
     parser.add_argument("--step", type=float, default=0.6, help="heading step of the nonlinear check [rad]")
     parser.add_argument("--step-seconds", type=float, default=90.0, help="duration of the heading step [s]")
     parser.add_argument("--output", required=True, help="the cell's controller.json (controller.npz, .mat beside it)")
+    add_log_option(parser)
     parser.set_defaults(handler=control_cell)

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from lpvkit.cli_options import add_log_option
 from lpvkit.control.cli import CONTROLLER_JSON, CONTROLLER_NPZ
 
 LANDINGS_JSON, LANDINGS_NPZ, LANDINGS_STEM = "landings.json", "landings.npz", "landings"  # the figure: landings.png
@@ -111,6 +112,7 @@ def control_landings(args: argparse.Namespace) -> int:
     from lpvkit.io import json_argument, write_json, write_npz
     from lpvkit.plots.landings import landings_figure
     from lpvkit.plots.style import save_figure
+    from lpvkit.progress import Progress
     from lpvkit.reduction import load_model
     from lpvkit.regions.scheduling import box_key
     from lpvkit.systems import get_system
@@ -149,6 +151,9 @@ def control_landings(args: argparse.Namespace) -> int:
     tracks: dict[str, np.ndarray] = {}
     every = max(1, round(1.0 / (TRACK_HZ * dt)))
     start = time.perf_counter()
+    landings = sum(len(starts[c]) for c in conditions) * len(controllers) + len(starts["calm"]) * len(lpv)
+    progress = Progress(f"control_landings {key.name}", landings, "landings", args.terminal)
+    flown = 0
     for condition in conditions:
         for k, scenario in enumerate(starts[condition]):
             for name, controller in controllers.items():
@@ -166,6 +171,8 @@ def control_landings(args: argparse.Namespace) -> int:
                 miss = "diverged" if not flight.landed else f"miss {flight.miss:.1f} m"
                 print(f"{key.name} {condition} {scenario.name} {name}: {flight.status}, {miss}, "
                       f"{flight.t[-1]:.0f} s of flight in {flight.wall_s:.1f} s", flush=True)
+                flown += 2 if condition == "calm" and name in lpv else 1  # on the nonlinear GPRV, and on the LPV model
+                progress.update(flown, f"{condition} {scenario.name} {name}")
     reference = {c: [r["miss_m"] for r in flights[SCHEDULED][c]] for c in conditions}
     controllers_out = {}
     for name in controllers:
@@ -204,4 +211,5 @@ def register(subparsers) -> None:
     parser.add_argument("--guidance", help="guidance settings (JSON file or inline; lpvkit.control.guidance.GuidanceConfig)")
     parser.add_argument("--calm-only", action="store_true", help="skip the flights in the §6 wind")
     parser.add_argument("--output", required=True, help="the cell's landings.json (landings.npz, .png beside it)")
+    add_log_option(parser)
     parser.set_defaults(handler=control_landings)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lpvkit.cli_options import add_config_option
+from lpvkit.cli_options import add_config_option, add_log_option
 from lpvkit.systems import REGISTRY, get_system
 
 
@@ -101,6 +101,7 @@ def fly_cell(args: argparse.Namespace) -> int:
     from lpvkit.evaluation.flight import flight_stops, fly, load_reference
     from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary, position_unit
     from lpvkit.io import write_json
+    from lpvkit.progress import Progress
 
     cell = Path(args.cell)
     key = CellKey.from_folder(cell)
@@ -109,6 +110,7 @@ def fly_cell(args: argparse.Namespace) -> int:
     stops, unit = flight_stops(system), position_unit(system)
     compiled = compile_model(model)
     record, outcomes = {}, []
+    progress = Progress(f"fly_cell {key.name}", len(args.reference), "flights", args.terminal)
     for path in args.reference:
         reference, inputs = load_reference(path)
         if not record:  # the kernel against the model's NumPy derivative, once
@@ -128,6 +130,7 @@ def fly_cell(args: argparse.Namespace) -> int:
               f"{comparison[f'position_error_max_{unit}']:.4g} {unit} over {comparison['compared_until_s']:.1f} s"
               + (f", touchdown {touchdown:.4g} m apart" if touchdown is not None else "")
               + f"; {flight.steps:,} steps at {flight.steps_per_s:,.0f} steps/s", flush=True)
+        progress.update(len(outcomes), f"{inputs.source}: {flight.status}")
     record.update(descents_record(outcomes))
     write_json(Path(args.output_json) if args.output_json else cell / "flight.json", record)
     worst = record.get("touchdown_distance_max_m")
@@ -225,6 +228,7 @@ def register(subparsers) -> None:
     parser.add_argument("--record-hz", type=float, default=10.0, help="sample rate of the stored trajectory [Hz]")
     parser.add_argument("--output-json", help="flight metrics (default: CELL/flight.json)")
     parser.add_argument("--output-npz", help="decimated trajectory and position error (default: CELL/flight.npz)")
+    add_log_option(parser)
     parser.set_defaults(handler=fly_cell)
 
     parser = subparsers.add_parser("summarize", help="summary table (CSV and markdown) of every sweep cell")

@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lpvkit.cells import REDUCTION_JSON, CellKey, write_cell_json
-from lpvkit.cli_options import add_embedding_options, add_pi_options
+from lpvkit.cells import REDUCTION_JSON, CellKey, map_name, write_cell_json
+from lpvkit.cli_options import add_embedding_options, add_log_option, add_pi_options
 
 if TYPE_CHECKING:
     from lpvkit.data.pi import PiTable
@@ -46,9 +46,19 @@ def scheduling_data(model: AffineLPV, tables: list[PiTable], system: System) -> 
     return smap(x, u)
 
 
+def _map_label(model: str) -> str:
+    """The scheduling map a cell folder's model has, as the boxes rule names it (e.g. "pca/minmax/n3"), else the folder."""
+    try:
+        key = CellKey.from_folder(model)
+    except ValueError:
+        return str(model)
+    return f"{map_name(key.method)}/{key.normalization}/n{key.n}"
+
+
 def boxes(args: argparse.Namespace) -> int:
     """Build and write the boxes of one scheduling map from a model that has it."""
     from lpvkit.data.pi import read_pi
+    from lpvkit.progress import Progress
     from lpvkit.reduction import load_model
     from lpvkit.regions.build import check_methods
     from lpvkit.regions.scheduling import build_boxes, write_boxes
@@ -61,7 +71,13 @@ def boxes(args: argparse.Namespace) -> int:
     tables = [read_pi(path, system, embedding.names) for path in (args.pi_train, args.pi_validation)]
     theta = scheduling_data(model, tables, system)
     limit = {} if args.conservatism_max_n is None else {"conservatism_max_n": args.conservatism_max_n}
-    built = build_boxes(theta, methods, seed=args.seed, **limit)
+    progress = Progress(f"boxes {_map_label(args.model)}", 0, "steps", args.terminal)
+
+    def on_step(done: int, total: int, step: str) -> None:
+        progress.total = total
+        progress.update(done, f"{step} done")
+
+    built = build_boxes(theta, methods, seed=args.seed, on_step=on_step, **limit)
     source = {"model": str(args.model), "map_kind": model.scheduling_map.kind, "data": REGION_DATA,
               "rows": [t.n_rows for t in tables], "seed": args.seed}
     write_boxes(args.output, built, source)
@@ -114,6 +130,7 @@ def register(subparsers) -> None:
                         help="largest n_theta_hat whose conservatism (convex-hull volume) is computed (default: the largest "
                              "tractable, lpvkit.regions.scheduling.CONSERVATISM_MAX_DIM)")
     parser.add_argument("--output", required=True, help="boxes file, e.g. results/regions/pca/minmax/n3/boxes.json")
+    add_log_option(parser)
     parser.set_defaults(handler=boxes)
 
     parser = subparsers.add_parser("regions", help="write a cell's regions (its model in each box) and its cell.json")

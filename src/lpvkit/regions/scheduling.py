@@ -14,12 +14,11 @@ from __future__ import annotations
 import itertools
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 from lpvkit.io import atomic_write, write_json
 from lpvkit.regions.ball import minimum_enclosing_ball
@@ -117,7 +116,8 @@ def shape_sample(theta: np.ndarray, size: int = SHAPE_SAMPLE, seed: int = 0) -> 
 
 
 def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: int = 0,
-                conservatism_max_n: int = CONSERVATISM_MAX_DIM) -> SchedulingBoxes:
+                conservatism_max_n: int = CONSERVATISM_MAX_DIM,
+                on_step: Callable[[int, int, str], None] | None = None) -> SchedulingBoxes:
     """Build each box of ``methods`` around the θ̂ rows, with its conservatism.
 
     Conservatism = (Vol(box) − Vol(hull)) / Vol(hull) is computed for n ≤ ``conservatism_max_n`` (at
@@ -136,6 +136,8 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
     conservatism_max_n : int
         The largest n whose hull (and so conservatism) is computed, 0 to 6 (Qhull at n = 6 takes
         minutes on the 20,000-point subsample; config ``sweep.conservatism_max_n``).
+    on_step : callable, optional
+        ``on_step(done, total, step)`` after each step (the hull, each box, the ball): a job's progress.
 
     Returns
     -------
@@ -153,10 +155,17 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
     started = time.perf_counter()
     theta = np.asarray(theta, dtype=float)
     n = theta.shape[1]
+    steps = [*(["hull"] if n <= conservatism_max_n else []), *methods, "ball"]
+
+    def done(step: str) -> None:
+        if on_step is not None:
+            on_step(steps.index(step) + 1, len(steps), step)
+
     hull = None
     if n <= conservatism_max_n:
         hull = convex_hull_volume(theta, subsample=HULL_SUBSAMPLE.get(n), seed=seed, subsample_above_dim=HULL_EXACT_MAX_DIM)
         note = f"hull of {hull.n_used} of {hull.n_points} points" + (" (seeded subsample)" if hull.subsampled else "")
+        done("hull")
     elif conservatism_max_n < CONSERVATISM_MAX_DIM:
         note = f"not computed for n = {n} > {conservatism_max_n} (sweep.conservatism_max_n)"
     else:
@@ -170,8 +179,10 @@ def build_boxes(theta: np.ndarray, methods: Sequence[str] = METHODS, *, seed: in
         boxes[method] = box
         ratios[method] = None if hull is None else float((box.volume - hull.volume) / hull.volume)
         seconds[method] = time.perf_counter() - start
+        done(method)
     center = np.asarray(minimum_enclosing_ball(sample)[0])
     radius = float(np.sqrt(np.max(np.sum((theta - center) ** 2, axis=1))))  # contains every point
+    done("ball")
     hull_volume = None if hull is None else float(hull.volume)
     return SchedulingBoxes(boxes, ratios, seconds, center, radius, hull_volume, note, int(theta.shape[0]),
                            time.perf_counter() - started)
@@ -392,6 +403,8 @@ def write_regions(directory: Path | str, report: RegionReport, n_x: int, *, vert
         json.dump(region_summary(report), handle, indent=2)
     with atomic_write(paths[1], "wb") as handle:
         np.savez(handle, **arrays)
+    import scipy.io  # here: ~0.3 s of imports that only the .mat writer needs (not the boxes jobs)
+
     with atomic_write(paths[2], "wb") as handle:
         scipy.io.savemat(handle, mat, long_field_names=True, do_compression=True)
     return paths

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from lpvkit.cli_options import add_config_option, add_pi_options
+from lpvkit.cli_options import add_config_option, add_log_option, add_pi_options
 from lpvkit.io import json_argument, write_json
 from lpvkit.termination import terminate_as_exit
 
@@ -100,15 +100,15 @@ def track_cells(args: argparse.Namespace) -> int:
     SIGTERM stops it between two writes (`terminate_as_exit`): the cell being logged is discarded, and
     ``lpvkit`` exits with one line and status 143; the cells logged before it keep their runs.
     """
-    from lpvkit.progress import Progress, job_log
+    from lpvkit.progress import Progress
 
     started = time.perf_counter()
-    with job_log(args.log) as terminal, terminate_as_exit() as received:
+    with terminate_as_exit() as received:
         from .batch import log_stale_cells
 
         store, dataset = _store_and_dataset(args)
         settings = json_argument(args.settings, "--settings")
-        progress = Progress("track_cells", len(args.cells), "cells", terminal)
+        progress = Progress("track_cells", len(args.cells), "cells", args.terminal)
         result = log_stale_cells(store, args.cells, settings, dataset, args.pi_validation, received, progress)
         if received:  # swallowed: the cell being logged finished and has its record, but stop as asked
             print(f"terminated after {result.done} of {len(args.cells)} cells: the next run logs the other "
@@ -221,7 +221,7 @@ def register(subparsers) -> None:
                         help="cell name -> the config values that shaped it (config.* params): a JSON file, or inline JSON")
     add_logging_arguments(parser)
     parser.add_argument("--output", required=True, help="cells.json: cell name -> run id of every listed cell")
-    parser.add_argument("--log", default=None, help="write everything here, and progress lines (every 30 s) also to the terminal")
+    add_log_option(parser)
     parser.set_defaults(handler=track_cells)
 
     parser = subparsers.add_parser("track-sweep", help="log the summary, figures and config into the sweep's parent run")
