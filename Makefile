@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.lpvkit-installed
 CORES ?= 2
 
-.PHONY: setup workflow test benchmarks clean-results
+.PHONY: setup workflow test test-fast benchmarks clean-results
 
 $(STAMP): requirements.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ workflow: $(STAMP)
 
 test: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -n $(CORES) --durations=10
+
+# The unit tests alone: no Snakemake run, no shared smoke run, no slow numerical check (markers in pyproject.toml).
+test-fast: $(STAMP)
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -n $(CORES) -m "not workflow and not slow" --durations=5
 
 benchmarks: $(STAMP)
 	for script in benchmarks/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done

@@ -17,6 +17,13 @@ from lpvkit.configuration import load_config
 from lpvkit.systems import gprv, robot_arm
 
 
+def pytest_collection_modifyitems(items):
+    """Every test that reads the shared smoke run is a workflow test (`make test-fast` leaves them out)."""
+    for item in items:
+        if "smoke_run" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.workflow)
+
+
 @pytest.fixture(scope="session")
 def gprv_system():
     return gprv.system()

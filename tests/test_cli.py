@@ -112,6 +112,7 @@ def test_ctrl_c_ends_a_command_with_one_line_and_status_130():
     assert result.stderr == "lpvkit sleep: interrupted\n"  # no traceback
 
 
+@pytest.mark.slow
 def test_ctrl_c_after_the_work_is_done_does_not_fail_the_command():
     result = _interrupted("--teardown")
     assert result.returncode == 0, result.stderr
@@ -230,6 +231,7 @@ def _terminated(tmp_path, signals: int, script: str = TRACK_SLEEPER, arguments: 
     return subprocess.CompletedProcess(process.args, process.returncode, "".join(lines) + out, err)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signals", [1, 2])
 def test_sigterm_ends_track_cell_with_one_line_and_status_143_after_its_cleanup(tmp_path, signals):
     result = _terminated(tmp_path, signals)
@@ -239,6 +241,7 @@ def test_sigterm_ends_track_cell_with_one_line_and_status_143_after_its_cleanup(
     assert not (tmp_path / "run.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signals", [1, 2])
 def test_sigterm_ends_track_cells_after_the_cell_it_was_logging_is_cleaned_up(tmp_path, signals):
     cells = [tmp_path / "sweep" / "pca" / "minmax" / f"n{n}" for n in (1, 2)]

@@ -68,6 +68,7 @@ def test_augment_keeps_the_controlled_states_and_appends_the_heading_integrator(
         augment(A, B, system.state_names[:-1] + ("x",), GPRV_INNER_LOOP)
 
 
+@pytest.mark.slow
 def test_the_boxs_guaranteed_cost_is_a_verified_bound_above_every_vertexs_lqr_cost(braked_design) -> None:
     system, _, A_v, B_v, design, *_ = braked_design
     cost = design.guaranteed_cost
@@ -87,6 +88,7 @@ def test_the_boxs_guaranteed_cost_is_a_verified_bound_above_every_vertexs_lqr_co
     assert record["coupling"] < 1e-5  # only the gravity terms on the position columns reach the inner loop
 
 
+@pytest.mark.slow
 def test_the_gain_holds_a_heading_step_on_the_nonlinear_gprv(braked_design) -> None:
     system, point, _, _, design, *_ = braked_design
     A, B = linearization(system, point.x, point.u)
@@ -110,6 +112,7 @@ def test_the_linearization_matches_f_to_first_order() -> None:
     assert np.abs(actual - predicted).max() < 1e-6 * max(1.0, np.abs(A @ dx + B @ du).max())
 
 
+@pytest.mark.slow
 def test_control_cell_writes_a_checked_controller_and_its_flight(braked_design, tmp_path, capsys) -> None:
     system, point, A_v, B_v, _, model, report = braked_design
     cell = tmp_path / "sweep" / "pca-ga" / "minmax" / "n3"

@@ -78,6 +78,7 @@ def test_the_closing_law_spends_the_height_budget_on_arrival() -> None:
             assert side * psi >= 0.0
 
 
+@pytest.mark.slow
 def test_the_compiled_closed_loop_matches_a_numpy_loop_of_the_documented_law(gprv, lqr_controller) -> None:
     """20 s from a windy start: the compiled guidance, inner loop and RK4 against a step-by-step NumPy re-implementation."""
     controller, point = lqr_controller

@@ -153,6 +153,7 @@ def test_the_check_rejects_a_perturbed_solution(monkeypatch: pytest.MonkeyPatch)
     assert rejected.check is not None and not rejected.check.passed
 
 
+@pytest.mark.slow
 def test_input_bounds_hold_along_the_closed_loop_from_the_given_states() -> None:
     A, B = double_integrator((0.5, 2.0))
     x0 = np.array([[1.0, 0.0], [0.0, 1.0], [-0.7, 0.7]])

@@ -11,7 +11,7 @@ import pytest
 from conftest import run_snakemake
 from workflow_runs import CELLS, assert_same_results, small_config, targets
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 
 
 def test_two_runs_give_identical_shards_pi_tables_and_models(tmp_path):

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import os
 
+import pytest
 import yaml
 
 from conftest import ROOT, run_snakemake
 from lpvkit.configuration import load_config
+
+pytestmark = pytest.mark.workflow
 
 
 def test_a_failed_job_keeps_the_earlier_output_byte_identical_and_reruns_next_time(tmp_path):

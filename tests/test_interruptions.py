@@ -20,7 +20,7 @@ from lpvkit.reduction.model_io import load_model
 from lpvkit.systems import gprv
 from workflow_runs import CELLS, assert_same_results, interrupt, load_config, small_config, start_snakemake, targets, wait_for
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 
 
 def assert_outputs_valid(results: Path) -> None:

@@ -20,7 +20,7 @@ import yaml
 
 from conftest import ROOT
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 SCRIPT = ROOT / "scripts" / "mlflow_screenshots.py"
 sys.path.insert(0, str(SCRIPT.parent))
 from mlflow_screenshots import find_chromium  # noqa: E402

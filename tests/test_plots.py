@@ -40,6 +40,7 @@ def metrics(method: str, norm: str, n: int, scale: float) -> dict:
             "max_e_xdot": 2 * scale / n, "rms_e_xdot": 5 * scale / n}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("methods", [("pca",), ("pca", "dnn", "pca-ls")])
 def test_error_figures_draw_whatever_methods_exist(tmp_path, methods):
     records = [metrics(m, norm, n, k + 1.0) for k, m in enumerate(methods) for norm in ("std", "minmax") for n in (1, 2, 3)]
@@ -71,6 +72,7 @@ def test_flight_figure_with_a_diverged_flight(tmp_path):
     assert_pdf(pdf)
 
 
+@pytest.mark.slow
 def test_regions_figure_computes_ball_and_box_without_regions_json(tmp_path):
     theta = np.random.default_rng(0).normal(size=(500, 3)) * [3.0, 1.0, 0.5]
     panels = [panel_from_cell("PCA", theta, None), panel_from_cell("DNN", theta[:, ::-1], tmp_path / "absent.json")]
@@ -145,6 +147,7 @@ def test_coinciding_error_curves_stay_visible_and_the_legend_is_out_of_the_data(
     assert_png(png, 3.2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", [1.0, 1 / 70])
 def test_regions_figure_tick_labels_do_not_collide(scale):
     """At most three ticks per 3-D axis; no tick label or axis label overlaps another or leaves the figure."""

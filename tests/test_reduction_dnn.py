@@ -134,6 +134,7 @@ def test_cell_seed_and_names() -> None:
 # --- what the method can and cannot do ---------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_learns_a_nonlinear_2d_scheduling() -> None:
     """Γ affine in a nonlinear 2-D z(x, u): the DNN with n = 2 recovers it from (x, u) (unexplained < 2e-3,
     train and validation), a linear encoder with n = 2 cannot (> 0.3), and nothing with n = 1 can (> 0.3).

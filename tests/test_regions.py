@@ -236,6 +236,7 @@ def test_min_area_rectangle_known_rectangle() -> None:
     assert abs(abs(box.rotation[:, np.argmax(box.widths)] @ rotation[:, 0]) - 1.0) < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(2))
 def test_min_volume_box_3d_matches_brute_force(seed: int) -> None:
     """3-D box within 1 % of a random-rotation grid plus Nelder–Mead; never above the PCA or axis boxes."""
@@ -384,6 +385,7 @@ def test_ball_hull_path_matches_all_points() -> None:
 # --------------------------------------------------------------------------- hull volume and conservatism
 
 
+@pytest.mark.slow
 def test_conservatism_uniform_box_is_small() -> None:
     """Points filling a rotated box: hull volume within 1 % of the box's, min-volume box conservatism < 1 %."""
     rng = np.random.default_rng(9)

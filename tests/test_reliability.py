@@ -21,7 +21,7 @@ from lpvkit.data.shards import decode_metadata, encode_metadata
 from lpvkit.systems import gprv
 from workflow_runs import CELLS, RUN_RECORDS, load_config, npz_arrays, small_config, snapshot, targets, write_config
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 
 N_PI = gprv.system().embedding().n_theta  # the scheduling entries of the smoke config's embedding
 

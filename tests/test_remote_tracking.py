@@ -31,7 +31,7 @@ from lpvkit.io import read_json
 from lpvkit.tracking.store import ENV_URI
 from lpvkit.tracking.sweep import SUMMARY_TABLE
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 SWEEP = {"methods": ["pca", "dnn"], "normalizations": ["minmax"], "n": [1, 2], "regions": ["hypercube"], "vertices": False}
 FLIGHT_N = [2]
 # Flights of the first 20 s of the descent only: the flown cells' files are logged all the same.

@@ -59,6 +59,7 @@ def _fly(x0, dt, steps, start, stages):
     return X[-1]
 
 
+@pytest.mark.slow
 def test_step_matches_the_exact_oscillator_and_solve_ivp():
     """Free oscillation from (1, 0) over 5 s at dt = 0.01 s: x = cos ωt, ẋ = −ω sin ωt.
 

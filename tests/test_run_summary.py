@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pytest
+
 from lpvkit.run_summary import (
     FailedJob,
     best_cells,
@@ -75,6 +77,7 @@ def test_success_text_without_a_summary_says_so(tmp_path):
     assert text.splitlines() == ["lpvkit: workflow finished in 12.3 s", "summary: not built by this run", "report:  r"]
 
 
+@pytest.mark.workflow
 def test_error_text_names_the_job_its_log_tail_and_the_rerun(tmp_path):
     log = tmp_path / "pi_train.log"
     shard = "results/data/shards/train/traj-0001.parquet"

@@ -60,6 +60,7 @@ def test_rk4_is_fourth_order(system):
     assert 12.0 < e1 / e2 < 20.0
 
 
+@pytest.mark.slow
 def test_rk4_function_inputs_match_held_inputs(system):
     """A numba input function u(t) that is constant gives the same trajectory as the held array (to 1e-12)."""
     x0 = trim_point(system, 1000.0).x

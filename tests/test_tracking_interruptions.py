@@ -32,7 +32,7 @@ from lpvkit.tracking.store import StoreInfo, client
 if TYPE_CHECKING:
     from mlflow.entities import Run
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 SWEEP = {"methods": ["pca"], "normalizations": ["std", "minmax"], "n": [1, 2], "regions": ["hypercube"], "vertices": False}
 CELLS = [f"{m}/{k}/n{n}" for m, k, n in product(SWEEP["methods"], SWEEP["normalizations"], SWEEP["n"])]
 

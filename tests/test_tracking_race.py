@@ -34,7 +34,7 @@ from lpvkit.io import read_json, write_json
 from lpvkit.tracking.dataset import dataset_record, log_dataset
 from lpvkit.tracking.store import ENV_URI, StoreInfo, artifact_location, client, init_store
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 PROCESSES = 8
 ROUNDS = 5
 # Distinct cells of the smoke run: both normalizations, PCA, PCA-LS and DNN, flown (n3) and not.

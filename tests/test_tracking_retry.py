@@ -124,6 +124,7 @@ def test_a_write_that_keeps_failing_stops_with_one_clear_error(tmp_path, pauses)
     assert not is_transient(raised.value)  # an outer retry does not start the attempts over
 
 
+@pytest.mark.slow
 def test_retrying_client_retries_a_real_store_call(tmp_path, monkeypatch, pauses):
     from mlflow import MlflowClient
 

@@ -61,6 +61,7 @@ def test_overlays_merge_mappings_and_replace_lists(tmp_path):
     assert merge({"a": {"b": 1, "c": [1, 2]}}, {"a": {"c": [3]}}) == {"a": {"b": 1, "c": [3]}}
 
 
+@pytest.mark.workflow
 def test_snakemake_sees_the_same_config_as_load_config(tmp_path):
     """A real workflow parse on the smoke overlay: the config its rules see equals load_config's."""
     dump = tmp_path / "config.json"
@@ -124,6 +125,7 @@ def test_the_error_names_the_file_that_set_the_key(tmp_path):
         ({"sweep": {"methods": ["pca-lss"]}}, "config error in bad.yaml: sweep.methods: unknown name 'pca-lss' (did you mean 'pca-ls'?)"),
     ],
 )
+@pytest.mark.workflow
 def test_snakemake_reports_a_bad_config_in_a_few_lines(tmp_path, change, message):
     """`snakemake -n --configfile bad.yaml`: the one-line problem, no schema dump, nothing planned."""
     (tmp_path / "bad.yaml").write_text(yaml.safe_dump(change))
@@ -158,6 +160,7 @@ def _snakemake(directory: Path, *args: str, overlays: tuple[Path, ...] = (), tar
     return result.stdout + result.stderr
 
 
+@pytest.mark.workflow
 def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(tmp_path):
     commands = [line for line in _snakemake(tmp_path, "-n", "-p").splitlines() if line.startswith("Shell command: lpvkit")]
     assert len(commands) > 100 and not [c for c in commands if '{"' in c]  # settings travel as files
@@ -168,6 +171,7 @@ def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(
     assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default
 
 
+@pytest.mark.workflow
 def test_a_settings_file_is_rewritten_only_when_its_settings_change(tmp_path):
     target = ("results/smoke/settings/simulation.json",)
     _snakemake(tmp_path, targets=target)

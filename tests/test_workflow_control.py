@@ -6,12 +6,15 @@ import csv
 import json
 
 import numpy as np
+import pytest
 import yaml
 
 from lpvkit.control.design import GPRV_INNER_LOOP, augment
 from lpvkit.control.lmi import check_solution
 from lpvkit.control.polytope import box_vertex_systems
 from lpvkit.systems import get_system
+
+pytestmark = pytest.mark.workflow
 
 
 def test_the_smoke_runs_controller_is_checked_and_holds_the_heading(smoke_run) -> None:

@@ -14,6 +14,8 @@ from lpvkit.cli import main
 from lpvkit.data.pi import read_pi
 from lpvkit.systems import gprv
 
+pytestmark = pytest.mark.workflow
+
 ROOT = Path(__file__).parents[1]
 
 

@@ -8,10 +8,13 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import yaml
 
 import lpvkit
 from conftest import run_snakemake
+
+pytestmark = pytest.mark.workflow
 
 DNN_FILES = {"cell.json", "model.mat", "model.npz", "reduction.json", "regions.json", "regions.mat", "regions.npz", "request.json",
              "training.json", "metrics.json"}

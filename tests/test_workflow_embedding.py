@@ -8,9 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from lpvkit.configuration import load_config
+
+pytestmark = pytest.mark.workflow
 
 ROOT = Path(__file__).resolve().parents[1]
 

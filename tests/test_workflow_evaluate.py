@@ -5,7 +5,10 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
 import yaml
+
+pytestmark = pytest.mark.workflow
 
 
 def test_every_cell_is_evaluated_and_summarized(smoke_run):

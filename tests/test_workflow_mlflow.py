@@ -21,7 +21,7 @@ from mlflow_server import BIN, entries, get, search_runs, serving
 from lpvkit.io import read_json
 from lpvkit.tracking.store import ENV_URI, StoreInfo, client
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 TRACKING_OUTPUTS = ("mlflow.db", "mlartifacts", "mlflow", "mlflow_run.json")
 RERUN_CELL = "pca/minmax/n2"
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import yaml
 
 from conftest import run_snakemake, smoke_config
@@ -18,6 +19,7 @@ from lpvkit.systems import gprv
 BOX_FIELDS = ("center", "rotation", "lower", "upper")
 
 
+@pytest.mark.slow
 def test_boxes_round_trip_bit_for_bit_and_give_the_regions_built_in_one_step(tmp_path):
     """write_boxes/read_boxes keep every float (JSON's shortest round-trip form), and the two-step regions
     (build_boxes, then in_box_coordinates) equal scheduling_regions on the same θ̂ exactly."""
@@ -90,6 +92,7 @@ def test_cells_of_one_scheduling_map_share_its_boxes(smoke_run):
     assert not np.array_equal(pca.M, pca_ls.M)  # the same boxes, other matrices: the LS re-fit
 
 
+@pytest.mark.workflow
 def test_a_new_box_construction_reruns_the_regions_and_no_reduction(tmp_path):
     """Changing sweep.regions reruns the boxes (once per map) and every cell's regions; no descent, Π table,
     reduce_pca, train_dnn or DNN stack job. A workflow of its own: Snakemake compares the params it recorded."""

@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 import lpvkit
 from conftest import run_snakemake
 from lpvkit.cli import main
 from lpvkit.data.pi import read_pi
 from lpvkit.systems import gprv
+
+pytestmark = pytest.mark.workflow
 
 
 def _cells(results, config):

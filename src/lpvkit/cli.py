@@ -5,7 +5,9 @@ Each pipeline stage contributes its subcommands through a ``register(subparsers)
 the workflow stage commands (those the rules run; each also runs by hand). A Ctrl-C ends a command with
 one line and exit status 130; once a command has done its work, a Ctrl-C during the interpreter's exit
 no longer turns it into a failure. A command that handles SIGTERM (`lpvkit.termination`, e.g.
-``track-cell``) ends on it the same way: one line and exit status 143 (128 + SIGTERM).
+``track-cell``) ends on it the same way: one line and exit status 143 (128 + SIGTERM). A command with
+``--log FILE`` (the long stage jobs: boxes, fly, control-cell, control-landings, track-cells) writes
+everything to FILE, that one line or a traceback too, and its progress lines also to the terminal.
 """
 
 from __future__ import annotations
@@ -94,11 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lpvkit COMMAND: interrupted", file=sys.stderr)
         return 130
-    # A command with --log (cli_options.add_log_option) writes everything to that file, its error line too,
-    # and its progress lines also to the terminal it was started from.
-    with job_log(getattr(args, "log", None)) as terminal:
-        args.terminal = terminal
-        status = _run(args, terminal)
+    status = run_command(args)
     if status == 0 and argv is None:
         # Run as the console script, the work is done and its outputs are written (atomically): a Ctrl-C that
         # reaches the process while the interpreter exits (library exit hooks, threads joining) must not make a
@@ -107,8 +105,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     return status
 
 
-def _run(args: argparse.Namespace, terminal: IO[str] | None) -> int:
-    """Run the command's handler; a known failure becomes one line (on the terminal as well, under --log) and a status."""
+def run_command(args: argparse.Namespace, prog: str = "lpvkit") -> int:
+    """Run a parsed command's handler: a known failure becomes one line ``{prog} {command}: ...`` and an exit status.
+
+    A command with ``--log`` (`lpvkit.cli_options.add_log_option`) runs inside `lpvkit.progress.job_log`:
+    everything it writes goes to that file, its error line (or traceback) too, and its progress lines
+    (``args.terminal``) and that line also to the terminal it was started from.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line, with its ``handler``.
+    prog : str
+        The program name the error lines start with.
+
+    Returns
+    -------
+    int
+        The exit status: the handler's (0 if it returns None), 2 on a bad input, 130 on Ctrl-C, the
+        signal's on a handled SIGTERM.
+    """
+    with job_log(getattr(args, "log", None)) as terminal:
+        args.terminal = terminal
+        return _run(args, terminal, prog)
+
+
+def _run(args: argparse.Namespace, terminal: IO[str] | None, prog: str) -> int:
     def say(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
         if terminal is not None:
@@ -117,13 +139,13 @@ def _run(args: argparse.Namespace, terminal: IO[str] | None) -> int:
     try:
         return int(args.handler(args) or 0)
     except KeyboardInterrupt:
-        say(f"lpvkit {args.command}: interrupted")
+        say(f"{prog} {args.command}: interrupted")
         return 130
     except Terminated as stop:
-        say(f"lpvkit {args.command}: terminated")
+        say(f"{prog} {args.command}: terminated")
         return int(stop.code)
     except (ValueError, FileNotFoundError, TrackingWriteError) as error:
-        say(f"lpvkit {args.command}: error: {error}")
+        say(f"{prog} {args.command}: error: {error}")
         return 2
     except Exception:
         if terminal is not None:  # the traceback in the log too; Python prints it on the terminal

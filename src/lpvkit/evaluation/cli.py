@@ -257,14 +257,11 @@ def register(subparsers) -> None:
 
 def standalone(register_commands: Callable, argv: Sequence[str] | None, prog: str) -> int:
     """Parse and run one of ``register_commands``' commands, with lpvkit's error convention (exit 2 on bad input)."""
+    from lpvkit.cli import run_command
+
     parser = argparse.ArgumentParser(prog=prog)
     register_commands(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
-    args = parser.parse_args(argv)
-    try:
-        return int(args.handler(args) or 0)
-    except (ValueError, FileNotFoundError) as error:
-        print(f"{prog} {args.command}: error: {error}", file=sys.stderr)
-        return 2
+    return run_command(parser.parse_args(argv), prog)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
