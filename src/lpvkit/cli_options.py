@@ -65,7 +65,7 @@ def add_config_option(parser: argparse.ArgumentParser, what: str) -> None:
 def add_log_option(parser: argparse.ArgumentParser) -> None:
     """Add ``--log``: a long job's log file, its progress lines also on the terminal (`lpvkit.progress`).
 
-    With ``--log`` the command runs inside `lpvkit.progress.job_log` (`lpvkit.cli.main`): everything it
+    With ``--log`` the command runs inside `lpvkit.progress.job_log` (`lpvkit.cli.run_command`): everything it
     writes goes to the file, its one-line error too, and the command's `Progress` lines also reach the
     terminal it was started from (``args.terminal``).
 
