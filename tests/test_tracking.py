@@ -232,6 +232,16 @@ def track_cell_command(experiment_json: Path, results: Path, cell: str, output: 
             "--pi-validation", str(results / "data" / "pi_validation.parquet"), "--output", str(output)]
 
 
+def finish(job: subprocess.Popen, timeout: float) -> str:
+    """The job's output once it ends; killed on the timeout, so that it is not left writing to the store the next test shares."""
+    try:
+        return job.communicate(timeout=timeout)[0]
+    except subprocess.TimeoutExpired:
+        job.kill()
+        job.communicate()
+        raise
+
+
 def test_a_terminated_logging_job_leaves_only_the_previous_run(store, smoke, dataset, tmp_path):
     from mlflow.entities import ViewType
 
@@ -249,7 +259,7 @@ def test_a_terminated_logging_job_leaves_only_the_previous_run(store, smoke, dat
         assert time.monotonic() < deadline
         time.sleep(0.05)
     job.send_signal(signal.SIGTERM)
-    output, _ = job.communicate(timeout=60)
+    output = finish(job, timeout=60)
     assert job.returncode == 128 + signal.SIGTERM, output
     assert not (tmp_path / "run.json").exists()
     active = active_cell_runs(mlflow_client, sweep, PCA_CELL)
@@ -271,7 +281,7 @@ def test_two_processes_logging_two_cells_at_once_lose_nothing(store, smoke, tmp_
                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             for k, cell in enumerate((PCA_CELL, LS_CELL))}
     for cell, job in jobs.items():
-        output, _ = job.communicate(timeout=300)
+        output = finish(job, timeout=300)
         assert job.returncode == 0, output
     mlflow_client = client(store.tracking_uri)
     for k, cell in enumerate(jobs):

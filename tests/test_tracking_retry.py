@@ -156,3 +156,50 @@ def test_the_command_line_prints_a_failed_write_in_one_line(tmp_path, monkeypatc
     assert main(arguments) == 2
     assert capsys.readouterr().err == ("lpvkit track-dataset: error: dataset rows: the tracking store sqlite:///r/mlflow.db "
                                        "refused the write 8 times\n")
+
+
+def test_a_sigterm_inside_a_store_write_never_leaves_the_database_locked(tmp_path):
+    """SIGTERM inside SQLAlchemy as a write is about to commit: the write completes, `Terminated` comes as
+    the next call begins, and the cleanup's write finds the database free.
+
+    Raised there instead (before `termination_held`), the exception skipped the commit and left this
+    process's connection in its write transaction: the cleanup (mark the run FAILED) then waited the store's
+    20 s busy timeout on every attempt (CI failed on it, 8 attempts in 166 s). `os.kill` from SQLAlchemy's
+    ``commit`` event puts the signal at that point on every run.
+    """
+    import os
+    import signal
+
+    from sqlalchemy import event
+
+    from lpvkit.termination import Terminated, terminate_as_exit
+
+    database = tmp_path / "mlflow.db"
+    client = RetryingClient(f"sqlite:///{database}")
+    run_id = client.create_run(client.create_experiment("terminated")).info.run_id
+    engine = client.client._tracking_client.store.engine
+    sent: list[bool] = []
+
+    def signal_at_commit(connection):
+        if not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    event.listen(engine, "commit", signal_at_commit)
+    try:
+        with pytest.raises(Terminated), terminate_as_exit():
+            client.set_tag(run_id, "cell", "pca/minmax/n3")
+            client.set_tag(run_id, "never", "written")
+    finally:
+        event.remove(engine, "commit", signal_at_commit)
+    assert sent, "no write was committed"
+    probe = sqlite3.connect(database, timeout=0.5)
+    try:
+        probe.execute("BEGIN IMMEDIATE")  # "database is locked" while this process holds the write lock
+        probe.execute("ROLLBACK")
+    finally:
+        probe.close()
+    tags = client.get_run(run_id).data.tags
+    assert tags["cell"] == "pca/minmax/n3" and "never" not in tags
+    client.set_terminated(run_id, "FAILED")  # the cleanup's write
+    assert client.get_run(run_id).info.status == "FAILED"
