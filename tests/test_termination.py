@@ -1,4 +1,4 @@
-"""SIGTERM as an exception (lpvkit.termination): raised at once, or held until the next held call begins.
+"""SIGTERM and Ctrl-C as exceptions (lpvkit.termination): raised at once, or held until the next held call begins.
 
 The signal is sent by the process to itself (`os.kill`), so it lands at a known point: Python runs the
 handler right after the call that sent it. The same property on MLflow's real SQLite store (a SIGTERM
@@ -18,6 +18,11 @@ from lpvkit.termination import Terminated, terminate_as_exit, termination_held
 def sigterm() -> None:
     """Send SIGTERM to this process; its handler runs before this returns."""
     os.kill(os.getpid(), signal.SIGTERM)
+
+
+def ctrl_c() -> None:
+    """Send SIGINT to this process, as a Ctrl-C on its terminal does."""
+    os.kill(os.getpid(), signal.SIGINT)
 
 
 def test_outside_a_held_call_the_signal_raises_at_once():
@@ -77,6 +82,32 @@ def test_a_signal_held_but_never_raised_stays_in_the_list_and_is_forgotten_after
     with terminate_as_exit() as received, termination_held():  # a new block: the old signal is not raised here
         pass
     assert received == []
+
+
+def test_a_ctrl_c_is_a_keyboard_interrupt_held_like_a_sigterm():
+    done = []
+    with pytest.raises(KeyboardInterrupt), terminate_as_exit() as received:
+        with termination_held():
+            ctrl_c()
+            done.append("held call, to its end")
+        with termination_held():
+            done.append("next")  # never runs
+    assert done == ["held call, to its end"] and received == []
+    with pytest.raises(KeyboardInterrupt), terminate_as_exit():
+        ctrl_c()  # outside a held call: at once, as Python's own handler
+        done.append("never")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+
+
+def test_an_ignored_ctrl_c_stays_ignored():
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with terminate_as_exit(), termination_held():
+            ctrl_c()
+        with terminate_as_exit():
+            ctrl_c()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_held_calls_outside_terminate_as_exit_change_nothing():

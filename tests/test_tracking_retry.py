@@ -158,9 +158,10 @@ def test_the_command_line_prints_a_failed_write_in_one_line(tmp_path, monkeypatc
                                        "refused the write 8 times\n")
 
 
-def test_a_sigterm_inside_a_store_write_never_leaves_the_database_locked(tmp_path):
-    """SIGTERM inside SQLAlchemy as a write is about to commit: the write completes, `Terminated` comes as
-    the next call begins, and the cleanup's write finds the database free.
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
+def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path, signum):
+    """SIGTERM or Ctrl-C inside SQLAlchemy as a write is about to commit: the write completes, `Terminated`
+    (`KeyboardInterrupt`) comes as the next call begins, and the cleanup's write finds the database free.
 
     Raised there instead (before `termination_held`), the exception skipped the commit and left this
     process's connection in its write transaction: the cleanup (mark the run FAILED) then waited the store's
@@ -174,6 +175,8 @@ def test_a_sigterm_inside_a_store_write_never_leaves_the_database_locked(tmp_pat
 
     from lpvkit.termination import Terminated, terminate_as_exit
 
+    signum, raised = getattr(signal, signum), Terminated if signum == "SIGTERM" else KeyboardInterrupt
+
     database = tmp_path / "mlflow.db"
     client = RetryingClient(f"sqlite:///{database}")
     run_id = client.create_run(client.create_experiment("terminated")).info.run_id
@@ -183,11 +186,11 @@ def test_a_sigterm_inside_a_store_write_never_leaves_the_database_locked(tmp_pat
     def signal_at_commit(connection):
         if not sent:
             sent.append(True)
-            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signum)
 
     event.listen(engine, "commit", signal_at_commit)
     try:
-        with pytest.raises(Terminated), terminate_as_exit():
+        with pytest.raises(raised), terminate_as_exit():
             client.set_tag(run_id, "cell", "pca/minmax/n3")
             client.set_tag(run_id, "never", "written")
     finally:
