@@ -25,6 +25,15 @@ def ctrl_c() -> None:
     os.kill(os.getpid(), signal.SIGINT)
 
 
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler (KeyboardInterrupt) for the test: a process started in the background
+    (a CI script's ``&``) inherits SIGINT ignored, and Python then installs no handler."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def test_outside_a_held_call_the_signal_raises_at_once():
     done = []
     with pytest.raises(Terminated) as raised, terminate_as_exit() as received:
@@ -84,7 +93,7 @@ def test_a_signal_held_but_never_raised_stays_in_the_list_and_is_forgotten_after
     assert received == []
 
 
-def test_a_ctrl_c_is_a_keyboard_interrupt_held_like_a_sigterm():
+def test_a_ctrl_c_is_a_keyboard_interrupt_held_like_a_sigterm(python_sigint):
     done = []
     with pytest.raises(KeyboardInterrupt), terminate_as_exit() as received:
         with termination_held():

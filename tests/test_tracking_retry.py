@@ -176,6 +176,7 @@ def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path
     from lpvkit.termination import Terminated, terminate_as_exit
 
     signum, raised = getattr(signal, signum), Terminated if signum == "SIGTERM" else KeyboardInterrupt
+    previous_sigint = signal.signal(signal.SIGINT, signal.default_int_handler)  # ignored in a background CI job
 
     database = tmp_path / "mlflow.db"
     client = RetryingClient(f"sqlite:///{database}")
@@ -195,6 +196,7 @@ def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path
             client.set_tag(run_id, "never", "written")
     finally:
         event.remove(engine, "commit", signal_at_commit)
+        signal.signal(signal.SIGINT, previous_sigint)
     assert sent, "no write was committed"
     probe = sqlite3.connect(database, timeout=0.5)
     try:
