@@ -17,9 +17,9 @@ jitter so that writers that collided do not collide again), at most ATTEMPTS tim
 `TrackingWriteError`: one line naming the write, the store, the attempts and the last error. Anything else
 is raised at once. `RetryingClient` is an `MlflowClient` whose every call goes through `retrying`.
 
-Each attempt runs inside `lpvkit.termination.termination_held`: under ``terminate_as_exit`` a SIGTERM
-never interrupts a call halfway (which could leave this process's SQLite connection holding the write
-lock its own cleanup then waits on), and stops the work as the next call begins.
+Each attempt runs inside `lpvkit.termination.termination_held`: under ``terminate_as_exit`` a SIGTERM or
+a Ctrl-C never interrupts a call halfway (which could leave this process's SQLite connection holding the
+write lock its own cleanup then waits on), and stops the work as the next call begins.
 
 Retrying is safe because each retried call either failed as a whole (the store rolled its transaction
 back) or is idempotent (set a tag, delete a run or model, end a run). Which MLflow writes of lpvkit are
@@ -93,7 +93,7 @@ def retrying(call: Callable[..., T], *args: Any, what: str, store: str, attempts
     started = time.monotonic()
     for attempt in range(1, attempts + 1):
         try:
-            with termination_held():  # a SIGTERM lands between two store calls, never inside one
+            with termination_held():  # a SIGTERM or Ctrl-C lands between two store calls, never inside one
                 return call(*args, **kwargs)
         except Exception as error:
             if not is_transient(error):
