@@ -7,6 +7,7 @@ from snakemake.utils import min_version
 
 from lpvkit.config_checks import ConfigError, check_config
 from lpvkit.configuration import ConfigFileError, fill_defaults, located, workflow_sources
+from lpvkit.preload import start_server, stop_server
 from lpvkit.run_summary import on_error, on_success
 
 RUN_STARTED = time.time()
@@ -65,11 +66,20 @@ rule all:
         ALL_TARGETS,
 
 
+# A local run's short jobs fork from one process that has imported lpvkit's stack once (lpvkit.preload): it is
+# started here and ends with this run; a job that finds it refused or gone runs in its own process.
+onstart:
+    if config["preload"] and workflow.local_exec:
+        start_server(config["system"], config["embedding"]["route"])
+
+
 # The end of a run (lpvkit.run_summary): on success the wall time, the best cell per method and where the
 # summary, figures, report and MLflow UI are; on error the failed jobs, their logs' last lines, the rerun command.
 onsuccess:
+    stop_server()
     on_success(workflow, config, RUN_STARTED, FIGURES)
 
 
 onerror:
+    stop_server()
     on_error(workflow, log)

@@ -1,6 +1,7 @@
 # Default configuration: the paper protocol; what `snakemake --cores 2` runs.
 system: gprv
 results: results
+preload: true             # short jobs fork from one preloaded process (lpvkit.preload); false: a process each
 seed: 20261213
 embedding:
   route: physical

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from typing import IO
 
 from lpvkit import __version__
+from lpvkit.preload import run_served
 from lpvkit.progress import job_log
 from lpvkit.termination import Terminated
 from lpvkit.tracking.retry import TrackingWriteError
@@ -89,8 +90,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lpvkit`` console script.
 
     Exit status 0 on success, 2 on a bad input (one line naming it), 130 on Ctrl-C and 143 on a SIGTERM that
-    the command handles (`lpvkit.termination`; one line, no traceback).
+    the command handles (`lpvkit.termination`; one line, no traceback). Run as the console script inside a
+    workflow, the command runs on the run's preload server where it takes it (`lpvkit.preload`).
     """
+    if argv is None:
+        status = run_served(sys.argv)
+        if status is not None:
+            return status
     try:
         args = build_parser().parse_args(argv)
     except KeyboardInterrupt:

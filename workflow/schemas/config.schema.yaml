@@ -41,6 +41,12 @@ properties:
     minLength: 1
     description: "folder everything is written to, the local MLflow store too (<results>/mlflow.db); one per config: results/quick, results/smoke, ..."
     default: "results"
+  preload:
+    type: boolean
+    description: >-
+      run the short jobs on a preload server that has imported lpvkit's stack once (lpvkit.preload; local runs
+      only); false runs every job in a process of its own
+    default: true
   seed:
     type: integer
     minimum: 0

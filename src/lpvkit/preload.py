@@ -1,0 +1,200 @@
+"""The job preloader: a workflow's short jobs fork from one process that has imported lpvkit's stack once.
+
+Every Snakemake job is a new ``lpvkit`` process, and a short job (a cell's reduction, boxes, regions,
+evaluation, flight, figure) spends most of its time before its work: importing NumPy, SciPy,
+scikit-learn, SymPy, numba and pyarrow, building the system's symbolic model and loading its compiled
+kernels, 1.5–3 s a job on this project's 2-core machine. The workflow (Snakefile, ``onstart``) starts one
+server per run that does all of that once and then waits on a Unix socket; each ``lpvkit`` job, seeing
+`SOCKET_ENV` in its environment, hands its command line, working directory, environment and standard
+streams to the server, which forks a child to run the command as the job would have run it itself. This
+is the application preloader of Rails' Spring or Java's Nailgun, for a Snakemake workflow.
+
+What a job sees is the same as without the server:
+
+- its arguments, working directory, environment, umask and standard streams (the descriptors
+  themselves, passed over the socket), so ``> {log} 2>&1`` and the terminal work as before;
+- its exit status: the child's, or 128 + the signal that ended it;
+- signals: the client forwards SIGINT, SIGTERM, SIGHUP and SIGQUIT to the child (a Ctrl-C or a cancelled
+  run stops the command as before), and a client killed outright (SIGKILL) has its child killed by the
+  server at once;
+- its numbers: the same code on the same inputs, bit for bit (``tests/test_preload.py`` checks outputs
+  against a job run without the server).
+
+A job is served only where that is safe: the server refuses a request, and the job runs in its own
+process as before, when its interpreter or lpvkit differ from the server's, when it asks for more than
+one thread (the thread counts Snakemake puts in a job's environment: a forked BLAS or OpenMP pool
+cannot be resized; the DNN stack runs on its own), or when the server has a thread besides its main
+one (fork copies only the forking thread). A job that finds no server (none started, not started yet,
+a node of a cluster) runs in its own process too. The one thing that differs: Snakemake's ``benchmark:``
+files measure a job's process tree, and a served job's work runs in the server's child, so their
+``cpu_time`` and memory columns are the client's; the wall time ``s`` is exact. ``preload: false`` in
+the config turns the server off (for CPU-time measurements, or to rule it out).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+SOCKET_ENV = "LPVKIT_PRELOAD_SOCKET"
+"""The environment variable that names the server's socket; a job that finds it set asks the server first."""
+
+THREAD_ENV = ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+              "NUMEXPR_NUM_THREADS")
+"""The thread counts Snakemake sets in a job's environment; the server runs with each at 1 and serves only such jobs."""
+
+FORWARDED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+"""The signals a client passes on to the child that runs its command."""
+
+HEADER = struct.Struct("!I")
+"""The request's length prefix: a JSON object of that many bytes follows."""
+STREAMS = (0, 1, 2)
+"""The descriptors a client passes on: its standard input, output and error."""
+
+
+# -- the client: an `lpvkit` job -------------------------------------------------------------------------------
+
+
+def run_served(argv: Sequence[str]) -> int | None:
+    """Run the command line `argv` on the workflow's preload server, if there is one and it takes it.
+
+    Parameters
+    ----------
+    argv : sequence of str
+        The whole command line, program name first (``sys.argv``).
+
+    Returns
+    -------
+    int or None
+        The command's exit status, or None where it was not served (no `SOCKET_ENV`, no server listening,
+        or the server refused it): the caller then runs the command itself.
+    """
+    path = os.environ.get(SOCKET_ENV)
+    if not path:
+        return None
+    client = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        client.connect(path)
+        request = {"argv": list(argv), "cwd": os.getcwd(), "env": dict(os.environ), "umask": _umask(),
+                   "executable": sys.executable, "package": package_path(),
+                   "sigint": signal.getsignal(signal.SIGINT) is signal.SIG_IGN}
+        payload = json.dumps(request).encode()
+        socket.send_fds(client, [HEADER.pack(len(payload)) + payload], list(STREAMS))
+        reply = _read_line(client)
+    except OSError:
+        client.close()
+        return None
+    if not reply.startswith("pid "):
+        client.close()
+        return None
+    pid = int(reply.split()[1])
+
+    def forward(signum: int, frame: object) -> None:
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:
+            pass
+
+    for signum in FORWARDED_SIGNALS:
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, forward)
+    try:
+        status = _read_line(client)
+    except OSError:
+        status = ""
+    finally:
+        client.close()
+    if not status.startswith("exit "):
+        print(f"lpvkit: the preload server ({path}) ended before the command did", file=sys.stderr)
+        return 1
+    return int(status.split()[1])
+
+
+def _read_line(connection: socket.socket) -> str:
+    """One newline-ended line from `connection` ("" if it closes first); interrupted reads are retried."""
+    data = b""
+    while not data.endswith(b"\n"):
+        chunk = connection.recv(64)
+        if not chunk:
+            return ""
+        data += chunk
+    return data.decode().strip()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def package_path() -> str:
+    return str(Path(__file__).resolve().parent)
+
+
+# -- the workflow's side: start and stop -----------------------------------------------------------------------
+
+
+def start_server(system: str, route: str) -> Path:
+    """Start a preload server for a run of `system`'s workflow and name its socket in this process's environment.
+
+    Called by the Snakefile's ``onstart``: the jobs Snakemake starts inherit `SOCKET_ENV`. The server
+    runs in a session of its own (a Ctrl-C at the terminal reaches the jobs, not it) and ends when this
+    process does, or on `stop_server`. This returns at once: jobs that start before the server listens
+    run in their own processes.
+
+    Parameters
+    ----------
+    system : str
+        The system of the run (`lpvkit.systems.REGISTRY`), whose symbolic model and kernels are preloaded.
+    route : str
+        The embedding route of the run.
+
+    Returns
+    -------
+    Path
+        The socket's path (in a new private temporary folder).
+    """
+    folder = Path(tempfile.mkdtemp(prefix="lpvkit-preload-"))
+    path = folder / "socket"
+    env = {**os.environ, **{name: "1" for name in THREAD_ENV}}
+    env.pop(SOCKET_ENV, None)
+    command = [sys.executable, "-m", "lpvkit.preload_server", "--socket", str(path), "--system", system, "--route", route,
+               "--parent", str(os.getpid())]
+    with open(folder / "server.log", "w") as log:
+        server = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                                  start_new_session=True)
+    os.environ[SOCKET_ENV] = str(path)
+    _servers[str(path)] = server
+    return path
+
+
+def stop_server() -> None:
+    """Stop the server `start_server` started in this process (if any) and remove its socket's folder."""
+    path = os.environ.pop(SOCKET_ENV, None)
+    server = _servers.pop(path, None) if path else None
+    if server is None:
+        return
+    server.terminate()
+    try:
+        server.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        server.kill()
+        server.wait()
+    folder = Path(path).parent  # start_server's own temporary folder: the socket (if left) and the server's log
+    for item in folder.glob("*"):
+        with contextlib.suppress(FileNotFoundError):
+            item.unlink()
+    with contextlib.suppress(FileNotFoundError):
+        folder.rmdir()
+
+
+_servers: dict[str, subprocess.Popen] = {}

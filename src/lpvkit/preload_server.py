@@ -1,0 +1,288 @@
+"""The preload server (`lpvkit.preload`): preload lpvkit's stack once, then fork a child for each job's command.
+
+``python -m lpvkit.preload_server --socket PATH --system NAME --route ROUTE --parent PID`` is what
+`lpvkit.preload.start_server` runs. Single-threaded: a child is forked only from a process with one
+thread, and each child takes its job's streams, directory and environment and runs ``lpvkit.cli.main``.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import os
+import select
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from lpvkit.preload import HEADER, SOCKET_ENV, STREAMS, THREAD_ENV, package_path
+
+PRELOADED_MODULES = (
+    "numpy", "scipy.linalg", "scipy.optimize", "scipy.spatial", "scipy.io", "scipy.stats", "sklearn.decomposition",
+    "sympy", "numba", "pyarrow.parquet", "yaml", "matplotlib.pyplot",
+)
+"""What the server imports besides lpvkit's command modules: the libraries the stage commands import at start."""
+
+STOP_SECONDS = 10.0
+"""How long a stopping server waits for the commands it stopped with SIGTERM before it kills them."""
+
+
+def preload(system: str, route: str) -> None:
+    """Import what the stage commands import and build `system`'s model and kernels, in this process.
+
+    Parameters
+    ----------
+    system : str
+        The system to build.
+    route : str
+        The embedding route whose kernels are loaded.
+    """
+    import importlib
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    for name in PRELOADED_MODULES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
+    from lpvkit.cli import build_parser
+    from lpvkit.systems import get_system
+
+    build_parser()
+    import numpy as np
+
+    model = get_system(system)
+    with contextlib.suppress(ArithmeticError):  # f at the origin may divide by zero: the kernel is loaded before
+        model.f(np.zeros((1, model.n_x)), np.zeros((1, model.n_u)))  # numba loads it from its cache
+    model.embedding(route)
+
+
+def serve(path: Path | str, parent: int) -> None:
+    """Serve jobs on the Unix socket `path` until SIGTERM or until the process `parent` has ended.
+
+    Single-threaded: each request is read whole, then a child is forked for it; the loop sends each
+    client its child's pid, then its exit status as soon as the child has ended (SIGCHLD wakes it), and
+    kills the child of a client that went away without it. On its way out it stops the children still
+    running (SIGTERM, then SIGKILL after `STOP_SECONDS`), so none outlives the run.
+    """
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(str(path))
+    listener.listen(64)
+    wake_read, wake_write = os.pipe()
+    for fd in (wake_read, wake_write):
+        os.set_blocking(fd, False)
+    signal.set_wakeup_fd(wake_write)
+    stopping: list[int] = []
+    signal.signal(signal.SIGTERM, lambda signum, frame: stopping.append(signum))
+    signal.signal(signal.SIGCHLD, lambda signum, frame: None)  # only to wake the select below
+    running: dict[int, socket.socket] = {}  # child pid -> its client's connection
+    server = (listener, wake_read, wake_write)
+    while not stopping and os.getppid() == parent:
+        readable, _, _ = select.select([listener, wake_read, *running.values()], [], [], 1.0)
+        for ready in readable:
+            if ready is listener:
+                _accept(listener, running, server)
+            elif ready == wake_read:
+                while _drain(wake_read):
+                    pass
+            else:
+                pid = next(pid for pid, connection in running.items() if connection is ready)
+                if not ready.recv(1):  # the client is gone (killed outright): so is its command
+                    _kill(pid, signal.SIGKILL)
+        _reap(running)
+    listener.close()
+    for pid in running:
+        _kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + STOP_SECONDS
+    while running and time.monotonic() < deadline:
+        time.sleep(0.05)
+        _reap(running)
+    for pid in running:
+        _kill(pid, signal.SIGKILL)
+    _reap(running)
+    with contextlib.suppress(OSError):
+        os.unlink(path)
+
+
+def _drain(fd: int) -> bool:
+    try:
+        return bool(os.read(fd, 512))
+    except BlockingIOError:
+        return False
+
+
+def _accept(listener: socket.socket, running: dict[int, socket.socket], server: tuple) -> None:
+    connection, _ = listener.accept()
+    try:
+        connection.settimeout(5.0)
+        request, fds = _read_request(connection)
+    except (OSError, ValueError):
+        connection.close()
+        return
+    refusal = _refusal(request, len(fds))
+    if refusal:
+        for fd in fds:
+            os.close(fd)
+        with contextlib.suppress(OSError):
+            connection.sendall(f"refuse {refusal}\n".encode())
+        connection.close()
+        return
+    connection.settimeout(None)
+    pid = os.fork()
+    if pid == 0:
+        for item in (*server, *running.values(), connection):
+            if isinstance(item, int):
+                os.close(item)
+            else:
+                item.close()
+        _become_job(request, fds)  # never returns
+    with contextlib.suppress(OSError):
+        os.setpgid(pid, pid)  # here too, so that no kill of its group can come before the child's own call
+    for fd in fds:
+        os.close(fd)
+    running[pid] = connection
+    with contextlib.suppress(OSError):
+        connection.sendall(f"pid {pid}\n".encode())
+
+
+def _read_request(connection: socket.socket) -> tuple[dict, list[int]]:
+    message, fds, _, _ = socket.recv_fds(connection, 1 << 16, len(STREAMS))
+    if len(message) < HEADER.size:
+        raise OSError("short request")
+    (size,) = HEADER.unpack_from(message)
+    data = message[HEADER.size:]
+    while len(data) < size:
+        chunk = connection.recv(size - len(data))
+        if not chunk:
+            raise OSError("truncated request")
+        data += chunk
+    return json.loads(data), fds
+
+
+def _refusal(request: dict, n_fds: int) -> str:
+    """Why `request` is not served here ("" if it is)."""
+    if SOCKET_ENV not in request.get("env", {}):
+        return "not a workflow job"
+    if n_fds != len(STREAMS):
+        return "no standard streams"
+    if request.get("executable") != sys.executable or request.get("package") != package_path():
+        return "another interpreter or lpvkit"
+    env = request.get("env", {})
+    if any(env.get(name, "1") != "1" for name in THREAD_ENV):
+        return "more than one thread"
+    if threading.active_count() > 1:
+        return "the server has a thread besides its main one"
+    return ""
+
+
+def _become_job(request: dict, fds: list[int]) -> NoReturn:
+    """In the forked child: take the job's streams, directory and environment, run its command, and exit."""
+    signal.set_wakeup_fd(-1)
+    with contextlib.suppress(OSError):
+        os.setpgid(0, 0)  # the server kills the command's whole group when its client is killed
+    for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGCHLD):
+        signal.signal(signum, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN if request["sigint"] else signal.default_int_handler)
+    for target, fd in zip(STREAMS, fds):
+        os.dup2(fd, target)
+        os.close(fd)
+    # the job's streams, for as long as the process lives (not a with-block)
+    sys.stdin = open(0, closefd=False)  # noqa: SIM115
+    sys.stdout = open(1, "w", buffering=1 if os.isatty(1) else -1, closefd=False)  # noqa: SIM115
+    sys.stderr = open(2, "w", buffering=1, errors="backslashreplace", closefd=False)  # noqa: SIM115
+    os.chdir(request["cwd"])
+    os.environ.clear()
+    os.environ.update(request["env"])
+    del os.environ[SOCKET_ENV]  # the command, and whatever it starts, runs here: never on the server again
+    os.umask(request["umask"])
+    tempfile.tempdir = None  # gettempdir() reads TMPDIR again
+    sys.argv = list(request["argv"])
+    try:
+        from lpvkit.cli import main
+
+        status = main()
+    except SystemExit as stop:
+        status = stop.code
+    except BaseException:  # noqa: BLE001 - what the interpreter does with an exception nobody caught
+        traceback.print_exc()
+        status = 1
+    _exit(status)
+
+
+def _exit(status: object) -> NoReturn:
+    """End a served command's process as the interpreter ends one, less the teardown of the preloaded heap.
+
+    The interpreter's own exit joins the threads that are not daemons, runs the exit hooks, flushes the
+    streams, then frees every module and object: for the server's heap that last step alone takes ~1 s,
+    and nothing of it is observable. So this does the first three (``threading._shutdown`` is the very
+    call the interpreter makes) and leaves with ``os._exit``.
+    """
+    if status is None:
+        code = 0
+    elif isinstance(status, int):
+        code = status
+    else:
+        print(status, file=sys.stderr)
+        code = 1
+    try:
+        threading._shutdown()
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code & 0xFF)
+
+
+def _reap(running: dict[int, socket.socket]) -> None:
+    while running:
+        try:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        connection = running.pop(pid, None)
+        if connection is None:
+            continue
+        code = os.waitstatus_to_exitcode(status)
+        try:
+            connection.sendall(f"exit {code if code >= 0 else 128 - code}\n".encode())
+        except OSError:
+            pass
+        connection.close()
+
+
+def _kill(pid: int, signum: int) -> None:
+    try:
+        os.killpg(pid, signum)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m lpvkit.preload_server --socket PATH --system NAME --route ROUTE --parent PID``: run a server."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m lpvkit.preload_server", description=main.__doc__)
+    parser.add_argument("--socket", required=True, help="the Unix socket to listen on")
+    parser.add_argument("--system", required=True, help="the system whose model and kernels are preloaded")
+    parser.add_argument("--route", required=True, help="the embedding route of the run")
+    parser.add_argument("--parent", type=int, required=True, help="the server ends when this process has ended")
+    args = parser.parse_args(argv)
+    preload(args.system, args.route)
+    serve(args.socket, args.parent)
+
+
+if __name__ == "__main__":
+    main()

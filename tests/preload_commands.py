@@ -1,0 +1,69 @@
+"""Two test commands for tests/test_preload.py, and the `lpvkit` command line with them added.
+
+``python tests/preload_commands.py ARGS`` runs ``lpvkit ARGS`` as the console script does, and
+``python tests/preload_commands.py --serve SOCKET PARENT`` runs a preload server: both with the commands
+below added to lpvkit's stage modules, so a test can tell from their output where a command ran.
+
+- ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable and
+  whether a server socket is named in its environment; an exit hook prints "exit hook ran" and a
+  thread that is not a daemon prints "thread joined" late, as the interpreter's own exit waits for it.
+- ``sleep-until-signal SECONDS MARKER``: prints its pid, then sleeps inside `terminate_as_exit`; on
+  SIGTERM it writes MARKER (its cleanup) and lpvkit ends it with status 143.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import lpvkit.cli
+from lpvkit.preload import SOCKET_ENV
+from lpvkit.termination import terminate_as_exit
+
+lpvkit.cli.STAGE_MODULES = (*lpvkit.cli.STAGE_MODULES, "preload_commands")
+
+
+def probe(args) -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    print(f"pid {os.getpid()}", f"ppid {os.getppid()}", f"cwd {os.getcwd()}", f"umask {mask:o}", f"argv {sys.argv[1:]}",
+          f"value {os.environ.get('PRELOAD_TEST_VALUE')}", f"socket {SOCKET_ENV in os.environ}", sep="\n", flush=True)
+    print("to stderr", file=sys.stderr, flush=True)
+    atexit.register(lambda: print("exit hook ran", flush=True))
+    threading.Thread(target=lambda: (time.sleep(0.3), print("thread joined", flush=True))).start()
+    return args.status
+
+
+def sleep_until_signal(args) -> int:
+    print(f"pid {os.getpid()}", flush=True)
+    with terminate_as_exit():
+        try:
+            time.sleep(args.seconds)
+        finally:
+            Path(args.marker).write_text("cleaned up")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("probe", help="print where and how this command runs")
+    parser.add_argument("--status", type=int, default=0)
+    parser.set_defaults(handler=probe)
+    parser = subparsers.add_parser("sleep-until-signal", help="sleep; clean up on SIGTERM")
+    parser.add_argument("seconds", type=float)
+    parser.add_argument("marker")
+    parser.set_defaults(handler=sleep_until_signal)
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "--serve":
+        from lpvkit.preload_server import serve
+
+        serve(sys.argv[2], int(sys.argv[3]))
+    else:
+        sys.exit(lpvkit.cli.main())

@@ -1,0 +1,182 @@
+"""The job preloader (lpvkit.preload): a served command runs as it would in its own process, and only where safe.
+
+Each test starts a real server (`lpvkit.preload_server.serve`, through tests/preload_commands.py --serve)
+on a real Unix socket and runs real clients; the test commands print their pid and parent pid, so where a
+command ran is read from its output (the server's child, or the client's own process), never inferred
+from timing.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from lpvkit import preload
+
+COMMANDS = Path(__file__).with_name("preload_commands.py")
+SERVER_START_SECONDS = 60.0
+
+
+def alive(pid: int) -> bool:
+    """Whether process `pid` runs (exists and is not a zombie)."""
+    try:
+        return "(zombie)" not in Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+
+
+def fields(text: str) -> dict[str, str]:
+    """The probe's "key value" lines."""
+    return dict(line.split(" ", 1) for line in text.splitlines() if " " in line)
+
+
+@pytest.fixture
+def server(tmp_path):
+    """A server on tmp_path/socket, its parent this test process; yields (its pid, the socket's path)."""
+    path = tmp_path / "socket"
+    process = subprocess.Popen([sys.executable, str(COMMANDS), "--serve", str(path), str(os.getpid())],
+                               start_new_session=True)
+    deadline = time.monotonic() + SERVER_START_SECONDS
+    while not path.exists():
+        assert process.poll() is None, "the server ended before it listened"
+        assert time.monotonic() < deadline, "the server did not listen in time"
+        time.sleep(0.02)
+    yield process.pid, path
+    process.terminate()
+    process.wait(timeout=30)
+
+
+def client_env(path: Path | None, **extra: str) -> dict[str, str]:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PRELOAD_TEST_VALUE": "from the client", **extra}
+    env.pop(preload.SOCKET_ENV, None)
+    if path is not None:
+        env[preload.SOCKET_ENV] = str(path)
+    return env
+
+
+def run(args, env, cwd, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(COMMANDS), *args], env=env, cwd=cwd, capture_output=True, text=True,
+                          timeout=120, check=False, **kwargs)
+
+
+def test_a_served_command_runs_in_the_servers_child_with_the_clients_streams_directory_and_environment(server, tmp_path):
+    server_pid, path = server
+    work = tmp_path / "work"
+    work.mkdir()
+    done = run(["probe", "--status", "3"], client_env(path), work, umask=0o027)
+    probe = fields(done.stdout)
+    assert probe["ppid"] == str(server_pid)  # forked by the server, not the client's own process
+    assert done.returncode == 3
+    assert probe["cwd"] == str(work)
+    assert probe["umask"] == "27"
+    assert probe["argv"] == "['probe', '--status', '3']"
+    assert probe["value"] == "from the client"
+    assert probe["socket"] == "False"  # what the command starts runs where it runs, never on the server again
+    assert done.stderr == "to stderr\n"
+    # the interpreter's exit, as in a process of its own: the thread joined, then the exit hooks
+    assert done.stdout.endswith("thread joined\nexit hook ran\n")
+
+
+def test_a_served_command_prints_and_exits_as_the_same_command_run_on_its_own(server, tmp_path):
+    _, path = server
+    served = run(["probe", "--status", "0"], client_env(path), tmp_path)
+    alone = run(["probe", "--status", "0"], client_env(None), tmp_path)
+    assert fields(alone.stdout)["ppid"] != fields(served.stdout)["ppid"]
+    def where_free(out: str) -> list[str]:
+        return [line for line in out.splitlines() if not line.startswith(("pid ", "ppid ", "socket "))]
+
+    assert where_free(served.stdout) == where_free(alone.stdout)
+    assert (served.stderr, served.returncode) == (alone.stderr, alone.returncode)
+    bad = run(["probe", "--status", "x"], client_env(path), tmp_path)  # argparse's error: status 2, usage on stderr
+    assert bad.returncode == 2 and "invalid int value: 'x'" in bad.stderr
+
+
+@pytest.mark.parametrize("reason", ["threads", "no server"])
+def test_a_job_the_server_does_not_take_runs_in_its_own_process(server, tmp_path, reason):
+    _, path = server
+    env = client_env(path, OMP_NUM_THREADS="2") if reason == "threads" else client_env(tmp_path / "no-such-socket")
+    done = run(["probe"], env, tmp_path)
+    assert done.returncode == 0
+    assert fields(done.stdout)["ppid"] == str(os.getpid())  # the client ran it: its parent is this test
+
+
+def test_a_sigterm_to_the_client_reaches_the_command_which_cleans_up_and_ends_with_143(server, tmp_path):
+    _, path = server
+    marker = tmp_path / "marker"
+    client = subprocess.Popen([sys.executable, str(COMMANDS), "sleep-until-signal", "60", str(marker)],
+                              env=client_env(path), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = int(client.stdout.readline().split()[1])
+    assert child != client.pid
+    client.send_signal(signal.SIGTERM)
+    _, err = client.communicate(timeout=60)
+    assert client.returncode == 143
+    assert marker.read_text() == "cleaned up"
+    assert "lpvkit sleep-until-signal: terminated" in err
+
+
+def test_a_client_killed_outright_has_its_command_killed(server, tmp_path):
+    _, path = server
+    client = subprocess.Popen([sys.executable, str(COMMANDS), "sleep-until-signal", "60", str(tmp_path / "marker")],
+                              env=client_env(path), cwd=tmp_path, stdout=subprocess.PIPE, text=True)
+    child = int(client.stdout.readline().split()[1])
+    client.kill()
+    client.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while alive(child):
+        assert time.monotonic() < deadline, "the command outlived its killed client"
+        time.sleep(0.02)
+
+
+def test_the_server_ends_with_its_parent_and_stops_what_it_still_runs(tmp_path):
+    path = tmp_path / "socket"
+    # the parent starts the server (as the workflow does), prints its pid, and lives until its stdin closes
+    parent = subprocess.Popen([sys.executable, "-c", f"""
+import os, subprocess, sys
+server = subprocess.Popen([sys.executable, {str(COMMANDS)!r}, "--serve", {str(path)!r}, str(os.getpid())],
+                          start_new_session=True)
+print(server.pid, flush=True)
+sys.stdin.read()
+"""], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    server = int(parent.stdout.readline())
+    deadline = time.monotonic() + SERVER_START_SECONDS
+    while not path.exists():
+        assert time.monotonic() < deadline and alive(server)
+        time.sleep(0.02)
+    client = subprocess.Popen([sys.executable, str(COMMANDS), "sleep-until-signal", "60", str(tmp_path / "marker")],
+                              env=client_env(path), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+    client.stdout.readline()
+    parent.communicate("", timeout=30)  # the parent ends: the server (reparented) stops
+    client.communicate(timeout=60)
+    assert client.returncode == 143  # its command was stopped with SIGTERM, and cleaned up
+    assert (tmp_path / "marker").read_text() == "cleaned up"
+    deadline = time.monotonic() + 30
+    while alive(server):
+        assert time.monotonic() < deadline, "the server outlived its parent"
+        time.sleep(0.02)
+    assert not path.exists()
+
+
+def test_start_server_names_its_socket_for_the_jobs_and_stop_server_removes_it(monkeypatch):
+    monkeypatch.delenv(preload.SOCKET_ENV, raising=False)
+    path = preload.start_server("robot_arm", "physical")
+    try:
+        assert os.environ[preload.SOCKET_ENV] == str(path)
+        assert path.parent.name.startswith("lpvkit-preload-")
+        server = preload._servers[str(path)]
+        deadline = time.monotonic() + SERVER_START_SECONDS
+        while not path.exists():
+            assert server.poll() is None, (path.parent / "server.log").read_text()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+    finally:
+        preload.stop_server()
+    assert server.poll() is not None
+    assert preload.SOCKET_ENV not in os.environ
+    assert not path.parent.exists()
