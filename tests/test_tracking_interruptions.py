@@ -39,7 +39,7 @@ CELLS = [f"{m}/{k}/n{n}" for m, k, n in product(SWEEP["methods"], SWEEP["normali
 
 # `lpvkit track-cells` with the second cell's logging paused once its run exists (RUNNING); any other command as it is.
 PAUSED_TRACK_CELLS = """
-import sys, time
+import os, sys, time
 from lpvkit.tracking import cell
 
 log_values, logged = cell._log_values, []
@@ -52,6 +52,9 @@ def paused(client, run_id, record):
 
 cell._log_values = paused
 from lpvkit import cli
+from lpvkit.preload import SOCKET_ENV
+
+os.environ.pop(SOCKET_ENV, None)  # patched in this process, so it must run here, not on the run's preload server
 sys.argv = ["lpvkit", *sys.argv[1:]]
 sys.exit(cli.main())
 """

@@ -67,6 +67,9 @@ STREAMS = (0, 1, 2)
 def run_served(argv: Sequence[str]) -> int | None:
     """Run the command line `argv` on the workflow's preload server, if there is one and it takes it.
 
+    The server runs lpvkit as installed: a program that changes lpvkit in its own process (a test's
+    monkeypatch) before it calls `lpvkit.cli.main` removes `SOCKET_ENV` from its environment first.
+
     Parameters
     ----------
     argv : sequence of str

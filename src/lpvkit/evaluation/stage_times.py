@@ -3,7 +3,10 @@
 Each heavy rule writes one TSV per job (columns s, max_rss [MB], cpu_time [s], ...). Jobs are grouped by
 their folder, and sweep cells (``{method}-{norm}-n{n}.tsv``) also by method, so the DNN stack, the DNN
 cells and the PCA cells are separate stages. Job-seconds add up the jobs' wall times: with two cores
-busy the stage's share of the run's wall time is about half of it.
+busy the stage's share of the run's wall time is about half of it. A job the preload server ran
+(`lpvkit.preload`, a config's ``preload: true``) did its work in the server's child, outside the process
+tree Snakemake measures: its wall time is exact, its CPU time and memory are the client's only. Run with
+``preload: false`` where those columns matter.
 """
 
 from __future__ import annotations
