@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,10 +26,11 @@ from lpvkit import preload
 
 
 def command_lines(system: str, folder: Path) -> dict[str, list[str]]:
-    """The benchmarked jobs, by name."""
+    """The benchmarked jobs, by name: the console script beside this interpreter, as the workflow runs it."""
+    lpvkit = shutil.which("lpvkit", path=str(Path(sys.executable).parent)) or "lpvkit"
     return {
-        "info": ["lpvkit", "info", "--system", system],
-        "embedding": ["lpvkit", "embedding", "--system", system, "--summary", str(folder / "embedding.json"),
+        "info": [lpvkit, "info", "--system", system],
+        "embedding": [lpvkit, "embedding", "--system", system, "--summary", str(folder / "embedding.json"),
                       "--bounds", str(folder / "bounds.csv"), "--samples", "2000"],
     }
 
