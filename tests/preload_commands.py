@@ -7,7 +7,7 @@ below added to lpvkit's stage modules, so a test can tell from their output wher
 - ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable and
   whether a server socket is named in its environment; an exit hook prints "exit hook ran" and a
   thread that is not a daemon prints "thread joined" late, as the interpreter's own exit waits for it.
-- ``sleep-until-signal SECONDS MARKER``: prints its pid, then sleeps inside `terminate_as_exit`; on
+- ``sleep-until-signal SECONDS MARKER``: inside `terminate_as_exit`, prints its pid and sleeps; on
   SIGTERM it writes MARKER (its cleanup) and lpvkit ends it with status 143.
 """
 
@@ -41,9 +41,9 @@ def probe(args) -> int:
 
 
 def sleep_until_signal(args) -> int:
-    print(f"pid {os.getpid()}", flush=True)
     with terminate_as_exit():
-        try:
+        try:  # SIGTERM is handled, and the cleanup below armed, before a test can read the pid and send it
+            print(f"pid {os.getpid()}", flush=True)
             time.sleep(args.seconds)
         finally:
             Path(args.marker).write_text("cleaned up")

@@ -163,7 +163,10 @@ sys.stdin.read()
     assert not path.exists()
 
 
-def test_start_server_names_its_socket_for_the_jobs_and_stop_server_removes_it(monkeypatch):
+def test_start_server_serves_a_real_stage_command_with_the_same_output_bytes_and_stop_server_removes_it(
+        monkeypatch, tmp_path):
+    """The workflow's own server (imports and the arm's kernels preloaded) runs `lpvkit embedding` to the bytes
+    the same command writes in a process of its own."""
     monkeypatch.delenv(preload.SOCKET_ENV, raising=False)
     path = preload.start_server("robot_arm", "physical")
     try:
@@ -175,6 +178,15 @@ def test_start_server_names_its_socket_for_the_jobs_and_stop_server_removes_it(m
             assert server.poll() is None, (path.parent / "server.log").read_text()
             assert time.monotonic() < deadline
             time.sleep(0.05)
+        outputs = {}
+        for way, env in (("served", client_env(path)), ("own process", client_env(None))):
+            folder = tmp_path / way.replace(" ", "-")
+            subprocess.run([sys.executable, "-m", "lpvkit.cli", "embedding", "--system", "robot_arm", "--samples", "500",
+                            "--summary", str(folder / "embedding.json"), "--bounds", str(folder / "bounds.csv")],
+                           env=env, check=True, capture_output=True, timeout=120)
+            outputs[way] = [(folder / name).read_bytes() for name in ("embedding.json", "bounds.csv")]
+        assert "served lpvkit embedding as pid" in (path.parent / "server.log").read_text()
+        assert outputs["served"] == outputs["own process"]
     finally:
         preload.stop_server()
     assert server.poll() is not None

@@ -17,8 +17,11 @@ What a job sees is the same as without the server:
 - signals: the client forwards SIGINT, SIGTERM, SIGHUP and SIGQUIT to the child (a Ctrl-C or a cancelled
   run stops the command as before), and a client killed outright (SIGKILL) has its child killed by the
   server at once;
-- its numbers: the same code on the same inputs, bit for bit (``tests/test_preload.py`` checks outputs
-  against a job run without the server).
+- its outputs: the same code on the same inputs, bit for bit (``tests/test_preload.py`` compares a real
+  stage command's output served and not; a smoke run's models, metrics, boxes and flights were the same
+  bytes with and without the server, 2026-12-22).
+
+The server's log (``server.log`` beside its socket) has a line for each job it served or refused.
 
 A job is served only where that is safe: the server refuses a request, and the job runs in its own
 process as before, when its interpreter or lpvkit differ from the server's, when it asks for more than
@@ -140,6 +143,7 @@ def _umask() -> int:
 
 
 def package_path() -> str:
+    """The folder of this lpvkit package: a server serves only clients of the same one."""
     return str(Path(__file__).resolve().parent)
 
 
@@ -182,10 +186,11 @@ def start_server(system: str, route: str) -> Path:
 
 def stop_server() -> None:
     """Stop the server `start_server` started in this process (if any) and remove its socket's folder."""
-    path = os.environ.pop(SOCKET_ENV, None)
+    path = os.environ.get(SOCKET_ENV)
     server = _servers.pop(path, None) if path else None
     if server is None:
         return
+    del os.environ[SOCKET_ENV]
     server.terminate()
     try:
         server.wait(timeout=30)

@@ -129,8 +129,10 @@ def _accept(listener: socket.socket, running: dict[int, socket.socket], server: 
     except (OSError, ValueError):
         connection.close()
         return
+    command = " ".join(["lpvkit", *request.get("argv", [])[1:2]])
     refusal = _refusal(request, len(fds))
     if refusal:
+        print(f"refused {command}: {refusal}", flush=True)
         for fd in fds:
             os.close(fd)
         with contextlib.suppress(OSError):
@@ -151,22 +153,29 @@ def _accept(listener: socket.socket, running: dict[int, socket.socket], server: 
     for fd in fds:
         os.close(fd)
     running[pid] = connection
+    print(f"served {command} as pid {pid}", flush=True)
     with contextlib.suppress(OSError):
         connection.sendall(f"pid {pid}\n".encode())
 
 
 def _read_request(connection: socket.socket) -> tuple[dict, list[int]]:
+    """The request's JSON object and the descriptors that came with it (closed again if the request is bad)."""
     message, fds, _, _ = socket.recv_fds(connection, 1 << 16, len(STREAMS))
-    if len(message) < HEADER.size:
-        raise OSError("short request")
-    (size,) = HEADER.unpack_from(message)
-    data = message[HEADER.size:]
-    while len(data) < size:
-        chunk = connection.recv(size - len(data))
-        if not chunk:
-            raise OSError("truncated request")
-        data += chunk
-    return json.loads(data), fds
+    try:
+        if len(message) < HEADER.size:
+            raise OSError("short request")
+        (size,) = HEADER.unpack_from(message)
+        data = message[HEADER.size:]
+        while len(data) < size:
+            chunk = connection.recv(size - len(data))
+            if not chunk:
+                raise OSError("truncated request")
+            data += chunk
+        return json.loads(data), fds
+    except (OSError, ValueError):
+        for fd in fds:
+            os.close(fd)
+        raise
 
 
 def _refusal(request: dict, n_fds: int) -> str:
