@@ -222,9 +222,9 @@ def _become_job(request: dict, fds: list[int]) -> NoReturn:
         status = main()
     except SystemExit as stop:
         status = stop.code
-    except BaseException:  # noqa: BLE001 - what the interpreter does with an exception nobody caught
+    except BaseException as error:  # noqa: BLE001 - what the interpreter does with an exception nobody caught
         traceback.print_exc()
-        status = 1
+        status = 128 + signal.SIGINT if isinstance(error, KeyboardInterrupt) else 1
     _exit(status)
 
 
