@@ -74,6 +74,14 @@ def serve(path: Path | str, parent: int) -> None:
     client its child's pid, then its exit status as soon as the child has ended (SIGCHLD wakes it), and
     kills the child of a client that went away without it. On its way out it stops the children still
     running (SIGTERM, then SIGKILL after `STOP_SECONDS`), so none outlives the run.
+
+    Parameters
+    ----------
+    path : Path or str
+        The socket to create and listen on (removed on the way out).
+    parent : int
+        The pid of the process that started the server (Snakemake's): once this process's parent is another,
+        the run is over.
     """
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     listener.bind(str(path))
