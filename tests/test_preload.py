@@ -161,6 +161,7 @@ sys.stdin.read()
         assert time.monotonic() < deadline, "the server outlived its parent"
         time.sleep(0.02)
     assert not path.exists()
+    assert tmp_path.exists()  # not its own folder (no --owned-folder): only the socket is removed
 
 
 def test_start_server_serves_a_real_stage_command_with_the_same_output_bytes_and_stop_server_removes_it(
@@ -192,3 +193,26 @@ def test_start_server_serves_a_real_stage_command_with_the_same_output_bytes_and
     assert server.poll() is not None
     assert preload.SOCKET_ENV not in os.environ
     assert not path.parent.exists()
+
+
+def test_a_run_killed_outright_leaves_no_server_and_no_socket_folder():
+    """Snakemake killed with SIGKILL cannot stop its server: the server notices, ends and removes its folder."""
+    parent = subprocess.Popen([sys.executable, "-c", """
+import sys
+from lpvkit import preload
+print(preload.start_server("robot_arm", "physical"), preload._servers and next(iter(preload._servers.values())).pid,
+      flush=True)
+sys.stdin.read()
+"""], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=client_env(None))
+    path, server = parent.stdout.readline().split()
+    path, server = Path(path), int(server)
+    deadline = time.monotonic() + SERVER_START_SECONDS
+    while not path.exists():
+        assert time.monotonic() < deadline and alive(server), "the server did not listen in time"
+        time.sleep(0.05)
+    parent.kill()
+    parent.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while alive(server) or path.parent.exists():
+        assert time.monotonic() < deadline, "the server or its folder outlived the killed run"
+        time.sleep(0.05)

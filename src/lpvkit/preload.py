@@ -175,7 +175,7 @@ def start_server(system: str, route: str) -> Path:
     env = {**os.environ, **{name: "1" for name in THREAD_ENV}}
     env.pop(SOCKET_ENV, None)
     command = [sys.executable, "-m", "lpvkit.preload_server", "--socket", str(path), "--system", system, "--route", route,
-               "--parent", str(os.getpid())]
+               "--parent", str(os.getpid()), "--owned-folder"]
     with open(folder / "server.log", "w") as log:
         server = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
                                   start_new_session=True)

@@ -1,6 +1,6 @@
 """The preload server (`lpvkit.preload`): preload lpvkit's stack once, then fork a child for each job's command.
 
-``python -m lpvkit.preload_server --socket PATH --system NAME --route ROUTE --parent PID`` is what
+``python -m lpvkit.preload_server --socket PATH --system NAME --route ROUTE --parent PID --owned-folder`` is what
 `lpvkit.preload.start_server` runs. Single-threaded: a child is forked only from a process with one
 thread, and each child takes its job's streams, directory and environment and runs ``lpvkit.cli.main``.
 """
@@ -67,7 +67,7 @@ def preload(system: str, route: str) -> None:
     model.embedding(route)
 
 
-def serve(path: Path | str, parent: int) -> None:
+def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
     """Serve jobs on the Unix socket `path` until SIGTERM or until the process `parent` has ended.
 
     Single-threaded: each request is read whole, then a child is forked for it; the loop sends each
@@ -82,6 +82,10 @@ def serve(path: Path | str, parent: int) -> None:
     parent : int
         The pid of the process that started the server (Snakemake's): once this process's parent is another,
         the run is over.
+    owned_folder : bool
+        Whether the socket's folder is the server's own (`lpvkit.preload.start_server`'s temporary folder):
+        then the server removes it and what it holds (its log) too, so that a run killed outright leaves
+        nothing behind.
     """
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     listener.bind(str(path))
@@ -118,8 +122,13 @@ def serve(path: Path | str, parent: int) -> None:
     for pid in running:
         _kill(pid, signal.SIGKILL)
     _reap(running)
-    with contextlib.suppress(OSError):
-        os.unlink(path)
+    folder = Path(path).parent
+    for item in [Path(path), *(folder.glob("*") if owned_folder else ())]:
+        with contextlib.suppress(OSError):
+            item.unlink()
+    if owned_folder:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def _drain(fd: int) -> bool:
@@ -296,9 +305,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--system", required=True, help="the system whose model and kernels are preloaded")
     parser.add_argument("--route", required=True, help="the embedding route of the run")
     parser.add_argument("--parent", type=int, required=True, help="the server ends when this process has ended")
+    parser.add_argument("--owned-folder", action="store_true",
+                        help="the socket's folder is the server's own: remove it, its log too, on the way out")
     args = parser.parse_args(argv)
     preload(args.system, args.route)
-    serve(args.socket, args.parent)
+    serve(args.socket, args.parent, owned_folder=args.owned_folder)
 
 
 if __name__ == "__main__":
