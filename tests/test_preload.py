@@ -20,7 +20,7 @@ import pytest
 from lpvkit import preload
 
 COMMANDS = Path(__file__).with_name("preload_commands.py")
-SERVER_START_SECONDS = 60.0
+SERVER_START_SECONDS = 180.0  # a bound for a failure only: a fresh machine compiles the kernels first
 
 
 def alive(pid: int) -> bool:
