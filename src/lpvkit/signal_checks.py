@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from lpvkit.systems.base import System
+
+class Signals(Protocol):
+    """What the checks read of a system (`lpvkit.systems.System` has it all): its signals' sizes, names, input bounds."""
+
+    n_x: int
+    n_u: int
+    n_w: int
+    state_names: Sequence[str]
+    input_names: Sequence[str]
+    disturbance_names: Sequence[str]
+    input_bounds: Sequence[tuple[float, float]] | None
 
 
 class InputBoundsWarning(UserWarning):
@@ -28,7 +38,7 @@ def _as_2d(name: str, array, width: int) -> tuple[np.ndarray, bool]:
     return np.ascontiguousarray(a), single
 
 
-def as_batch(system: System, x, u, w=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+def as_batch(system: Signals, x, u, w=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Check and convert (x, u, w) to float64 C-contiguous arrays of equal row count.
 
     Returns the three arrays and whether the caller passed single points (1-D), so results can be

@@ -24,7 +24,7 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 if TYPE_CHECKING:
-    from lpvkit.systems.base import Auxiliary
+    from lpvkit.systems.auxiliary import Auxiliary
 
 CODEGEN_VERSION = 3
 

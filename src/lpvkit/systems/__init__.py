@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from lpvkit.systems.base import System
 
-_EXPORTS = {"Auxiliary": "base", "Factorization": "base", "OperatingRegion": "base", "Parameter": "base", "Signal": "base",
+_EXPORTS = {"Auxiliary": "auxiliary", "Factorization": "base", "OperatingRegion": "base", "Parameter": "base", "Signal": "base",
             "SymbolicModel": "base", "System": "base"}
 
 

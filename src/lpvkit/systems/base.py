@@ -18,6 +18,7 @@ import numpy as np
 import sympy as sp
 
 from lpvkit.signal_checks import as_batch
+from lpvkit.systems.auxiliary import Auxiliary
 
 if TYPE_CHECKING:
     from lpvkit.embedding import Embedding
@@ -59,28 +60,6 @@ class Parameter:
     value: float | tuple[float, ...]
     unit: str
     source: str
-
-
-@dataclass(frozen=True)
-class Auxiliary:
-    """An intermediate quantity (airspeed, angle of attack, ...) defined once and reused by f and A.
-
-    ``bounds`` are the quantity's known range (e.g. cos α ∈ [-1, 1]); interval bounds of the
-    embedding intersect with it, which keeps the enclosure from blowing up on removable issues.
-
-    Parameters
-    ----------
-    symbol : sympy.Symbol
-        The symbol f and the factorization use for the quantity.
-    expression : sympy.Expr
-        Its definition in terms of (x, u, w) and earlier auxiliaries.
-    bounds : tuple of (float, float), optional
-        Its known range (lower, upper), in the quantity's unit; None if unknown.
-    """
-
-    symbol: sp.Symbol
-    expression: sp.Expr
-    bounds: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,8 @@ import numpy as np
 import sympy as sp
 
 import lpvkit.systems.atmosphere as atmosphere
+from lpvkit.systems.auxiliary import Auxiliary
 from lpvkit.systems.base import (
-    Auxiliary,
     Factorization,
     FlightSpec,
     OperatingRegion,

@@ -27,8 +27,8 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
+from lpvkit.systems.auxiliary import Auxiliary
 from lpvkit.systems.base import (
-    Auxiliary,
     Factorization,
     FlightSpec,
     OperatingRegion,
