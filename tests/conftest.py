@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -106,3 +107,12 @@ def smoke_run(tmp_path_factory, worker_id):
             assert result.returncode == 0, result.stderr[-4000:]
             (directory / "complete").touch()
     return directory / "results", configfile
+
+
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler (KeyboardInterrupt) for the test: a process started in the background
+    (a CI script's ``&``) inherits SIGINT ignored, and Python then installs no handler."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

@@ -25,15 +25,6 @@ def ctrl_c() -> None:
     os.kill(os.getpid(), signal.SIGINT)
 
 
-@pytest.fixture
-def python_sigint():
-    """Python's own SIGINT handler (KeyboardInterrupt) for the test: a process started in the background
-    (a CI script's ``&``) inherits SIGINT ignored, and Python then installs no handler."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
-
-
 def test_outside_a_held_call_the_signal_raises_at_once():
     done = []
     with pytest.raises(Terminated) as raised, terminate_as_exit() as received:

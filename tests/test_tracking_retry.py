@@ -159,7 +159,7 @@ def test_the_command_line_prints_a_failed_write_in_one_line(tmp_path, monkeypatc
 
 
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
-def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path, signum):
+def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path, signum, python_sigint):
     """SIGTERM or Ctrl-C inside SQLAlchemy as a write is about to commit: the write completes, `Terminated`
     (`KeyboardInterrupt`) comes as the next call begins, and the cleanup's write finds the database free.
 
@@ -176,7 +176,6 @@ def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path
     from lpvkit.termination import Terminated, terminate_as_exit
 
     signum, raised = getattr(signal, signum), Terminated if signum == "SIGTERM" else KeyboardInterrupt
-    previous_sigint = signal.signal(signal.SIGINT, signal.default_int_handler)  # ignored in a background CI job
 
     database = tmp_path / "mlflow.db"
     client = RetryingClient(f"sqlite:///{database}")
@@ -196,7 +195,6 @@ def test_a_signal_inside_a_store_write_never_leaves_the_database_locked(tmp_path
             client.set_tag(run_id, "never", "written")
     finally:
         event.remove(engine, "commit", signal_at_commit)
-        signal.signal(signal.SIGINT, previous_sigint)
     assert sent, "no write was committed"
     probe = sqlite3.connect(database, timeout=0.5)
     try:

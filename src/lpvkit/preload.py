@@ -197,11 +197,21 @@ def stop_server() -> None:
     except subprocess.TimeoutExpired:
         server.kill()
         server.wait()
-    folder = Path(path).parent  # start_server's own temporary folder: the socket (if left) and the server's log
+    remove_folder(Path(path).parent)  # the server removes it on its way out; not if it was killed, or never listened
+
+
+def remove_folder(folder: Path) -> None:
+    """Remove `start_server`'s temporary folder and what it holds (the socket, the server's log), if still there.
+
+    Parameters
+    ----------
+    folder : Path
+        The socket's folder.
+    """
     for item in folder.glob("*"):
-        with contextlib.suppress(FileNotFoundError):
+        with contextlib.suppress(OSError):
             item.unlink()
-    with contextlib.suppress(FileNotFoundError):
+    with contextlib.suppress(OSError):
         folder.rmdir()
 
 

@@ -23,7 +23,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from lpvkit.preload import HEADER, SOCKET_ENV, STREAMS, THREAD_ENV, package_path
+from lpvkit.preload import (
+    HEADER,
+    SOCKET_ENV,
+    STREAMS,
+    THREAD_ENV,
+    package_path,
+    remove_folder,
+)
 
 PRELOADED_MODULES = (
     "numpy", "scipy.linalg", "scipy.optimize", "scipy.spatial", "scipy.io", "scipy.stats", "sklearn.decomposition",
@@ -122,13 +129,11 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
     for pid in running:
         _kill(pid, signal.SIGKILL)
     _reap(running)
-    folder = Path(path).parent
-    for item in [Path(path), *(folder.glob("*") if owned_folder else ())]:
-        with contextlib.suppress(OSError):
-            item.unlink()
     if owned_folder:
+        remove_folder(Path(path).parent)
+    else:
         with contextlib.suppress(OSError):
-            folder.rmdir()
+            os.unlink(path)
 
 
 def _drain(fd: int) -> bool:
