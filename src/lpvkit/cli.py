@@ -22,7 +22,6 @@ import traceback
 from collections.abc import Sequence
 from typing import IO
 
-from lpvkit import __version__
 from lpvkit.preload import run_served
 from lpvkit.progress import job_log
 from lpvkit.termination import Terminated
@@ -69,6 +68,9 @@ def command_listing(choices: Sequence[argparse.Action], width: int | None = None
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every stage's subcommands, listed in two groups by ``--help``."""
+    # the version is read from the package metadata (~0.1 s): here, not on a served job's way to the server
+    from lpvkit import __version__
+
     parser = argparse.ArgumentParser(prog="lpvkit", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"lpvkit {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", help="one of the commands above")
