@@ -53,6 +53,7 @@ include: "workflow/rules/reduce.smk"
 include: "workflow/rules/regions.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/control.smk"
+include: "workflow/rules/wind.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/track.smk"
 

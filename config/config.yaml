@@ -97,6 +97,12 @@ control:                  # inner-loop LPV controllers of chosen cells (docs/con
     wind: true
     guidance: {home_radius: 600.0, final_altitude: 250.0, flare_altitude: 8.0, flare_rate: 0.5, reach_margin: 0.15,
                turn_rate: 0.08}
+wind_study:               # the wind study (docs/results.md "Wind"); off here, config/wind.yaml turns it on
+  enabled: false
+  methods: [pca, pca-ls, pca-xdot-ls, pca-xdot-ls-ga]   # PCA-family methods each formulation is fitted with
+  normalizations: [minmax]
+  n: [3, 5, 10]
+  flight_n: [3, 5, 10]    # flown open loop in wind through every windy validation descent
 mlflow:
   experiment: lpvkit-gprv
   tracking_uri: null

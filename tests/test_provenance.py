@@ -67,13 +67,13 @@ def test_the_digest_is_the_same_in_every_process():
 def test_every_rule_passes_the_digest_of_the_code_it_runs():
     text = "\n".join(path.read_text() for path in (ROOT / "workflow" / "rules").glob("*.smk"))
     rules = len(re.findall(r"(?m)^rule \w+:$", text))
-    assert rules == 26 and len(re.findall(r'(?m)^        code=code_digest\("lpvkit\.', text)) == rules and "LPVKIT_VERSION" not in text
+    assert rules == 33 and len(re.findall(r'(?m)^        code=code_digest\("lpvkit\.', text)) == rules and "LPVKIT_VERSION" not in text
     assert text.count("\n    benchmark:\n") == rules
 
 
 STAGE_MODULES = ("lpvkit.embedding.cli", "lpvkit.simulation.cli", "lpvkit.data.cli", "lpvkit.reduction.cli",
                  "lpvkit.reduction.dnn.cli", "lpvkit.regions.cli", "lpvkit.evaluation.cli", "lpvkit.plots.cli",
-                 "lpvkit.tracking.cli", "lpvkit.control.cli", "lpvkit.control.landings")
+                 "lpvkit.tracking.cli", "lpvkit.control.cli", "lpvkit.control.landings", "lpvkit.evaluation.wind_cli")
 
 
 @pytest.mark.parametrize("stage", STAGE_MODULES)

@@ -165,7 +165,9 @@ def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(
     commands = [line for line in _snakemake(tmp_path, "-n", "-p").splitlines() if line.startswith("Shell command: lpvkit")]
     assert len(commands) > 100 and not [c for c in commands if '{"' in c]  # settings travel as files
     simulate = [c for c in commands if c.startswith("Shell command: lpvkit simulate ")]
-    assert len(simulate) == 3 and all("--settings results/smoke/settings/simulation.json " in c and len(c) < 300 for c in simulate)
+    calm = [c for c in simulate if "--settings results/smoke/settings/simulation.json " in c]
+    windy = [c for c in simulate if "--settings results/smoke/settings/simulation-wind.json " in c]  # the wind study's
+    assert len(calm) == len(windy) == 3 and len(simulate) == 6 and all(len(c) < 300 for c in simulate)
     track = [c for c in commands if c.startswith("Shell command: lpvkit track-cells ")]
     assert len(track) == 1 and "--settings results/smoke/settings/track-cells.json " in track[0]
     assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default

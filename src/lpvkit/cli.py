@@ -35,6 +35,7 @@ STAGE_MODULES = (
     "lpvkit.reduction.dnn.cli",
     "lpvkit.regions.cli",
     "lpvkit.evaluation.cli",
+    "lpvkit.evaluation.wind_cli",
     "lpvkit.control.cli",
     "lpvkit.control.landings",
     "lpvkit.plots.cli",

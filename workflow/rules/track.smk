@@ -126,6 +126,7 @@ rule track_sweep:
         figures=FIGURES,
         runs=MLFLOW_CELLS,
         config=settings_file("config", config),
+        wind=WIND_FILES,
     output:
         MLFLOW_SWEEP,
     params:
@@ -141,7 +142,7 @@ rule track_sweep:
         runtime=5,
     shell:
         "{LPVKIT} track-sweep --store {input.store} --summary {input.csv} {input.md} --figures {input.figures} "
-        "--runs {input.runs} --config {input.config} --output {output} > {log} 2>&1"
+        "--runs {input.runs} --config {input.config} --wind {input.wind} --output {output} > {log} 2>&1"
 
 
 ALL_TARGETS.extend([MLFLOW_CELLS, MLFLOW_SWEEP])

@@ -380,6 +380,40 @@ properties:
               flare_rate: {type: number, exclusiveMinimum: 0, default: 0.5, description: "both brakes ramp to 1 at this rate in the flare [1/s]"}
               reach_margin: {type: number, minimum: 0, default: 0.15, description: "energy management ends once the height left is within this fraction above a glide to the target [1]"}
               turn_rate: {type: number, exclusiveMinimum: 0, default: 0.08, description: "the turn rate that reach check plans with [rad/s]"}
+  wind_study:
+    type: object
+    default: {}
+    description: "the wind study (docs/results.md, 'Wind'): windy descents beside the calm ones, three formulations of the reduced model measured and flown in wind; off by default (config/wind.yaml turns it on)"
+    additionalProperties: false
+    properties:
+      enabled: {type: boolean, default: false, description: "simulate the windy descents (simulation.wind with enabled true, the same seeds) and run the study"}
+      methods:
+        type: array
+        items: {type: string}
+        minItems: 1
+        uniqueItems: true
+        description: "PCA-family methods each formulation is fitted with (lpvkit.reduction.pca_methods)"
+        default: ["pca", "pca-ls", "pca-xdot-ls", "pca-xdot-ls-ga"]
+      normalizations:
+        type: array
+        items: {type: string, enum: ["std", "minmax", "none"]}
+        minItems: 1
+        uniqueItems: true
+        description: "normalizations of Π each formulation is fitted with"
+        default: ["minmax"]
+      n:
+        type: array
+        items: {type: integer, minimum: 1}
+        minItems: 1
+        uniqueItems: true
+        description: "n_θ̂ of the study's rows"
+        default: [3, 5, 10]
+      flight_n:
+        type: array
+        items: {type: integer, minimum: 1}
+        uniqueItems: true
+        description: "n_θ̂ (of wind_study.n) also flown open loop in wind on every windy validation descent"
+        default: [3, 5, 10]
   mlflow:
     type: object
     default: {}

@@ -126,7 +126,7 @@ def track_sweep(args: argparse.Namespace) -> int:
     from .sweep import log_sweep
 
     store = StoreInfo.read(args.store)
-    record = log_sweep(store, args.summary, args.figures, json_argument(args.config, "--config"), args.runs)
+    record = log_sweep(store, args.summary, args.figures, json_argument(args.config, "--config"), args.runs, args.wind)
     write_json(args.output, record)
     print(f"sweep run {record['run_id']}: {len(record['artifacts'])} artifacts, {len(record['cells'])} cell runs -> {args.output}")
     return 0
@@ -230,6 +230,7 @@ def register(subparsers) -> None:
     parser.add_argument("--figures", nargs="*", default=[], help="figure files")
     parser.add_argument("--runs", nargs="*", default=[], help="the cells' mlflow_run.json, or the cells.json of track-cells (checked against the store)")
     parser.add_argument("--config", default=None, help="the workflow config (logged as config.json): a JSON file, or inline JSON")
+    parser.add_argument("--wind", nargs="*", default=[], help="the wind study's study.csv, study.json, wind.png (logged under wind/)")
     parser.add_argument("--output", required=True, help="sweep.json")
     parser.set_defaults(handler=track_sweep)
 

@@ -22,6 +22,8 @@ from .store import StoreInfo, client
 
 ERROR_IMAGES = {"fig3_errors_xdot": "errors_vs_n/e_xdot", "fig3_errors_pi": "errors_vs_n/e_pi"}
 SUMMARY_TABLE = "summary/summary_table.json"
+WIND_TABLE = "wind/study_table.json"
+"""The wind study's rows (study.csv, `lpvkit.evaluation.wind_study`) as an MLflow table of the sweep run."""
 
 
 def _cell_runs(run_files: Sequence[Path | str]) -> dict[str, str]:
@@ -55,16 +57,16 @@ def note(runs: Mapping[str, str], summary: Sequence[Path], experiment_id: str = 
             "Model metrics, `errors_vs_n`), `config.json` (the workflow config).")
 
 
-def _log_summary_table(mlflow_client: Any, run_id: str, summary: Sequence[Path]) -> bool:
-    """summary.csv as an MLflow table (replaced on every logging); False when no CSV is among the summary files."""
+def _log_csv_table(mlflow_client: Any, run_id: str, files: Sequence[Path], name: str) -> bool:
+    """The first CSV of ``files`` as the MLflow table ``name`` (replaced on every logging); False when there is none."""
     import pandas as pd
 
     from .review import log_table
 
-    csv = [p for p in summary if p.suffix == ".csv"]
+    csv = [p for p in files if p.suffix == ".csv"]
     if not csv:
         return False
-    log_table(mlflow_client, run_id, pd.read_csv(csv[0]), SUMMARY_TABLE)
+    log_table(mlflow_client, run_id, pd.read_csv(csv[0]), name)
     return True
 
 
@@ -83,10 +85,13 @@ def _log_error_images(mlflow_client: Any, run_id: str, figures: Sequence[Path]) 
 
 
 def log_sweep(store: StoreInfo, summary: Sequence[Path | str], figures: Sequence[Path | str],
-              config: Mapping[str, Any] | None, run_files: Sequence[Path | str]) -> dict[str, Any]:
-    """Log the sweep's artifacts into the parent run and return the record of what was logged."""
-    summary, figures = [Path(p) for p in summary], [Path(p) for p in figures]
-    missing = [str(p) for p in (*summary, *figures) if not p.is_file()]
+              config: Mapping[str, Any] | None, run_files: Sequence[Path | str], wind: Sequence[Path | str] = ()) -> dict[str, Any]:
+    """Log the sweep's artifacts into the parent run and return the record of what was logged.
+
+    ``wind``: the wind study's files (study.csv, study.json, wind.png), logged under wind/, study.csv also as a table.
+    """
+    summary, figures, wind = [Path(p) for p in summary], [Path(p) for p in figures], [Path(p) for p in wind]
+    missing = [str(p) for p in (*summary, *figures, *wind) if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"missing sweep files: {', '.join(missing)}")
     mlflow_client = client(store.tracking_uri)
@@ -97,7 +102,10 @@ def log_sweep(store: StoreInfo, summary: Sequence[Path | str], figures: Sequence
         mlflow_client.log_artifact(run_id, str(path), "summary")
     for path in figures:
         mlflow_client.log_artifact(run_id, str(path), "figures")
-    table = _log_summary_table(mlflow_client, run_id, summary)
+    for path in wind:
+        mlflow_client.log_artifact(run_id, str(path), "wind")
+    wind_table = _log_csv_table(mlflow_client, run_id, wind, WIND_TABLE)
+    table = _log_csv_table(mlflow_client, run_id, summary, SUMMARY_TABLE)
     images = _log_error_images(mlflow_client, run_id, figures)
     if config is not None:
         mlflow_client.log_dict(run_id, dict(config), "config.json")
@@ -105,7 +113,8 @@ def log_sweep(store: StoreInfo, summary: Sequence[Path | str], figures: Sequence
             NOTE_TAG: note(runs, summary, store.experiment_id)}
     for key, value in tags.items():
         mlflow_client.set_tag(run_id, key, value)
-    artifacts = [f"summary/{p.name}" for p in summary] + ([SUMMARY_TABLE] if table else []) + [f"figures/{p.name}" for p in figures]
+    artifacts = ([f"summary/{p.name}" for p in summary] + ([SUMMARY_TABLE] if table else []) + [f"figures/{p.name}" for p in figures]
+                 + [f"wind/{p.name}" for p in wind] + ([WIND_TABLE] if wind_table else []))
     return {"run_id": run_id, "experiment_id": store.experiment_id, "tracking_uri": store.tracking_uri,
             "artifacts": artifacts + (["config.json"] if config is not None else []), "cells": runs, "images": images}
 

@@ -1,0 +1,403 @@
+"""The wind study: can the wind be left out of the scheduling (paper §3), measured on windy descents.
+
+Three formulations of the reduced model, each fitted by the PCA-family methods of the sweep
+(`lpvkit.reduction.pca_methods`), and the bound that the first two cannot beat:
+
+* ``paper``: θ̂ = ψ̂(x, u) with Γ at w = 0, reduced on the calm Π_train; the wind enters only through
+  B_w(x, u, 0) w (exact, not reduced). As a model of `wind_as_input(system, at_zero=True)` it is an affine
+  LPV model whose scheduling is [θ̂, the varying entries of B_w(x, u, 0)] (`zero_wind_model`).
+* ``windy-fit``: the same model structure, reduced on the windy descents' (x, u) (Γ at w = 0 there): what
+  one fits from windy flight data without a wind estimate. It separates the effect of the data from that
+  of scheduling at w = 0.
+* ``scheduled``: θ = ψ(x, u, w) with the B_w entries in Γ (`wind_as_input(system)`), reduced on the windy
+  Π_train. It assumes the wind is known or estimated on board.
+* ``exact-w0`` (not reduced): f₀ = A(x, u, 0)x + B_u(x, u, 0)u + B_w(x, u, 0)w, the exact embedding
+  scheduled at w = 0: what the paper's formulation costs before any reduction. A reduction converges to it
+  as n_θ̂ → n_θ; at small n_θ̂ its own error adds to (or, by chance, partly cancels) this one.
+
+Each is measured against the true f(x, u, w): e_ẋ (paper eq. 14, per sample) on the calm and the windy
+validation Π, e_Π of the wind-scheduled Γ on the windy one, and open-loop flights in wind on every windy
+validation descent (the descent's brakes and wind replayed, held over each RK4 step, against the nonlinear
+model flown the same way): survival, landing, touchdown distance.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lpvkit.data.pi import PiTable, names_hash
+from lpvkit.data.shards import read_shard
+from lpvkit.evaluation.errors import normalized_row_errors, paper_rms
+from lpvkit.evaluation.wind_formulations import EXACT, FORMULATIONS
+from lpvkit.reduction.lpv_model import AffineLPV
+from lpvkit.reduction.pca_methods import PCA_REGISTRY, fit_cell
+from lpvkit.reduction.scheduling_map import PCASchedulingMap
+from lpvkit.systems.base import System
+
+
+def signals(table: PiTable, system: System) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x (N, n_x), u (N, n_u) and w (N, n_w) of a Π table; w = 0 for a calm one."""
+    x, u = table.signals(system)
+    if table.metadata.get("wind"):
+        w = np.column_stack([table.columns[n] for n in system.disturbance_names])
+    else:
+        w = np.zeros((x.shape[0], system.n_w))
+    return x, u, w
+
+
+def view_table(x: np.ndarray, inputs: np.ndarray, system: System, embedding: Any, source: PiTable) -> PiTable:
+    """A Π table of ``system`` (its states and inputs as columns) with ``embedding``'s Γ evaluated at (x, inputs)."""
+    gamma = embedding.gamma(x, inputs)
+    columns = {name: x[:, j] for j, name in enumerate(system.state_names)}
+    columns.update({name: inputs[:, j] for j, name in enumerate(system.input_names)})
+    columns.update({name: gamma[:, k] for k, name in enumerate(embedding.names)})
+    metadata = {**source.metadata, "system": system.name, "parameter_hash": system.parameter_hash, "wind": False,
+                "embedding_route": embedding.route, "n_theta": embedding.n_theta, "gamma_names": list(embedding.names),
+                "names_hash": names_hash(embedding.names)}
+    return PiTable(columns=columns, metadata=metadata)
+
+
+def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> AffineLPV:
+    """The paper-formulation model ``model`` (of ``base``, PCA map) as a model of ``zero_wind`` (u' = [u; w]).
+
+    ẋ̂ = M̂(θ̂)[x; u] + B_w(x, u, 0) w with θ̂ = ψ̂(x, u) at w = 0: the scheduling becomes [θ̂, γ_w], γ_w the
+    varying entries of B_w(x, u, 0), each passed through with coefficient 1, and the constant entries of
+    B_w(x, u, 0) join M̂_0. An entry that varies in ``base`` but is constant at w = 0 contributes a constant
+    to θ̂, folded into M̂_0.
+
+    Parameters
+    ----------
+    model : AffineLPV
+        A reduced model of ``base`` scheduled by a `PCASchedulingMap` (its embedding's Γ at w = 0).
+    base : System
+        The system reduced (with disturbances).
+    zero_wind : System
+        ``wind_as_input(base, at_zero=True)``.
+
+    Returns
+    -------
+    AffineLPV
+        The same derivative for every (x, u, w), as a model of ``zero_wind`` with n + (varying B_w entries)
+        scheduling variables and a PCA map on ``zero_wind``'s embedding.
+
+    Raises
+    ------
+    TypeError
+        If the model has no PCA map.
+    """
+    smap = model.scheduling_map
+    if not isinstance(smap, PCASchedulingMap):
+        raise TypeError(f"the {model.method} model has no PCA scheduling map: only PCA-map models have a zero-wind form")
+    embedding = zero_wind.embedding(model.embedding_route or "physical")
+    n_x, n_u, n = base.n_x, base.n_u, model.n_theta_hat
+    base_index = {name: k for k, name in enumerate(model.names)}
+    passthrough = [j for j, name in enumerate(embedding.names) if name not in base_index]
+    n_total = n + len(passthrough)
+    center, scale = np.zeros(len(embedding.names)), np.ones(len(embedding.names))
+    components = np.zeros((len(embedding.names), n_total))
+    M0 = np.zeros((n_x, n_x + zero_wind.n_u))
+    M = np.zeros((n_total, *M0.shape))
+    M0[:, : n_x + n_u] = model.M0
+    M[:n, :, : n_x + n_u] = model.M
+    A0, B0, _ = embedding.constant_part()
+    M0[:, n_x + n_u:] = B0[:, n_u:]
+    for j, name in enumerate(embedding.names):
+        if name in base_index:
+            b = base_index[name]
+            center[j], scale[j], components[j, :n] = smap.center[b], smap.scale[b], smap.components[b]
+    for k, j in enumerate(passthrough):
+        matrix, row, col = embedding.entries[j].matrix, embedding.entries[j].row, embedding.entries[j].col
+        if matrix not in ("B", "B_u") or col < n_u:
+            raise ValueError(f"entry {embedding.names[j]} of the zero-wind embedding is not one of B_w's")
+        components[j, n + k] = 1.0
+        M[n + k, row, n_x + col] = 1.0
+    constants = np.hstack([A0, B0])
+    left_out = [b for name, b in base_index.items() if name not in set(embedding.names)]
+    if left_out:  # varying in base, constant at w = 0: a constant part of θ̂
+        layout_cols = {b: (model.entries[b][1], model.entries[b][2] + (n_x if model.entries[b][0] == "B" else 0)) for b in left_out}
+        offset = sum((constants[layout_cols[b]] - smap.center[b]) * smap.scale[b] * smap.components[b] for b in left_out)
+        M0[:, : n_x + n_u] += np.tensordot(offset, model.M, axes=1)
+    zmap = PCASchedulingMap(embedding, center, scale, components)
+    return AffineLPV(M0, M, embedding.names, embedding.entries, zmap, model.method, zero_wind.name, embedding.route,
+                     {**model.extra, "formulation": "zero-wind form of the paper's model"})
+
+
+def xdot_errors(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """max and RMS (paper's, per sample) of e_ẋ (eq. 14) for predicted and true ẋ rows."""
+    per_state = normalized_row_errors(truth, predicted)
+    root_n = np.sqrt(truth.shape[0])
+    return {"max_e_xdot_per_sample": float(per_state.max() / root_n), "rms_e_xdot_per_sample": paper_rms(per_state) / root_n}
+
+
+def measure(derivative: Callable[[np.ndarray, np.ndarray], np.ndarray], calm: tuple, windy: tuple,
+            true_calm: np.ndarray, true_windy: np.ndarray) -> dict[str, float]:
+    """e_ẋ of a derivative(x, u') on the calm and the windy validation rows (u' = [u; w])."""
+    record = {}
+    for label, (x, inputs), truth in (("calm", calm, true_calm), ("windy", windy, true_windy)):
+        with np.errstate(all="ignore"):
+            errors = xdot_errors(derivative(x, inputs), truth)
+        record.update({f"{key}_{label}": value for key, value in errors.items()})
+    return record
+
+
+def pi_errors(model: AffineLPV, x: np.ndarray, inputs: np.ndarray, gamma: np.ndarray, names: Sequence[str]) -> dict[str, float]:
+    """e_Π (eq. 13, per sample) of the model's Γ̂ against the wind-scheduled Γ, on the entries both have (by name)."""
+    with np.errstate(all="ignore"):
+        hat = model.gamma_hat(model.schedule(x, inputs))
+    index = {name: k for k, name in enumerate(model.names)}
+    shared = [k for k, name in enumerate(names) if name in index]
+    per_entry = normalized_row_errors(gamma[:, shared], hat[:, [index[names[k]] for k in shared]])
+    root_n = np.sqrt(gamma.shape[0])
+    return {"max_e_pi_windy_per_sample": float(per_entry.max() / root_n), "rms_e_pi_windy_per_sample": paper_rms(per_entry) / root_n}
+
+
+def windy_flight_inputs(path: Path | str, base: System, overrun: float):
+    """A windy descent's x0 and held [brakes; wind] inputs for a flight of a wind-as-input view."""
+    from lpvkit.evaluation.flight import FlightInputs
+
+    shard = read_shard(path, base)
+    if not shard.has_wind:
+        raise ValueError(f"{path}: the descent has no wind columns: the wind study flies windy descents (simulation.wind)")
+    dt = float(shard.metadata["dt"])
+    held = np.hstack([shard.matrix(base.input_names), shard.matrix(base.disturbance_names)])
+    steps = held.shape[0] - 1
+    extra = round(max(overrun, 0.0) / dt)
+    held = np.vstack([held[:steps], np.repeat(held[steps - 1: steps], extra, axis=0)])
+    source = f"{shard.metadata['split']}/{int(shard.metadata['descent_id']):04d}"
+    return FlightInputs(np.ascontiguousarray(shard.matrix(base.state_names)[0]), np.ascontiguousarray(held), dt, steps, source)
+
+
+def flight_record(compiled: Any, references: Sequence[tuple[Any, Any]], system: System, stops: Any) -> dict[str, Any]:
+    """Fly a compiled model on every windy descent against its nonlinear reference; the study's flight fields.
+
+    Parameters
+    ----------
+    compiled : CompiledDerivative
+        The model, compiled (`lpvkit.evaluation.compiled`).
+    references : sequence of (Flight, FlightInputs)
+        The nonlinear flights in wind and the [brakes; wind] inputs they replayed (`windy_flight_inputs`).
+    system : System
+        The flown system (its flight spec: position, touchdown).
+    stops : FlightStops
+        Where flights stop.
+
+    Returns
+    -------
+    dict
+        flights, flights_landed, flights_diverged, survival_min_s [s], touchdown_distance_max_m [m] (None unless
+        every flight landed), the touchdown distance of each descent and the largest position error [m].
+    """
+    from lpvkit.evaluation.flight import fly
+    from lpvkit.evaluation.flight_metrics import compare_flights
+
+    outcomes = [compare_flights(reference, fly(compiled, inputs, stops), system, stops.radius) for reference, inputs in references]
+    distances = [o.get("touchdown_distance_m") for o in outcomes]
+    return {
+        "flights": len(outcomes),
+        "flights_landed": sum(bool(o["landed"]) for o in outcomes),
+        "flights_diverged": sum(bool(o["diverged"]) for o in outcomes),
+        "survival_min_s": min(float(o["end_s"]) for o in outcomes),
+        "touchdown_distance_max_m": max(distances) if None not in distances else None,
+        "touchdown_distances_m": distances,
+        "position_error_max_m": max(float(o["position_error_max_m"]) for o in outcomes),
+    }
+
+
+@dataclass(frozen=True)
+class StudyData:
+    """What every cell of the study measures on: the system's views, the validation rows and the windy training rows.
+
+    Built by `study_data`. ``calm`` and ``windy`` are (x, u') validation rows with u' = [u; w] (w = 0 calm),
+    ``true_calm`` and ``true_windy`` the true f(x, u, w) on them.
+    """
+
+    base: System
+    scheduled: System
+    zero_wind: System
+    calm_train: PiTable
+    windy_train: PiTable
+    calm: tuple[np.ndarray, np.ndarray]
+    windy: tuple[np.ndarray, np.ndarray]
+    true_calm: np.ndarray
+    true_windy: np.ndarray
+    route: str
+
+    def summary(self) -> dict[str, Any]:
+        """Sizes of the tables and the wind on the windy validation rows [m/s]."""
+        w = self.windy[1][:, self.base.n_u:]
+        speed = np.linalg.norm(w[:, :2], axis=1)
+        return {"calm_train_rows": int(self.calm_train.n_rows), "windy_train_rows": int(self.windy_train.n_rows),
+                "calm_validation_rows": int(self.calm[0].shape[0]), "windy_validation_rows": int(self.windy[0].shape[0]),
+                "horizontal_wind_median_m_s": float(np.median(speed)), "horizontal_wind_max_m_s": float(speed.max()),
+                "vertical_wind_max_abs_m_s": float(np.abs(w[:, 2]).max())}
+
+
+def study_data(base: System, calm_train: PiTable, calm_validation: PiTable, windy_train: PiTable, windy_validation: PiTable,
+               route: str = "physical") -> StudyData:
+    """Gather the study's data: the system's two wind-as-input views and the calm and windy rows.
+
+    Parameters
+    ----------
+    base : System
+        The system, with disturbances (the GPRV).
+    calm_train, calm_validation : PiTable
+        The calm Π tables of the sweep.
+    windy_train, windy_validation : PiTable
+        The Π tables of the windy descents (with their w columns).
+    route : str
+        The sweep's embedding route (a method with a route of its own uses that).
+
+    Returns
+    -------
+    StudyData
+    """
+    from lpvkit.systems.wind_input import wind_as_input
+
+    for name, table in (("windy training", windy_train), ("windy validation", windy_validation)):
+        if not table.metadata.get("wind"):
+            raise ValueError(f"the {name} Π table has no wind columns: build it from windy descents (wind_study.enabled)")
+    rows = {}
+    for label, table in (("calm", calm_validation), ("windy", windy_validation)):
+        x, u, w = signals(table, base)
+        rows[label] = ((x, np.hstack([u, w])), base.f(x, u, w))
+    return StudyData(base, wind_as_input(base), wind_as_input(base, at_zero=True), calm_train, windy_train, rows["calm"][0],
+                     rows["windy"][0], rows["calm"][1], rows["windy"][1], route)
+
+
+@dataclass(frozen=True)
+class Training:
+    """What a formulation is fitted on: the system (a wind-as-input view or the base), its Π table and embedding."""
+
+    system: System
+    table: PiTable
+    embedding: Any
+
+
+def training(data: StudyData, formulation: str, method: str) -> Training:
+    """The training data of a formulation for a method (on the method's route).
+
+    Parameters
+    ----------
+    data : StudyData
+        The study's data.
+    formulation : str
+        A key of `FORMULATIONS`.
+    method : str
+        A key of `lpvkit.reduction.pca_methods.PCA_REGISTRY`.
+
+    Returns
+    -------
+    Training
+        paper: the base system's calm Π_train; windy-fit: the windy descents' (x, u) with Γ at w = 0;
+        scheduled: the wind-as-input view with Γ(x, u, w), B_w entries included.
+    """
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"unknown formulation {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
+    route = PCA_REGISTRY[method].route or data.route
+    x, u, w = signals(data.windy_train, data.base)
+    if formulation == "scheduled":
+        embedding = data.scheduled.embedding(route)
+        return Training(data.scheduled, view_table(x, np.hstack([u, w]), data.scheduled, embedding, data.windy_train), embedding)
+    embedding = data.base.embedding(route)
+    table = data.calm_train.in_route(embedding, data.base) if formulation == "paper" else view_table(x, u, data.base, embedding,
+                                                                                                       data.windy_train)
+    return Training(data.base, table, embedding)
+
+
+def fit_formulation(data: StudyData, formulation: str, method: str, normalization: str, n: int,
+                    fitted_on: Training | None = None) -> AffineLPV:
+    """Fit one formulation with a PCA-family method: a model of ``data.zero_wind`` (paper, windy-fit) or ``data.scheduled``.
+
+    Parameters
+    ----------
+    data : StudyData
+        The study's data.
+    formulation : str
+        A key of `FORMULATIONS`.
+    method : str
+        A key of `lpvkit.reduction.pca_methods.PCA_REGISTRY`.
+    normalization : str
+        The normalization of Π.
+    n : int
+        n_θ̂.
+    fitted_on : Training, optional
+        `training(data, formulation, method)`, if the caller has it already.
+
+    Returns
+    -------
+    AffineLPV
+        The model, taking u' = [u; w].
+    """
+    fitted_on = fitted_on or training(data, formulation, method)
+    model = fit_cell(method, fitted_on.system, fitted_on.table, n, normalization, data.route, fitted_on.embedding).model
+    return model if formulation == "scheduled" else zero_wind_model(model, data.base, data.zero_wind)
+
+
+def exact_row(data: StudyData, references: Sequence[tuple[Any, Any]] = ()) -> dict[str, Any]:
+    """The row of f₀, the exact embedding scheduled at w = 0: e_ẋ calm and windy and, with references, its flights in wind."""
+    from lpvkit.evaluation.compiled import compile_nonlinear
+    from lpvkit.evaluation.flight import flight_stops
+
+    row: dict[str, Any] = {"formulation": EXACT, "method": "exact", "normalization": "", "n": data.zero_wind.embedding(data.route).n_theta}
+    row.update(measure(data.zero_wind.f, data.calm, data.windy, data.true_calm, data.true_windy))
+    if references:
+        row.update(flight_record(compile_nonlinear(data.zero_wind), references, data.base, flight_stops(data.base)))
+    return row
+
+
+def formulation_rows(data: StudyData, formulation: str, method: str, normalization: str, ns: Sequence[int],
+                     flight_ns: Sequence[int] = (), references: Sequence[tuple[Any, Any]] = (),
+                     log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Fit a formulation with one method and normalization at every n, measure each, fly the ``flight_ns`` in wind.
+
+    Parameters
+    ----------
+    data : StudyData
+        The study's data.
+    formulation, method, normalization : str
+        As for `fit_formulation`.
+    ns : sequence of int
+        The n_θ̂ measured.
+    flight_ns : sequence of int
+        The n_θ̂ also flown (on every reference).
+    references : sequence of (Flight, FlightInputs)
+        The nonlinear flights in wind and their inputs.
+    log : callable
+        Receives one line per n.
+
+    Returns
+    -------
+    list of dict
+        One row per n: formulation, method, normalization, n, e_ẋ per sample (max, RMS) calm and windy, e_Π of
+        the wind-scheduled Γ on the windy rows and, for the flown n, `flight_record`'s fields; fit and
+        evaluation seconds.
+    """
+    from lpvkit.evaluation.compiled import compile_model
+    from lpvkit.evaluation.flight import flight_stops
+
+    gamma_route = data.scheduled.embedding(PCA_REGISTRY[method].route or data.route)
+    gamma_windy = gamma_route.gamma(*data.windy)
+    fitted_on = training(data, formulation, method)
+    rows = []
+    for n in ns:
+        began = time.perf_counter()
+        model = fit_formulation(data, formulation, method, normalization, n, fitted_on)
+        row: dict[str, Any] = {"formulation": formulation, "method": method, "normalization": normalization, "n": n}
+        row.update(measure(model.derivative, data.calm, data.windy, data.true_calm, data.true_windy))
+        row.update(pi_errors(model, *data.windy, gamma_windy, gamma_route.names))
+        if n in flight_ns and references:
+            row.update(flight_record(compile_model(model), references, data.base, flight_stops(data.base)))
+        row["seconds"] = time.perf_counter() - began
+        rows.append(row)
+        log(f"{formulation} {method}/{normalization}/n{n}: e_xdot rms/sample calm {row['rms_e_xdot_per_sample_calm']:.4g}, "
+            f"windy {row['rms_e_xdot_per_sample_windy']:.4g}"
+            + (f"; {row['flights_landed']}/{row['flights']} flights landed, touchdown max {row['touchdown_distance_max_m']}"
+               if "flights" in row else "") + f" ({row['seconds']:.1f} s)")
+    return rows
+

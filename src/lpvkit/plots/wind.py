@@ -1,0 +1,71 @@
+"""The wind study's figure: e_ẋ in wind and the touchdown distance in wind against n_θ̂, per formulation."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from lpvkit.evaluation.wind_formulations import EXACT
+from lpvkit.plots.style import N_COLORS, method_marker, new_figure, styled
+
+
+@styled
+def wind_figure(rows: Sequence[Mapping[str, Any]], exact: str = EXACT) -> Figure:
+    """Two panels: RMS e_ẋ per sample on the windy validation Π, and the largest touchdown distance in wind.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The study's rows (`lpvkit.evaluation.wind_study.run_study`): formulation, method, normalization, n,
+        rms_e_xdot_per_sample_windy and, for the flown ones, touchdown_distance_max_m [m] (None: not every
+        flight landed; drawn as a cross at the top).
+    exact : str
+        The formulation of the unreduced bound, drawn as a horizontal line.
+
+    Returns
+    -------
+    Figure
+    """
+    fig = new_figure(4.0)
+    error, touchdown = fig.subplots(2, 1, sharex=True)
+    formulations = sorted({r["formulation"] for r in rows if r["formulation"] != exact})
+    methods = sorted({r["method"] for r in rows if r["formulation"] != exact})
+    colors = {f: N_COLORS[k % len(N_COLORS)] for k, f in enumerate(formulations)}
+    offsets = {f: 0.12 * (k - (len(formulations) - 1) / 2) for k, f in enumerate(formulations)}  # crosses side by side
+    top = max([r["touchdown_distance_max_m"] for r in rows if r.get("touchdown_distance_max_m")] or [1.0]) * 3
+    for formulation in formulations:
+        for method in methods:
+            for normalization in sorted({r["normalization"] for r in rows if r["formulation"] == formulation}):
+                cell = sorted((r for r in rows if (r["formulation"], r["method"], r["normalization"]) == (formulation, method, normalization)),
+                              key=lambda r: r["n"])
+                if not cell:
+                    continue
+                style = {"color": colors[formulation], "marker": method_marker(method, methods), "linestyle": "-"}
+                error.plot([r["n"] for r in cell], [r["rms_e_xdot_per_sample_windy"] for r in cell], **style)
+                flown = [r for r in cell if "touchdown_distance_max_m" in r]
+                touchdown.plot([r["n"] for r in flown], [r["touchdown_distance_max_m"] or np.nan for r in flown], **style)
+                lost = [r["n"] + offsets[formulation] for r in flown if r["touchdown_distance_max_m"] is None]
+                touchdown.plot(lost, [top] * len(lost), linestyle="none", marker="x", color=colors[formulation])
+    notes = ["x: a flight did not land"]
+    for row in (r for r in rows if r["formulation"] == exact):
+        error.axhline(row["rms_e_xdot_per_sample_windy"], color="k", linewidth=0.8, linestyle="--")
+        if row.get("touchdown_distance_max_m") is not None:
+            touchdown.axhline(row["touchdown_distance_max_m"], color="k", linewidth=0.8, linestyle="--")
+        elif "flights" in row:
+            notes.append(f"{exact}: {row['flights_landed']} of {row['flights']} landed")
+    error.set_yscale("log")
+    touchdown.set_yscale("log")
+    error.set_ylabel("RMS $e_{\\dot x}$ / sample, windy")
+    touchdown.set_ylabel("worst touchdown distance [m]")
+    touchdown.set_xlabel("$n_{\\hat\\theta}$")
+    touchdown.xaxis.set_major_locator(MaxNLocator(integer=True))
+    handles = [error.plot([], [], color=colors[f], label=f)[0] for f in formulations]
+    handles += [error.plot([], [], color="gray", marker=method_marker(m, methods), linestyle="none", label=m)[0] for m in methods]
+    handles.append(error.plot([], [], color="k", linestyle="--", label=f"{exact} (not reduced)")[0])
+    fig.legend(handles=handles, loc="outside upper center", ncol=3, fontsize=6)
+    touchdown.text(0.01, 0.03, "; ".join(notes), transform=touchdown.transAxes, va="bottom", fontsize=6)
+    return fig
