@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -69,6 +70,12 @@ def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
         [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", *extra, "--configfile", str(configfile)],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=1800,
     )
+
+
+def job_counts(output: str) -> dict[str, int]:
+    """Snakemake's "Job stats" table of a (dry) run: jobs per rule."""
+    table = output[output.index("Job stats:"):].split("\n\n")[0]
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.MULTILINE) if m.group(1) != "total"}
 
 
 def smoke_config(directory: Path, **overrides) -> Path:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import ROOT
+from conftest import ROOT, job_counts
 
 from lpvkit.cli import build_parser
 
@@ -89,12 +89,6 @@ def test_every_repository_path_of_the_readme_exists():
     named = [path for command in readme_commands() for path in repository_paths(command)]
     assert "config/quick.yaml" in named and "benchmarks/embedding.py" in named
     assert [p for p in named if not (ROOT / p).exists()] == []
-
-
-def job_counts(output: str) -> dict[str, int]:
-    """Snakemake's "Job stats" table of a (dry) run: jobs per rule."""
-    table = output[output.index("Job stats:"):].split("\n\n")[0]
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.MULTILINE) if m.group(1) != "total"}
 
 
 @pytest.fixture(scope="module")

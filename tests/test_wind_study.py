@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from conftest import sample_paper_box
+from conftest import job_counts, run_snakemake, sample_paper_box
 
 from lpvkit.data.pi import PiTable
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
@@ -181,3 +181,16 @@ def test_the_smoke_runs_wind_study(smoke_run) -> None:
     assert len(summary) > validation  # a header and one line per windy descent
     logged = json.loads((results / "mlflow" / "sweep.json").read_text())["artifacts"]
     assert {"wind/study.csv", "wind/study.json", "wind/wind.png", WIND_TABLE} <= set(logged)  # in the sweep's MLflow run
+
+
+@pytest.mark.workflow
+def test_turning_the_wind_study_off_reruns_only_the_sweep_run_logging(smoke_run, tmp_path) -> None:
+    """The calm workflow does not depend on the wind study: switched off, only track_sweep (what it logs) changes."""
+    results, configfile = smoke_run
+    config = yaml.safe_load(configfile.read_text())
+    config["wind_study"] = {**config["wind_study"], "enabled": False}
+    calm = tmp_path / "calm.yaml"
+    calm.write_text(yaml.safe_dump(config, sort_keys=False))
+    plan = run_snakemake(calm, extra=("-n", "--nolock"))
+    assert plan.returncode == 0, plan.stderr[-3000:]
+    assert job_counts(plan.stdout + plan.stderr) == {"track_sweep": 1, "all": 1}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import run_snakemake, smoke_config
+from conftest import job_counts, run_snakemake, smoke_config
 from lpvkit.cells import CellKey, sweep_keys
 from lpvkit.data.pi import read_pi
 from lpvkit.reduction import PCAReducer, load_model
@@ -107,7 +107,7 @@ def test_a_new_box_construction_reruns_the_regions_and_no_reduction(tmp_path):
     configfile.write_text(yaml.safe_dump(settings, sort_keys=False))
     plan = run_snakemake(configfile, *cells, extra=("-n",))
     assert plan.returncode == 0, plan.stderr[-3000:]
-    jobs = planned_jobs(plan.stdout + plan.stderr)
+    jobs = job_counts(plan.stdout + plan.stderr)
     assert jobs == {"boxes": 4, "regions": 6}, jobs  # maps pca/minmax/n1, n2 and dnn/minmax/n1, n2; six cells
 
 
@@ -115,14 +115,3 @@ def _keys(settings):
     sweep = settings["sweep"]
     return sweep_keys(sweep["methods"], sweep["normalizations"], sweep["n"])
 
-
-def planned_jobs(output: str) -> dict[str, int]:
-    """The job counts per rule of Snakemake's dry-run table ("Job stats:")."""
-    lines = output[output.index("Job stats:"):].splitlines()[3:]
-    counts = {}
-    for line in lines:
-        fields = line.split()
-        if len(fields) != 2 or not fields[1].isdigit() or fields[0] == "total":
-            break
-        counts[fields[0]] = int(fields[1])
-    return counts

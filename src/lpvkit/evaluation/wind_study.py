@@ -68,8 +68,7 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
 
     ẋ̂ = M̂(θ̂)[x; u] + B_w(x, u, 0) w with θ̂ = ψ̂(x, u) at w = 0: the scheduling becomes [θ̂, γ_w], γ_w the
     varying entries of B_w(x, u, 0), each passed through with coefficient 1, and the constant entries of
-    B_w(x, u, 0) join M̂_0. An entry that varies in ``base`` but is constant at w = 0 contributes a constant
-    to θ̂, folded into M̂_0.
+    B_w(x, u, 0) join M̂_0.
 
     Parameters
     ----------
@@ -90,6 +89,8 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
     ------
     TypeError
         If the model has no PCA map.
+    ValueError
+        If an entry the model schedules is constant at w = 0 (it varies with w alone).
     """
     smap = model.scheduling_map
     if not isinstance(smap, PCASchedulingMap):
@@ -97,6 +98,10 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
     embedding = zero_wind.embedding(model.embedding_route or "physical")
     n_x, n_u, n = base.n_x, base.n_u, model.n_theta_hat
     base_index = {name: k for k, name in enumerate(model.names)}
+    constant_at_zero = sorted(set(base_index) - set(embedding.names))
+    if constant_at_zero:
+        raise ValueError(f"entries {constant_at_zero} vary with the disturbances only: they are constant at w = 0, and this "
+                         "conversion keeps every scheduled entry of the model (not the case for the GPRV)")
     passthrough = [j for j, name in enumerate(embedding.names) if name not in base_index]
     n_total = n + len(passthrough)
     center, scale = np.zeros(len(embedding.names)), np.ones(len(embedding.names))
@@ -105,7 +110,7 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
     M = np.zeros((n_total, *M0.shape))
     M0[:, : n_x + n_u] = model.M0
     M[:n, :, : n_x + n_u] = model.M
-    A0, B0, _ = embedding.constant_part()
+    B0 = embedding.constant_part()[1]
     M0[:, n_x + n_u:] = B0[:, n_u:]
     for j, name in enumerate(embedding.names):
         if name in base_index:
@@ -117,12 +122,6 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
             raise ValueError(f"entry {embedding.names[j]} of the zero-wind embedding is not one of B_w's")
         components[j, n + k] = 1.0
         M[n + k, row, n_x + col] = 1.0
-    constants = np.hstack([A0, B0])
-    left_out = [b for name, b in base_index.items() if name not in set(embedding.names)]
-    if left_out:  # varying in base, constant at w = 0: a constant part of θ̂
-        layout_cols = {b: (model.entries[b][1], model.entries[b][2] + (n_x if model.entries[b][0] == "B" else 0)) for b in left_out}
-        offset = sum((constants[layout_cols[b]] - smap.center[b]) * smap.scale[b] * smap.components[b] for b in left_out)
-        M0[:, : n_x + n_u] += np.tensordot(offset, model.M, axes=1)
     zmap = PCASchedulingMap(embedding, center, scale, components)
     return AffineLPV(M0, M, embedding.names, embedding.entries, zmap, model.method, zero_wind.name, embedding.route,
                      {**model.extra, "formulation": "zero-wind form of the paper's model"})
