@@ -185,7 +185,8 @@ def test_the_smoke_runs_wind_study(smoke_run) -> None:
 
 @pytest.mark.workflow
 def test_turning_the_wind_study_off_reruns_only_the_sweep_run_logging(smoke_run, tmp_path) -> None:
-    """The calm workflow does not depend on the wind study: switched off, only track_sweep (what it logs) changes."""
+    """The calm workflow does not depend on the wind study: switched off, only the sweep run's logging reruns (the
+    config it logs, settings/config.json, and track_sweep, which logs the study's files when it is on)."""
     results, configfile = smoke_run
     config = yaml.safe_load(configfile.read_text())
     config["wind_study"] = {**config["wind_study"], "enabled": False}
@@ -193,4 +194,4 @@ def test_turning_the_wind_study_off_reruns_only_the_sweep_run_logging(smoke_run,
     calm.write_text(yaml.safe_dump(config, sort_keys=False))
     plan = run_snakemake(calm, extra=("-n", "--nolock"))
     assert plan.returncode == 0, plan.stderr[-3000:]
-    assert job_counts(plan.stdout + plan.stderr) == {"track_sweep": 1, "all": 1}
+    assert job_counts(plan.stdout + plan.stderr) == {"settings_file": 1, "track_sweep": 1, "all": 1}
