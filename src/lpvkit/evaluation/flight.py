@@ -12,7 +12,7 @@ diverge), else at the end of the inputs.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,7 +100,8 @@ def flight_stops(system: System) -> FlightStops:
                        position=np.array([index[name] for name in spec.position], dtype=np.int64), radius=radius)
 
 
-def inputs_from_shard(path: Path | str, system: System, duration: float | None = None, overrun: float = 0.0) -> FlightInputs:
+def inputs_from_shard(path: Path | str, system: System, duration: float | None = None, overrun: float = 0.0,
+                      columns: Sequence[str] | None = None) -> FlightInputs:
     """The initial state and held inputs of a trajectory shard, its first ``duration`` (all if None) plus ``overrun``.
 
     Parameters
@@ -113,6 +114,10 @@ def inputs_from_shard(path: Path | str, system: System, duration: float | None =
         Replay the first ``duration`` [s] of the trajectory; None: all of it.
     overrun : float
         Then hold the last input this long [s].
+    columns : sequence of str, optional
+        The shard's columns held as the flight's inputs; default the system's inputs. Its inputs and
+        disturbances replay the wind too, for a view with the wind as an input
+        (`lpvkit.systems.wind_input`).
 
     Returns
     -------
@@ -121,7 +126,8 @@ def inputs_from_shard(path: Path | str, system: System, duration: float | None =
     """
     shard = read_shard(path, system)
     dt = float(shard.metadata["dt"])
-    u = shard.matrix(system.input_names)
+    columns = tuple(system.input_names if columns is None else columns)
+    u = shard.matrix(columns)
     x0 = shard.matrix(system.state_names)[0]
     steps = u.shape[0] - 1  # the last row is the touchdown sample inside the last step
     if duration is not None:
@@ -131,7 +137,8 @@ def inputs_from_shard(path: Path | str, system: System, duration: float | None =
     extra = int(round(max(overrun, 0.0) / dt))
     held = np.vstack([u[:steps], np.repeat(u[steps - 1 : steps], extra, axis=0)])
     source = f"{shard.metadata['split']}/{int(shard.metadata['descent_id']):04d}"
-    return FlightInputs(np.ascontiguousarray(x0), np.ascontiguousarray(held), dt, steps, source, shard.has_wind)
+    wind_ignored = shard.has_wind and not set(system.disturbance_names) <= set(columns)
+    return FlightInputs(np.ascontiguousarray(x0), np.ascontiguousarray(held), dt, steps, source, wind_ignored)
 
 
 @dataclass(frozen=True)

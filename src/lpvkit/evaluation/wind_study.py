@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from lpvkit.data.pi import PiTable, names_hash
-from lpvkit.data.shards import read_shard
+from lpvkit.data.shards import read_shard_metadata
 from lpvkit.evaluation.errors import normalized_row_errors, paper_rms
 from lpvkit.evaluation.wind_formulations import EXACT, FORMULATIONS
 from lpvkit.reduction.lpv_model import AffineLPV
@@ -158,18 +158,11 @@ def pi_errors(model: AffineLPV, x: np.ndarray, inputs: np.ndarray, gamma: np.nda
 
 def windy_flight_inputs(path: Path | str, base: System, overrun: float):
     """A windy descent's x0 and held [brakes; wind] inputs for a flight of a wind-as-input view."""
-    from lpvkit.evaluation.flight import FlightInputs
+    from lpvkit.evaluation.flight import inputs_from_shard
 
-    shard = read_shard(path, base)
-    if not shard.has_wind:
+    if not read_shard_metadata(path, base)[0].get("wind", False):
         raise ValueError(f"{path}: the descent has no wind columns: the wind study flies windy descents (simulation.wind)")
-    dt = float(shard.metadata["dt"])
-    held = np.hstack([shard.matrix(base.input_names), shard.matrix(base.disturbance_names)])
-    steps = held.shape[0] - 1
-    extra = round(max(overrun, 0.0) / dt)
-    held = np.vstack([held[:steps], np.repeat(held[steps - 1: steps], extra, axis=0)])
-    source = f"{shard.metadata['split']}/{int(shard.metadata['descent_id']):04d}"
-    return FlightInputs(np.ascontiguousarray(shard.matrix(base.state_names)[0]), np.ascontiguousarray(held), dt, steps, source)
+    return inputs_from_shard(path, base, overrun=overrun, columns=(*base.input_names, *base.disturbance_names))
 
 
 def flight_record(compiled: Any, references: Sequence[tuple[Any, Any]], system: System, stops: Any) -> dict[str, Any]:
