@@ -25,7 +25,7 @@ from lpvkit.configuration import load_config
 from lpvkit.control.design import GPRV_INNER_LOOP, linearization, trim_lqr
 from lpvkit.control.guidance import GuidanceConfig
 from lpvkit.control.landing import Controller, fly_landing
-from lpvkit.control.landings import ScheduledLQR, _scenarios
+from lpvkit.control.landings import ScheduledLQR, validation_scenarios
 from lpvkit.evaluation.compiled import compile_nonlinear
 from lpvkit.evaluation.flight import flight_stops
 from lpvkit.systems import get_system
@@ -79,7 +79,7 @@ def main() -> None:
                                                                        control["trim_altitude"])
     compiled, stops = compile_nonlinear(system), flight_stops(system)
     section = config["simulation"]
-    calm = _scenarios(system, section, config["seed"], args.descents, False)
+    calm = validation_scenarios(system, section, config["seed"], args.descents, False)
     fly_landing(compiled, calm[0].x0, trim_controller, guidance, stops, system.state_names)  # compiles (or loads the cache)
     first = min((fly_landing(compiled, calm[0].x0, trim_controller, guidance, stops, system.state_names) for _ in range(3)),
                 key=lambda flight: flight.wall_s)
@@ -93,7 +93,7 @@ def main() -> None:
           f"(×{steps / first.wall_s / (span / numpy_s):,.0f} slower; the whole flight would take {steps * numpy_s / span:,.0f} s)")
     print(f"landings from {args.descents} validation starts of {args.config} (miss distance [m]):")
     for condition in ("calm", "wind"):
-        starts = calm if condition == "calm" else _scenarios(system, section, config["seed"], args.descents, True)
+        starts = calm if condition == "calm" else validation_scenarios(system, section, config["seed"], args.descents, True)
         for name, schedule in (("lqr-trim", None), ("lqr-scheduled", ScheduledLQR(system, GPRV_INNER_LOOP, K))):
             controller = dataclasses.replace(trim_controller, name=name)
             begin = time.perf_counter()

@@ -99,10 +99,11 @@ control:                  # inner-loop LPV controllers of chosen cells (docs/con
                turn_rate: 0.08}
 wind_study:               # the wind study (docs/results.md "Wind"); off here, config/wind.yaml turns it on
   enabled: false
-  methods: [pca, pca-ls, pca-xdot-ls, pca-xdot-ls-ga]   # PCA-family methods each formulation is fitted with
+  methods: [pca, pca-ls, pca-xdot-ls, pca-xdot-ls-ga, dnn-fast, dnn-fast-xdot]   # each formulation is fitted with each
   normalizations: [minmax]
   n: [3, 5, 10]
   flight_n: [3, 5, 10]    # flown open loop in wind through every windy validation descent
+  closed_loop: true       # the flown n also land under the control section's trim LQR, in wind
 mlflow:
   experiment: lpvkit-gprv
   tracking_uri: null

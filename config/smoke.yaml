@@ -34,8 +34,8 @@ control:
   step_seconds: 60.0
   landing:
     guidance: {home_radius: 300.0, final_altitude: 100.0}   # a 300 m descent
-wind_study:                           # the wind study through every stage, on two methods (docs/results.md "Wind")
+wind_study:                           # the wind study through every stage, on three methods (docs/results.md "Wind")
   enabled: true
-  methods: [pca, pca-xdot-ls-ga]
+  methods: [pca, pca-xdot-ls-ga, dnn]
   n: [1, 3]
   flight_n: [3]

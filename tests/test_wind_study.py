@@ -16,10 +16,13 @@ from conftest import job_counts, run_snakemake, sample_paper_box
 
 from lpvkit.data.pi import PiTable
 from lpvkit.evaluation.compiled import compile_model, compile_nonlinear
+from lpvkit.evaluation.wind_closed_loop import closed_loop_record, closed_loop_setup
 from lpvkit.evaluation.wind_formulations import EXACT, FORMULATIONS
 from lpvkit.evaluation.wind_study import (
+    DNNSettings,
     exact_row,
     fit_formulation,
+    fit_models,
     formulation_rows,
     study_data,
     zero_wind_model,
@@ -160,6 +163,79 @@ def test_formulation_rows_report_every_n(data) -> None:
             assert "flights" not in row  # no reference flights given
 
 
+TINY_DNN = DNNSettings(protocol="fast", overrides={"epochs": 2, "hidden": [16, 16]}, seed=7)
+"""A DNN of the paper's structure, small and short enough for a unit test (the properties hold for any weights)."""
+
+
+def test_a_dnn_paper_model_in_its_zero_wind_form_adds_B_w_at_zero_wind(gprv_system, gprv_embedding, data) -> None:
+    """The DNN's MLP joined by the exact B_w(x, u, 0) entries: the calm DNN model plus B_w(x, u, 0)w, NumPy and compiled."""
+    from lpvkit.reduction.dnn.estimator import DNNReducer, from_dnn
+
+    x_train, u_train = data.calm_train.signals(gprv_system)
+    reducer = DNNReducer(2, "minmax", {"preset": "fast", "epochs": 2, "hidden": [16, 16]}, random_state=3)
+    model = from_dnn(gprv_embedding, reducer.fit(np.hstack([x_train, u_train]), data.calm_train.gamma()), "dnn-fast")
+    converted = zero_wind_model(model, gprv_system, data.zero_wind)
+    x, inputs = data.windy
+    u, w = inputs[:, :2], inputs[:, 2:]
+    B_w = gprv_system.embedding(wind=True).matrices(x, u, np.zeros_like(w))[2]
+    reference = model.derivative(x, u) + np.einsum("nij,nj->ni", B_w, w)
+    assert converted.scheduling_map.kind == "zero-wind" and converted.n_u == 5 and converted.n_theta_hat == 2 + 18
+    assert relative(converted.derivative(x, inputs), reference) < 1e-10
+    compiled = compile_model(converted, data.zero_wind)
+    assert compiled.family == "mlp-zero-wind" and compiled.n_w == 0
+    assert relative(compiled(x, inputs), reference) < 1e-9
+    calm = np.hstack([u, np.zeros_like(w)])
+    assert relative(compiled(x, calm), model.derivative(x, u)) < 1e-9  # in calm air it is the calm model
+
+
+def test_the_zero_wind_map_round_trips_and_refuses_a_map_with_an_embedding(gprv_system, data) -> None:
+    from lpvkit.reduction.scheduling_map import scheduling_map_from_arrays
+    from lpvkit.reduction.zero_wind_map import ZeroWindSchedulingMap
+
+    (model,) = fit_models(data, "paper", "dnn-fast", "minmax", [2], TINY_DNN).values()
+    smap = model.scheduling_map
+    rebuilt = scheduling_map_from_arrays("zero-wind", smap.to_arrays(), smap.embedding)
+    x, inputs = data.windy
+    np.testing.assert_array_equal(rebuilt(x, inputs), smap(x, inputs))
+    pca = fit_cell("pca", gprv_system, data.calm_train, 2, "minmax").model.scheduling_map
+    with pytest.raises(ValueError, match="evaluates an embedding"):
+        ZeroWindSchedulingMap(pca, smap.embedding, [0], 2)
+
+
+def test_dnn_methods_fit_every_formulation(data) -> None:
+    """A DNN method trains its n together for each formulation; the scheduled model (wind among the MLP's inputs, a
+    system that is not registered) compiles and agrees with its NumPy derivative."""
+    for formulation in FORMULATIONS:
+        rows = formulation_rows(data, formulation, "dnn-fast", "minmax", [1, 2], log=lambda line: None, dnn=TINY_DNN)
+        assert [(r["method"], r["n"]) for r in rows] == [("dnn-fast", 1), ("dnn-fast", 2)]
+        assert all(np.isfinite(r[k]) for r in rows for k in r if k.startswith(("rms_e", "max_e")))
+    models = fit_models(data, "scheduled", "dnn-fast", "minmax", [2], TINY_DNN)
+    model = models[2]
+    assert model.scheduling_map.kind == "dnn" and model.scheduling_map.n_inputs == 12 + 5 and model.system_name == "gprv_wind"
+    x, inputs = data.windy
+    compiled = compile_model(model, data.scheduled)
+    assert compiled.family == "mlp" and compiled.n_w == 0
+    assert relative(compiled(x, inputs), model.derivative(x, inputs)) < 1e-9
+
+
+def test_closed_loop_landings_fly_each_view_in_the_wind_field(gprv_system, data) -> None:
+    """The trim LQR lands the nonlinear GPRV from two 1 km starts, in wind and calm; through the disturbance adapter the
+    wind-scheduled view's exact f (f itself) flies the same landings to the millimetre, f₀ another one in wind."""
+    setup = closed_loop_setup(gprv_system, {"start_altitude": 1000.0, "start_offset": 800.0}, 11, 2, None, 1000.0, 0.25)
+    assert all(start.wind.enabled for start in setup.starts["wind"]) and not any(start.wind.enabled for start in setup.starts["calm"])
+    assert all(landing.landed and landing.miss < 150.0 for landings in setup.references.values() for landing in landings)
+    same = closed_loop_record(compile_nonlinear(data.scheduled), setup)
+    for condition in ("wind", "calm"):
+        assert same[f"closed_loop_{condition}_landed"] == 2 and same[f"closed_loop_{condition}_deviation_max_m"] < 1e-3
+        assert same[f"closed_loop_{condition}_misses_m"] == pytest.approx([landing.miss for landing in setup.references[condition]],
+                                                                          abs=1e-3)
+    zero = exact_row(data, closed_loop=setup)
+    assert zero["closed_loop_wind_flights"] == 2 and zero["closed_loop_wind_deviation_max_m"] > 1.0  # f₀ is another model in wind
+    assert zero["closed_loop_calm_deviation_max_m"] < 1e-3  # and f itself in calm air (f₀(x, [u; 0]) = f(x, u, 0))
+    summary = setup.summary()
+    assert summary["controller"] == "lqr-trim" and len(summary["nonlinear"]["wind"]) == 2 and summary["nonlinear"]["calm"][0]["landed"]
+
+
 @pytest.mark.workflow
 def test_the_smoke_runs_wind_study(smoke_run) -> None:
     results, configfile = smoke_run
@@ -173,6 +249,14 @@ def test_the_smoke_runs_wind_study(smoke_run) -> None:
         if row["formulation"] == EXACT or row["n"] in study["flight_n"]:
             assert row["flights"] == validation and row["flights_landed"] + row["flights_diverged"] <= validation
             assert (row["touchdown_distance_max_m"] is None) == (row["flights_landed"] < validation)
+            for condition in ("wind", "calm"):
+                landed = row[f"closed_loop_{condition}_landed"]
+                assert row[f"closed_loop_{condition}_flights"] == validation and landed <= validation
+                assert (row[f"closed_loop_{condition}_miss_max_m"] is None) == (landed < validation)
+        else:
+            assert "closed_loop_wind_flights" not in row
+    nonlinear = record["closed_loop"]["nonlinear"]
+    assert record["closed_loop"]["controller"] == "lqr-trim" and all(len(nonlinear[c]) == validation for c in ("wind", "calm"))
     assert record["data"]["horizontal_wind_max_m_s"] > 1.0  # the descents flew in wind
     with open(results / "wind" / "study.csv") as handle:
         assert len(list(csv.DictReader(handle))) == len(rows)
@@ -195,3 +279,21 @@ def test_turning_the_wind_study_off_reruns_only_the_sweep_run_logging(smoke_run,
     plan = run_snakemake(calm, extra=("-n", "--nolock"))
     assert plan.returncode == 0, plan.stderr[-3000:]
     assert job_counts(plan.stdout + plan.stderr) == {"settings_file": 1, "track_sweep": 1, "all": 1}
+
+
+def test_the_wind_figure_adds_the_closed_loop_panel_where_the_rows_have_it() -> None:
+    """Three panels when the rows hold closed-loop landings; a gap is drawn only where every closed-loop flight landed."""
+    from lpvkit.plots.wind import wind_figure
+
+    def row(formulation, n, landed, gap):
+        return {"formulation": formulation, "method": "pca", "normalization": "minmax", "n": n, "rms_e_xdot_per_sample_windy": 1.0 + n,
+                "flights": 2, "flights_landed": 2, "touchdown_distance_max_m": 100.0 * n, "closed_loop_wind_flights": 2,
+                "closed_loop_wind_landed": landed, "closed_loop_wind_deviation_max_m": gap}
+
+    rows = [row("paper", 3, 2, 50.0), row("paper", 5, 1, 7.0), row("scheduled", 3, 2, 20.0)]
+    figure = wind_figure(rows)
+    assert len(figure.axes) == 3
+    paper_line = next(line for line in figure.axes[2].get_lines() if len(line.get_xdata()) == 2)
+    np.testing.assert_array_equal(paper_line.get_ydata(), [50.0, np.nan])  # n = 5 lost a flight: a cross, not its short gap
+    calm_rows = [{k: v for k, v in r.items() if not k.startswith("closed_loop")} for r in rows]
+    assert len(wind_figure(calm_rows).axes) == 2

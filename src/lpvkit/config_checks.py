@@ -13,7 +13,7 @@ message per problem that names the key and its allowed values, instead of failin
 - simulation ranges [low, high] with low <= high (the simulation's own parser);
 - evaluation.flight_descent one of the validation descents;
 - the DNN protocol presets and dnn.settings names and values; dnn.max_rows at most dataset.pi_train_samples;
-- wind_study: on the GPRV, PCA-family methods, wind_study.flight_n within wind_study.n;
+- wind_study: on the GPRV, methods of the sweep, wind_study.flight_n within wind_study.n;
 - dataset.pi_train_samples at most the training samples available, once the training shards of this
   config exist (before that the count is unknown).
 
@@ -236,15 +236,13 @@ def _control(config: Config) -> Iterator[str]:
 
 
 def _wind_study(config: Config) -> Iterator[str]:
-    """The wind study flies the GPRV's descents in wind, with PCA-family methods, its flown n among its measured n."""
-    from lpvkit.reduction.pca_methods import PCA_METHODS
-
+    """The wind study flies the GPRV's descents in wind, with methods of the sweep, its flown n among its measured n."""
     study = config["wind_study"]
     if not study["enabled"]:
         return
     if config["system"] != "gprv":
         yield f"wind_study.enabled: the wind study flies the GPRV's descents in wind, not {config['system']!r}; set it to false"
-    yield from _unknown("wind_study.methods", study["methods"], PCA_METHODS)
+    yield from _unknown("wind_study.methods", study["methods"], methods())
     extra = [n for n in study["flight_n"] if n not in study["n"]]
     if extra:
         yield f"wind_study.flight_n: {extra} not in wind_study.n {study['n']}: a flown n is measured too; add it there or drop it"

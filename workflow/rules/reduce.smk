@@ -57,11 +57,12 @@ def dnn_settings():
     return " ".join(f"--set {key}={text(value)}" for key, value in DNN["settings"].items())
 
 
-DNN_ARGS = (
-    f"--system {SYSTEM} --route {config['embedding']['route']} --protocol {DNN['protocol']} {dnn_settings()} "
-    f"--seed {config['seed']} --device {DNN['device']} "
+# How DNN cells train (dnn: in the config), for every command that trains them (train-dnn, wind-cell) beside --seed.
+DNN_TRAINING_ARGS = (
+    f"--protocol {DNN['protocol']} {dnn_settings()} --device {DNN['device']} "
     + ("" if DNN["max_rows"] is None else f"--max-rows {DNN['max_rows']}")
 )
+DNN_ARGS = f"--system {SYSTEM} --route {config['embedding']['route']} --seed {config['seed']} " + DNN_TRAINING_ARGS
 
 
 rule train_dnn_stack:

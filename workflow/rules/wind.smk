@@ -2,10 +2,13 @@
 
 The windy descents are the calm ones' scenarios (same seed, split and id: the same start, brake programme
 and decisions) flown in the §6 wind (simulation.wind with enabled true). One wind_cell job per formulation ×
-method × normalization (lpvkit.evaluation.wind_study) fits it at every wind_study.n, measures it on the calm
+method × normalization (lpvkit.evaluation.wind_study; a DNN method trains its n together on every core, with
+the dnn: settings) fits it at every wind_study.n, measures it on the calm
 and windy validation Π and flies the wind_study.flight_n ones through every windy validation descent
 against the nonlinear flights of wind_reference; wind_exact does the same for the unreduced embedding
-scheduled at w = 0; wind_study gathers them (results/wind/study.json, study.csv, wind.png).
+scheduled at w = 0; wind_study gathers them (results/wind/study.json, study.csv, wind.png). With
+wind_study.closed_loop, the flown n (and the nonlinear GPRV) also land under the control section's trim LQR
+and landing guidance from every windy validation start, in its wind (lpvkit.evaluation.wind_closed_loop).
 """
 
 from lpvkit.evaluation.wind_formulations import FORMULATIONS as WIND_FORMULATIONS
@@ -85,9 +88,13 @@ WIND_CELLS = [results("wind", "cells", "exact-w0.json")] + [
     results("wind", "cells", formulation, f"{method}-{norm}.json")
     for formulation in WIND_FORMULATIONS for method in WIND_STUDY["methods"] for norm in WIND_STUDY["normalizations"]
 ]
+# The closed-loop landings in wind (wind_study.closed_loop): the control section's trim LQR and landing guidance.
+WIND_CLOSED_LOOP_INPUTS = {"closed_loop_settings": WIND_DESCENT_SETTINGS, "guidance": LANDING_GUIDANCE} if WIND_STUDY["closed_loop"] else {}
 WIND_CELL_OPTIONS = (
     "--pi-train {input.pi_train} --pi-validation {input.pi_validation} --pi-wind-train {input.pi_wind_train} "
-    "--pi-wind-validation {input.pi_wind_validation} --references {input.references}"
+    "--pi-wind-validation {input.pi_wind_validation} --references {input.references} --seed {params.seed} "
+    + ("--closed-loop-settings {input.closed_loop_settings} --guidance {input.guidance} "
+       f"--trim-altitude {CONTROL['trim_altitude']} --trim-brake {CONTROL['trim_brake']}" if WIND_STUDY["closed_loop"] else "")
 )
 
 
@@ -120,30 +127,34 @@ rule wind_cell:
         "wind_cell {wildcards.formulation} {wildcards.method}/{wildcards.norm}: fitted, measured and flown in wind (log {log})"
     input:
         **WIND_PI,
+        **WIND_CLOSED_LOOP_INPUTS,
         references=WIND_REFERENCES,
     output:
         results("wind", "cells", "{formulation}", "{method}-{norm}.json"),
     wildcard_constraints:
         formulation="|".join(WIND_FORMULATIONS),
-        method="|".join(PCA_METHODS),
+        method="|".join(methods()),
         norm="|".join(NORMALIZATION_KINDS),
     params:
         route=config["embedding"]["route"],
         n=" ".join(map(str, WIND_STUDY["n"])),
         flight_n=" ".join(map(str, WIND_STUDY["flight_n"])),
+        # a DNN method trains its n together, as train-dnn trains the sweep's cells (dnn: in the config)
+        training=lambda wildcards: DNN_TRAINING_ARGS if is_dnn(wildcards.method) else "",
+        seed=config["seed"],
         code=code_digest("lpvkit.evaluation.wind_cli"),
     log:
         results("logs", "wind", "cells", "{formulation}", "{method}-{norm}.log"),
     benchmark:
         results("benchmarks", "wind", "cells", "{formulation}", "{method}-{norm}.tsv")
-    threads: 1
+    threads: lambda wildcards: DNN_THREADS if is_dnn(wildcards.method) else 1
     resources:
-        mem_mb=6000,
-        runtime=60,
+        mem_mb=lambda wildcards: 8000 if is_dnn(wildcards.method) else 6000,
+        runtime=lambda wildcards: 180 if is_dnn(wildcards.method) else 60,
     shell:
         "{LPVKIT} wind-cell --system {SYSTEM} --route {params.route} --formulation {wildcards.formulation} "
         "--method {wildcards.method} --normalization {wildcards.norm} --n {params.n} --flight-n {params.flight_n} "
-        + WIND_CELL_OPTIONS + " --output {output} > {log} 2>&1"
+        "{params.training} --threads {threads} " + WIND_CELL_OPTIONS + " --output {output} > {log} 2>&1"
 
 
 rule wind_exact:
@@ -151,11 +162,13 @@ rule wind_exact:
         "wind_exact: the unreduced embedding scheduled at w = 0, measured and flown in wind (log {log})"
     input:
         **WIND_PI,
+        **WIND_CLOSED_LOOP_INPUTS,
         references=WIND_REFERENCES,
     output:
         results("wind", "cells", "exact-w0.json"),
     params:
         route=config["embedding"]["route"],
+        seed=config["seed"],
         code=code_digest("lpvkit.evaluation.wind_cli"),
     log:
         results("logs", "wind", "cells", "exact-w0.log"),

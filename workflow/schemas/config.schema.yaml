@@ -392,8 +392,8 @@ properties:
         items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: "PCA-family methods each formulation is fitted with (lpvkit.reduction.pca_methods)"
-        default: ["pca", "pca-ls", "pca-xdot-ls", "pca-xdot-ls-ga"]
+        description: "methods of the sweep each formulation is fitted with: PCA family (lpvkit.reduction.pca_methods) or DNN (dnn, dnn-{preset}; trained at every n in one stack with the dnn: settings)"
+        default: ["pca", "pca-ls", "pca-xdot-ls", "pca-xdot-ls-ga", "dnn-fast", "dnn-fast-xdot"]
       normalizations:
         type: array
         items: {type: string, enum: ["std", "minmax", "none"]}
@@ -414,6 +414,10 @@ properties:
         uniqueItems: true
         description: "n_θ̂ (of wind_study.n) also flown open loop in wind on every windy validation descent"
         default: [3, 5, 10]
+      closed_loop:
+        type: boolean
+        default: true
+        description: "also land the flown n_θ̂ (and the nonlinear GPRV, and exact-w0) under one fixed controller, the control section's trim LQR with its landing guidance, from every windy validation start in its wind: the deviation from the nonlinear closed loop measures each model with the controller held fixed"
   mlflow:
     type: object
     default: {}

@@ -40,7 +40,27 @@ SCHEDULE_ROUTE = "gravity-attitude"  # the embedding route whose frozen A(θ) ke
 CONDITIONS = ("calm", "wind")
 
 
-def _scenarios(system, section: dict, seed: int, descents: int, windy: bool) -> list:
+def validation_scenarios(system, section: dict, seed: int, descents: int, windy: bool) -> list:
+    """The first ``descents`` validation scenarios of a simulation section (the data's seeds), in the §6 wind or calm.
+
+    Parameters
+    ----------
+    system : System
+        The GPRV.
+    section : dict
+        The config's simulation section.
+    seed : int
+        The master seed of the descents.
+    descents : int
+        How many validation starts.
+    windy : bool
+        Whether the scenarios fly in the §6 wind (simulation.wind with enabled set so) or calm.
+
+    Returns
+    -------
+    list of Scenario
+        Their starts x0, winds, dt and max_duration (`lpvkit.simulation.scenarios.draw_scenario`).
+    """
     from lpvkit.simulation.config import SimulationConfig
     from lpvkit.simulation.scenarios import draw_scenario
 
@@ -82,7 +102,7 @@ class ScheduledLQR:
         return self.K
 
 
-def _deviation(nonlinear, lpv) -> dict[str, float | None]:
+def track_deviation(nonlinear, lpv) -> dict[str, float | None]:
     """The horizontal-position deviation [m] between two closed-loop flights on their common time grid, and at touchdown."""
     rows = min(nonlinear.t.size, lpv.t.size) - 1
     gap = np.hypot(*(nonlinear.x[:rows, :2] - lpv.x[:rows, :2]).T)
@@ -143,7 +163,7 @@ def control_landings(args: argparse.Namespace) -> int:
     nonlinear = compile_nonlinear(system)
     reduced = compile_model(model)
     conditions = CONDITIONS[:1] if args.calm_only else CONDITIONS
-    starts = {c: _scenarios(system, section, args.seed, args.descents, c == "wind") for c in conditions}
+    starts = {c: validation_scenarios(system, section, args.seed, args.descents, c == "wind") for c in conditions}
     dt = starts["calm"][0].dt
     options = {"dt": dt, "max_seconds": float(starts["calm"][0].max_duration)}
     flights: dict[str, dict[str, list[dict]]] = {name: {c: [] for c in conditions} for name in controllers}
@@ -166,7 +186,7 @@ def control_landings(args: argparse.Namespace) -> int:
                 if condition == "calm" and name in lpv:
                     on_model = fly_landing(reduced, scenario.x0, controller, guidance, stops, system.state_names, **options)
                     lpv[name].append({"descent": scenario.name, **on_model.to_record(),
-                                      "deviation": _deviation(flight, on_model)})
+                                      "deviation": track_deviation(flight, on_model)})
                     tracks[f"lpv.{k}.{name}"] = np.column_stack([on_model.t, on_model.x[:, :3]])[::every]
                 miss = "diverged" if not flight.landed else f"miss {flight.miss:.1f} m"
                 print(f"{key.name} {condition} {scenario.name} {name}: {flight.status}, {miss}, "

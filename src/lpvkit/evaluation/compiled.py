@@ -1,6 +1,6 @@
 """Compiled right-hand sides for flights: the nonlinear model, or a reduced model self-scheduled by its map.
 
-`compile_model(model)` turns an AffineLPV with a PCA or DNN (MLP) scheduling map into the arrays the
+`compile_model(model)` turns an AffineLPV with a PCA, DNN (MLP) or zero-wind scheduling map into the arrays the
 numba kernels of `lpvkit.evaluation.kernels` take; `compile_nonlinear(system)` wraps the system's f.
 Both give a `CompiledDerivative` whose `__call__` evaluates the compiled derivative on rows (for tests
 and checks) and whose `loop` is the compiled RK4 flight loop.
@@ -170,18 +170,22 @@ def sparse_matrices(model: AffineLPV) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return _c(model.M0), _c(rows, np.int64), _c(cols, np.int64), _c(model.M[:, rows, cols])
 
 
-def compile_model(model: AffineLPV) -> CompiledDerivative:
+def compile_model(model: AffineLPV, system: System | None = None) -> CompiledDerivative:
     """The reduced model self-scheduled by its own map: Â(ψ̂(x, u))x + B̂_u(ψ̂(x, u))u.
 
     Parameters
     ----------
     model : AffineLPV
-        A reduced model with a PCA or DNN scheduling map.
+        A reduced model with a PCA, DNN (MLP) or zero-wind (MLP joined by exact B_w entries) scheduling map.
+    system : System, optional
+        The model's system, for its n_w where the map does not name an embedding (MLP); default: the
+        registered system of ``model.system_name`` (a derived system such as a wind-as-input view is not
+        registered: pass it).
 
     Returns
     -------
     CompiledDerivative
-        Family "pca" or "mlp".
+        Family "pca", "mlp" or "mlp-zero-wind".
     """
     smap = model.scheduling_map
     if smap is None:
@@ -198,10 +202,49 @@ def compile_model(model: AffineLPV) -> CompiledDerivative:
         params = (*matrices, *mlp_params(smap))
         kernel = None
         loop, many = bound_functions("mlp")
-        family, n_w = "mlp", get_system(model.system_name).n_w if model.system_name else 0
+        if system is None:
+            system = get_system(model.system_name) if model.system_name else None
+        family, n_w = "mlp", system.n_w if system is not None else 0
+    elif smap.kind == "zero-wind" and smap.base.kind == "dnn":
+        embedding = smap.embedding
+        nodes, weights = quadrature(embedding)
+        n_gamma = np.array([len(embedding.names)], dtype=np.int64)
+        params = (*matrices, *mlp_params(smap.base), _c(smap.passthrough, np.int64), nodes, weights, n_gamma)
+        kernel = embedding._kernels.point("schedule")
+        loop, many = bound_functions("mlp-zero-wind", kernel)
+        family, n_w = "mlp-zero-wind", embedding.n_w
     else:
-        raise ValueError(f"no compiled flight kernel for scheduling map kind {smap.kind!r} (known: pca, dnn)")
+        raise ValueError(f"no compiled flight kernel for scheduling map kind {smap.kind!r} (known: pca, dnn, zero-wind of a dnn map)")
     return CompiledDerivative(family, params, loop, many, model.n_x, model.n_u, n_w, kernel)
+
+
+def with_disturbance_input(compiled: CompiledDerivative, n_u: int) -> CompiledDerivative:
+    """A compiled model of a wind-as-input view (u' = [u; w], no disturbances) taking the wind as w again.
+
+    Loops that pass the wind as the derivative's w (the landing loop's wind field,
+    `lpvkit.control.landing`) then fly the view's model as they fly the base system.
+
+    Parameters
+    ----------
+    compiled : CompiledDerivative
+        The view's model (`compile_model`, `compile_nonlinear`), n_w = 0.
+    n_u : int
+        The base system's inputs: the first n_u of u', the rest are w.
+
+    Returns
+    -------
+    CompiledDerivative
+        Family ``DISTURBANCE_INPUT + compiled.family``, n_u inputs and n_w = compiled.n_u − n_u.
+    """
+    from lpvkit.evaluation.kernels import DISTURBANCE_INPUT
+
+    if compiled.n_w != 0 or not 0 < n_u < compiled.n_u:
+        raise ValueError(f"a wind-as-input view's model takes u' = [u; w] and no w; got n_u = {compiled.n_u}, n_w = {compiled.n_w}, "
+                         f"and {n_u} of its inputs as u")
+    family = DISTURBANCE_INPUT + compiled.family
+    loop, many = bound_functions(family, compiled.kernel)
+    params = (compiled.params, np.array([compiled.n_u], dtype=np.int64))
+    return CompiledDerivative(family, params, loop, many, compiled.n_x, n_u, compiled.n_u - n_u, compiled.kernel)
 
 
 def check_against(compiled: CompiledDerivative, model: AffineLPV, x: np.ndarray, u: np.ndarray, rtol: float = 1e-9) -> None:

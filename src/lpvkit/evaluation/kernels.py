@@ -10,7 +10,11 @@ system. The derivative is a compile-time global, bound per model family:
 * nonlinear: the system's scalar kernel f(x, u, w),
 * PCA map:   θ̂ = U_sᵀ S (Γ(x, u) − Π_c) with the embedding's scalar Γ kernel (a Gauss–Legendre sum
              of it for the FTC route), then M̂(θ̂)[x; u],
-* MLP map:   θ̂ = MLP(N_in(φ(x, u))) + bypass, weights from the DNN map's arrays, then M̂(θ̂)[x; u].
+* MLP map:   θ̂ = MLP(N_in(φ(x, u))) + bypass, weights from the DNN map's arrays, then M̂(θ̂)[x; u],
+* MLP map joined by exact entries (`lpvkit.reduction.zero_wind_map`): θ̂' = [MLP(x, u), Γ_p(x, u')] with
+             the zero-wind view's Γ kernel, then M̂(θ̂')[x; u'],
+* any of these for a wind-as-input view (u' = [u; w]) behind the disturbance adapter (`DISTURBANCE_INPUT`):
+             u' joined from the loop's u and w, so a loop that passes the wind as w flies the view's model.
 
 M̂(θ̂) = M̂_0 + Σ θ̂_k M̂_k is applied sparsely: the M̂_k are non-zero only at the scheduling entries.
 
@@ -32,6 +36,8 @@ from lpvkit.systems.base import STOP_REASONS
 STATUS_RUNNING, STATUS_LANDED, STATUS_NONFINITE, STATUS_BLOWUP, STATUS_EULER = -1, 0, 2, 3, 4
 STATUS_NAMES = {STATUS_RUNNING: "time-up", STATUS_LANDED: "landed", STATUS_NONFINITE: "non-finite",
                 STATUS_BLOWUP: "blow-up", STATUS_EULER: "euler-singularity"}
+DISTURBANCE_INPUT = "disturbance-input:"
+"""The family prefix of a wind-as-input view's model flown with the wind as a disturbance (`_disturbance_input_derivative`)."""
 REASON_STATUS = {name: status for status, name in STATUS_NAMES.items() if name in STOP_REASONS}
 """The status of a flight stopped by a `StateLimit`, by its reason."""
 assert set(REASON_STATUS) == set(STOP_REASONS)
@@ -41,7 +47,10 @@ FAST = {"reassoc", "contract"}
 derivative = None  # bound per model family: derivative(x, u, w, params, work, out)
 make_work = None  # bound per model family: make_work(params, n_w) -> scratch buffers
 gamma_kernel = None  # the embedding's scalar Γ kernel (x, u, w, out)
+quadrature_gamma = None  # _quadrature_gamma bound to an embedding's Γ kernel
 f_kernel = None  # the system's scalar f kernel (x, u, w, out)
+view_derivative = None  # a wind-as-input view's derivative, bound inside the disturbance adapter
+view_work = None  # its scratch maker
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -99,7 +108,8 @@ def mlp_theta(x, u, params, z, h0, h1, theta):
     u : ndarray, shape (n_u,)
         Inputs.
     params : tuple
-        The sparse M̂ (4 arrays, unused here), then `lpvkit.evaluation.compiled.mlp_params`.
+        The sparse M̂ (4 arrays, unused here), then `lpvkit.evaluation.compiled.mlp_params` (10 arrays; any
+        further ones are not read).
     z : ndarray
         Scratch for the normalized features.
     h0, h1 : ndarray
@@ -107,7 +117,7 @@ def mlp_theta(x, u, params, z, h0, h1, theta):
     theta : ndarray, shape (n_θ̂,)
         Receives θ̂.
     """
-    source, op, in_center, in_scale, WT, B, widths, out_WT, out_b, bypass_T = params[4:]
+    source, op, in_center, in_scale, WT, B, widths, out_WT, out_b, bypass_T = params[4:14]
     n_x = x.size
     for k in range(source.size):
         j = source[k]
@@ -150,10 +160,10 @@ def _mlp_work(params, n_w):
             np.empty(Mv.shape[1]))
 
 
-def _pca_derivative(x, u, w, params, work, out):
-    """Reduced-model derivative scheduled by the PCA map (params: the sparse M̂, Π_c, S, U_sᵀ, nodes, weights)."""
-    M0, rows, cols, Mv, center, scale, components_T, nodes, weights = params
-    gamma, part, xs, us, ws, theta, xu, m = work
+def _quadrature_gamma(x, u, w, nodes, weights, gamma, part, xs, us, ws):
+    """Γ(x, u, w) into gamma: Σ_q weights[q]·Γ_kernel(λ_q x, λ_q u, λ_q w) (one node λ = 1 for the physical route).
+
+    part, xs, us, ws are scratch of Γ's, x's, u's and w's sizes."""
     for j in range(gamma.size):
         gamma[j] = 0.0
     for q in range(nodes.size):
@@ -167,6 +177,13 @@ def _pca_derivative(x, u, w, params, work, out):
         gamma_kernel(xs, us, ws, part)
         for j in range(gamma.size):
             gamma[j] += weights[q] * part[j]
+
+
+def _pca_derivative(x, u, w, params, work, out):
+    """Reduced-model derivative scheduled by the PCA map (params: the sparse M̂, Π_c, S, U_sᵀ, nodes, weights)."""
+    M0, rows, cols, Mv, center, scale, components_T, nodes, weights = params
+    gamma, part, xs, us, ws, theta, xu, m = work
+    quadrature_gamma(x, u, w, nodes, weights, gamma, part, xs, us, ws)
     for j in range(gamma.size):
         gamma[j] = (gamma[j] - center[j]) * scale[j]
     for k in range(theta.size):
@@ -186,6 +203,34 @@ def _pca_work(params, n_w):
             np.empty(M0.shape[1]), np.empty(Mv.shape[1]))
 
 
+def _mlp_zero_wind_derivative(x, u, w, params, work, out):
+    """The zero-wind form of an MLP-scheduled model: θ̂' = [MLP(x, u), Γ_p(x, u')], then M̂(θ̂')[x; u'].
+
+    params: the sparse M̂, the MLP's 10 arrays, then the passthrough positions p in Γ, the quadrature nodes
+    and weights of the view's Γ kernel and [n_Π] (the number of Γ entries); u' = [u; w] (the MLP reads only
+    its first n_u columns).
+    """
+    z, h0, h1, theta_map, theta, xu, m, gamma, part, xs, us, ws = work
+    passthrough, nodes, weights = params[14], params[15], params[16]
+    mlp_theta(x, u, params, z, h0, h1, theta_map)
+    quadrature_gamma(x, u, w, nodes, weights, gamma, part, xs, us, ws)
+    for k in range(theta_map.size):
+        theta[k] = theta_map[k]
+    for k in range(passthrough.size):
+        theta[theta_map.size + k] = gamma[passthrough[k]]
+    affine_apply(params[0], params[1], params[2], params[3], theta, x, u, xu, m, out)
+
+
+def _mlp_zero_wind_work(params, n_w):
+    """Scratch buffers: the MLP's, θ̂ of the MLP and θ̂', [x; u'], M̂ values, the view's Γ, one quadrature term, scaled x, u', w."""
+    M0, Mv, source, widths, out_b, n_gamma = params[0], params[3], params[4], params[10], params[12], params[17][0]
+    width = max(widths.max() if widths.size else 1, 1)
+    n_x = M0.shape[0]
+    return (np.empty(source.size), np.empty(width), np.empty(width), np.empty(out_b.size), np.empty(Mv.shape[0]),
+            np.empty(M0.shape[1]), np.empty(Mv.shape[1]), np.empty(n_gamma), np.empty(n_gamma), np.empty(n_x),
+            np.empty(M0.shape[1] - n_x), np.empty(n_w))
+
+
 def _nonlinear_derivative(x, u, w, params, work, out):
     """The nonlinear model ẋ = f(x, u, w)."""
     f_kernel(x, u, w, out)
@@ -194,6 +239,25 @@ def _nonlinear_derivative(x, u, w, params, work, out):
 def _nonlinear_work(params, n_w):
     """The nonlinear derivative needs no scratch."""
     return (np.empty(0),)
+
+
+def _disturbance_input_derivative(x, u, w, params, work, out):
+    """A wind-as-input view's derivative (u' = [u; w], no disturbances) called as ẋ = derivative(x, u, w).
+
+    params: (the view's params, [n_u + n_w]); the adapter lets every loop that passes the wind as w (the
+    landing loop's wind field) fly a model of the view.
+    """
+    joined, none, inner = work
+    for j in range(u.size):
+        joined[j] = u[j]
+    for j in range(w.size):
+        joined[u.size + j] = w[j]
+    view_derivative(x, joined, none, params[0], inner, out)
+
+
+def _disturbance_input_work(params, n_w):
+    """Scratch of the adapter: u' = [u; w], an empty w for the view, and the view's own scratch."""
+    return np.empty(params[1][0]), np.empty(0), view_work(params[0], 0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -267,8 +331,14 @@ def _evaluate_many(X, U, w, params, out):
 
 mlp_derivative = numba.njit(cache=True, error_model="numpy")(_mlp_derivative)
 mlp_work = numba.njit(cache=True)(_mlp_work)
+mlp_zero_wind_work = numba.njit(cache=True)(_mlp_zero_wind_work)
 pca_work = numba.njit(cache=True)(_pca_work)
 nonlinear_work = numba.njit(cache=True)(_nonlinear_work)
+
+
+def _gamma_of(kernel):
+    """`_quadrature_gamma` bound to an embedding's scalar Γ kernel."""
+    return bind(_quadrature_gamma, error_model="numpy", gamma_kernel=kernel)
 
 
 def family_parts(family: str, kernel=None) -> dict[str, numba.core.registry.CPUDispatcher]:
@@ -277,22 +347,32 @@ def family_parts(family: str, kernel=None) -> dict[str, numba.core.registry.CPUD
     Parameters
     ----------
     family : str
-        "nonlinear", "pca" or "mlp".
+        "nonlinear", "pca", "mlp" or "mlp-zero-wind", or one of them after `DISTURBANCE_INPUT` (a model of a
+        wind-as-input view, its wind passed as w).
     kernel : numba dispatcher or None
-        The system's scalar f kernel (nonlinear), the embedding's scalar Γ kernel (pca), None (mlp).
+        The system's scalar f kernel (nonlinear), the embedding's scalar Γ kernel (pca; the zero-wind view's for
+        mlp-zero-wind), None (mlp).
 
     Returns
     -------
     dict
         ``derivative(x, u, w, params, work, out)`` and ``make_work(params, n_w)``.
     """
+    if family.startswith(DISTURBANCE_INPUT):
+        view = family_parts(family[len(DISTURBANCE_INPUT):], kernel)
+        return {"derivative": bind(_disturbance_input_derivative, error_model="numpy", view_derivative=view["derivative"],
+                                   view_work=view["make_work"]),
+                "make_work": bind(_disturbance_input_work, view_work=view["make_work"])}
     if family == "mlp":
         return {"derivative": mlp_derivative, "make_work": mlp_work}
+    if family == "mlp-zero-wind":
+        return {"derivative": bind(_mlp_zero_wind_derivative, error_model="numpy", quadrature_gamma=_gamma_of(kernel)),
+                "make_work": mlp_zero_wind_work}
     if family == "pca":
-        return {"derivative": bind(_pca_derivative, error_model="numpy", gamma_kernel=kernel), "make_work": pca_work}
+        return {"derivative": bind(_pca_derivative, error_model="numpy", quadrature_gamma=_gamma_of(kernel)), "make_work": pca_work}
     if family == "nonlinear":
         return {"derivative": bind(_nonlinear_derivative, error_model="numpy", f_kernel=kernel), "make_work": nonlinear_work}
-    raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca' or 'mlp'")
+    raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca', 'mlp' or 'mlp-zero-wind'")
 
 
 def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDispatcher, numba.core.registry.CPUDispatcher]:
@@ -301,9 +381,10 @@ def bound_functions(family: str, kernel=None) -> tuple[numba.core.registry.CPUDi
     Parameters
     ----------
     family : str
-        "nonlinear", "pca" or "mlp".
+        "nonlinear", "pca", "mlp" or "mlp-zero-wind".
     kernel : numba dispatcher or None
-        The system's scalar f kernel (nonlinear), the embedding's scalar Γ kernel (pca), None (mlp).
+        The system's scalar f kernel (nonlinear), the embedding's scalar Γ kernel (pca; the zero-wind view's for
+        mlp-zero-wind), None (mlp).
 
     Returns
     -------

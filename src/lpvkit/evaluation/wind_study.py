@@ -1,11 +1,13 @@
 """The wind study: can the wind be left out of the scheduling (paper §3), measured on windy descents.
 
-Three formulations of the reduced model, each fitted by the PCA-family methods of the sweep
-(`lpvkit.reduction.pca_methods`), and the bound that the first two cannot beat:
+Three formulations of the reduced model, each fitted by every method of the sweep (the PCA family of
+`lpvkit.reduction.pca_methods` one n at a time, the DNN methods at every n in one stacked network,
+`fit_models`), and the bound that the first two cannot beat:
 
 * ``paper``: θ̂ = ψ̂(x, u) with Γ at w = 0, reduced on the calm Π_train; the wind enters only through
   B_w(x, u, 0) w (exact, not reduced). As a model of `wind_as_input(system, at_zero=True)` it is an affine
-  LPV model whose scheduling is [θ̂, the varying entries of B_w(x, u, 0)] (`zero_wind_model`).
+  LPV model whose scheduling is [θ̂, the varying entries of B_w(x, u, 0)] (`zero_wind_model`; for a DNN,
+  its MLP joined by those entries, `lpvkit.reduction.zero_wind_map`).
 * ``windy-fit``: the same model structure, reduced on the windy descents' (x, u) (Γ at w = 0 there): what
   one fits from windy flight data without a wind estimate. It separates the effect of the data from that
   of scheduling at w = 0.
@@ -24,13 +26,14 @@ model flown the same way): survival, landing, touchdown distance.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lpvkit.cells import is_dnn
 from lpvkit.data.pi import PiTable, names_hash
 from lpvkit.data.shards import read_shard_metadata
 from lpvkit.evaluation.errors import normalized_row_errors, paper_rms
@@ -52,11 +55,13 @@ def signals(table: PiTable, system: System) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def view_table(x: np.ndarray, inputs: np.ndarray, system: System, embedding: Any, source: PiTable) -> PiTable:
-    """A Π table of ``system`` (its states and inputs as columns) with ``embedding``'s Γ evaluated at (x, inputs)."""
+    """A Π table of ``system`` (its states and inputs as columns, the source's descent ids) with ``embedding``'s Γ at (x, inputs)."""
     gamma = embedding.gamma(x, inputs)
     columns = {name: x[:, j] for j, name in enumerate(system.state_names)}
     columns.update({name: inputs[:, j] for j, name in enumerate(system.input_names)})
     columns.update({name: gamma[:, k] for k, name in enumerate(embedding.names)})
+    if "descent_id" in source.columns:  # the DNN's early stopping holds out whole descents
+        columns["descent_id"] = source.columns["descent_id"]
     metadata = {**source.metadata, "system": system.name, "parameter_hash": system.parameter_hash, "wind": False,
                 "embedding_route": embedding.route, "n_theta": embedding.n_theta, "gamma_names": list(embedding.names),
                 "names_hash": names_hash(embedding.names)}
@@ -64,16 +69,18 @@ def view_table(x: np.ndarray, inputs: np.ndarray, system: System, embedding: Any
 
 
 def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> AffineLPV:
-    """The paper-formulation model ``model`` (of ``base``, PCA map) as a model of ``zero_wind`` (u' = [u; w]).
+    """The paper-formulation model ``model`` (of ``base``) as a model of ``zero_wind`` (u' = [u; w]).
 
     ẋ̂ = M̂(θ̂)[x; u] + B_w(x, u, 0) w with θ̂ = ψ̂(x, u) at w = 0: the scheduling becomes [θ̂, γ_w], γ_w the
     varying entries of B_w(x, u, 0), each passed through with coefficient 1, and the constant entries of
-    B_w(x, u, 0) join M̂_0.
+    B_w(x, u, 0) join M̂_0. A PCA map folds into one PCA map of ``zero_wind``'s embedding; any other map (the
+    DNN's MLP) is joined by γ_w in a `ZeroWindSchedulingMap`.
 
     Parameters
     ----------
     model : AffineLPV
-        A reduced model of ``base`` scheduled by a `PCASchedulingMap` (its embedding's Γ at w = 0).
+        A reduced model of ``base`` scheduled by a PCA map (its embedding's Γ at w = 0) or by a map of (x, u)
+        alone (the DNN's).
     base : System
         The system reduced (with disturbances).
     zero_wind : System
@@ -83,18 +90,20 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
     -------
     AffineLPV
         The same derivative for every (x, u, w), as a model of ``zero_wind`` with n + (varying B_w entries)
-        scheduling variables and a PCA map on ``zero_wind``'s embedding.
+        scheduling variables.
 
     Raises
     ------
     TypeError
-        If the model has no PCA map.
+        If the model has no scheduling map.
     ValueError
         If an entry the model schedules is constant at w = 0 (it varies with w alone).
     """
+    from lpvkit.reduction.zero_wind_map import ZeroWindSchedulingMap
+
     smap = model.scheduling_map
-    if not isinstance(smap, PCASchedulingMap):
-        raise TypeError(f"the {model.method} model has no PCA scheduling map: only PCA-map models have a zero-wind form")
+    if smap is None:
+        raise TypeError(f"the {model.method} model has no scheduling map: a zero-wind form needs ψ̂(x, u)")
     embedding = zero_wind.embedding(model.embedding_route or "physical")
     n_x, n_u, n = base.n_x, base.n_u, model.n_theta_hat
     base_index = {name: k for k, name in enumerate(model.names)}
@@ -104,25 +113,29 @@ def zero_wind_model(model: AffineLPV, base: System, zero_wind: System) -> Affine
                          "conversion keeps every scheduled entry of the model (not the case for the GPRV)")
     passthrough = [j for j, name in enumerate(embedding.names) if name not in base_index]
     n_total = n + len(passthrough)
-    center, scale = np.zeros(len(embedding.names)), np.ones(len(embedding.names))
-    components = np.zeros((len(embedding.names), n_total))
     M0 = np.zeros((n_x, n_x + zero_wind.n_u))
     M = np.zeros((n_total, *M0.shape))
     M0[:, : n_x + n_u] = model.M0
     M[:n, :, : n_x + n_u] = model.M
     B0 = embedding.constant_part()[1]
     M0[:, n_x + n_u:] = B0[:, n_u:]
-    for j, name in enumerate(embedding.names):
-        if name in base_index:
-            b = base_index[name]
-            center[j], scale[j], components[j, :n] = smap.center[b], smap.scale[b], smap.components[b]
     for k, j in enumerate(passthrough):
         matrix, row, col = embedding.entries[j].matrix, embedding.entries[j].row, embedding.entries[j].col
         if matrix not in ("B", "B_u") or col < n_u:
             raise ValueError(f"entry {embedding.names[j]} of the zero-wind embedding is not one of B_w's")
-        components[j, n + k] = 1.0
         M[n + k, row, n_x + col] = 1.0
-    zmap = PCASchedulingMap(embedding, center, scale, components)
+    if isinstance(smap, PCASchedulingMap):
+        center, scale = np.zeros(len(embedding.names)), np.ones(len(embedding.names))
+        components = np.zeros((len(embedding.names), n_total))
+        for j, name in enumerate(embedding.names):
+            if name in base_index:
+                b = base_index[name]
+                center[j], scale[j], components[j, :n] = smap.center[b], smap.scale[b], smap.components[b]
+        for k, j in enumerate(passthrough):
+            components[j, n + k] = 1.0
+        zmap = PCASchedulingMap(embedding, center, scale, components)
+    else:
+        zmap = ZeroWindSchedulingMap(smap, embedding, passthrough, n_u)
     return AffineLPV(M0, M, embedding.names, embedding.entries, zmap, model.method, zero_wind.name, embedding.route,
                      {**model.extra, "formulation": "zero-wind form of the paper's model"})
 
@@ -262,6 +275,12 @@ def study_data(base: System, calm_train: PiTable, calm_validation: PiTable, wind
                      rows["windy"][0], rows["calm"][1], rows["windy"][1], route)
 
 
+def method_route(method: str, route: str) -> str:
+    """The embedding route a method reduces on: its own (the "-ga" methods') or the sweep's ``route``."""
+    entry = PCA_REGISTRY.get(method)
+    return (entry.route if entry is not None else None) or route
+
+
 @dataclass(frozen=True)
 class Training:
     """What a formulation is fitted on: the system (a wind-as-input view or the base), its Π table and embedding."""
@@ -281,7 +300,7 @@ def training(data: StudyData, formulation: str, method: str) -> Training:
     formulation : str
         A key of `FORMULATIONS`.
     method : str
-        A key of `lpvkit.reduction.pca_methods.PCA_REGISTRY`.
+        A method of the sweep (`lpvkit.cells.methods`).
 
     Returns
     -------
@@ -291,7 +310,7 @@ def training(data: StudyData, formulation: str, method: str) -> Training:
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"unknown formulation {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
-    route = PCA_REGISTRY[method].route or data.route
+    route = method_route(method, data.route)
     x, u, w = signals(data.windy_train, data.base)
     if formulation == "scheduled":
         embedding = data.scheduled.embedding(route)
@@ -331,21 +350,125 @@ def fit_formulation(data: StudyData, formulation: str, method: str, normalizatio
     return model if formulation == "scheduled" else zero_wind_model(model, data.base, data.zero_wind)
 
 
-def exact_row(data: StudyData, references: Sequence[tuple[Any, Any]] = ()) -> dict[str, Any]:
-    """The row of f₀, the exact embedding scheduled at w = 0: e_ẋ calm and windy and, with references, its flights in wind."""
+@dataclass(frozen=True)
+class DNNSettings:
+    """How the study's DNN methods train, as `lpvkit train-dnn` trains the sweep's DNN cells.
+
+    ``protocol`` is the plain "dnn" method's protocol (a "dnn-{preset}" method uses its preset), ``overrides``
+    the settings changed in either (the config's ``dnn.settings``), ``seed`` the run's base seed (each n's
+    weights and shuffles by `cell_seed`, the held-out descents, the row subsample), ``max_rows`` a seeded
+    subsample of the training rows (None: all), ``threads`` and ``device`` torch's.
+    """
+
+    protocol: str = "paper"
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    seed: int = 20261213
+    max_rows: int | None = None
+    threads: int | None = None
+    device: str = "auto"
+
+
+def fit_dnn_formulation(data: StudyData, formulation: str, method: str, normalization: str, ns: Sequence[int],
+                        settings: DNNSettings = DNNSettings(), fitted_on: Training | None = None) -> dict[int, AffineLPV]:
+    """Fit one formulation with a DNN method at every n, trained together as one stacked network.
+
+    The paper and windy-fit formulations train the paper's encoder–decoder on (x, u) and Γ at w = 0 and take the
+    wind through B_w(x, u, 0) (`zero_wind_model`); the scheduled one trains it on (x, u, w) and the Γ with the
+    B_w entries.
+
+    Parameters
+    ----------
+    data : StudyData
+        The study's data.
+    formulation : str
+        A key of `FORMULATIONS`.
+    method : str
+        "dnn" or "dnn-{preset}".
+    normalization : str
+        The normalization of Π (and of the network's inputs).
+    ns : sequence of int
+        The n_θ̂ trained.
+    settings : DNNSettings
+        Protocol, seed, rows, threads, device.
+    fitted_on : Training, optional
+        `training(data, formulation, method)`, if the caller has it already.
+
+    Returns
+    -------
+    dict of int to AffineLPV
+        The model of each n, taking u' = [u; w].
+    """
+    from lpvkit.reduction.dnn.cli import angle_columns, epoch_reporter, subsample
+    from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many, from_dnn
+    from lpvkit.reduction.dnn.protocol import cell_seed, method_protocol
+    from lpvkit.reduction.dnn.training_data import XdotLayout
+
+    fitted_on = fitted_on or training(data, formulation, method)
+    protocol = method_protocol(method, settings.protocol, **settings.overrides)
+    system, table, embedding = fitted_on.system, fitted_on.table, fitted_on.embedding
+    X = np.hstack(table.signals(system))
+    gamma = np.column_stack([table.columns[name] for name in embedding.names])
+    groups = table.columns.get("descent_id")
+    rows = subsample(X.shape[0], settings.max_rows, settings.seed)
+    X, gamma, groups = X[rows], gamma[rows], None if groups is None else np.asarray(groups)[rows]
+    reducers = [DNNReducer(n, normalization, protocol, cell_seed(settings.seed, normalization, n), settings.seed, angle_columns(system),
+                           settings.threads, settings.device) for n in ns]
+    layout = XdotLayout.from_embedding(embedding) if protocol.loss == "xdot" else None
+    print(f"{formulation} {method}/{normalization}: {len(ns)} network(s), protocol {protocol.name!r}, on {X.shape[0]} rows", flush=True)
+    fit_many(reducers, X, gamma, groups=groups, names=tuple(embedding.names), layout=layout,
+             progress=epoch_reporter(protocol.epochs, X.shape[0], len(ns)))
+    models = {n: from_dnn(embedding, reducer, method) for n, reducer in zip(ns, reducers)}
+    if formulation == "scheduled":
+        return models
+    return {n: zero_wind_model(model, data.base, data.zero_wind) for n, model in models.items()}
+
+
+def fit_models(data: StudyData, formulation: str, method: str, normalization: str, ns: Sequence[int],
+               dnn: DNNSettings = DNNSettings()) -> dict[int, AffineLPV]:
+    """Fit one formulation with any method of the sweep at every n: `fit_formulation` per n, or `fit_dnn_formulation`.
+
+    Parameters
+    ----------
+    data : StudyData
+        The study's data.
+    formulation, method, normalization : str
+        As for `fit_formulation` (method: any of `lpvkit.cells.methods`).
+    ns : sequence of int
+        The n_θ̂ fitted.
+    dnn : DNNSettings
+        How a DNN method trains.
+
+    Returns
+    -------
+    dict of int to AffineLPV
+        The model of each n, taking u' = [u; w].
+    """
+    fitted_on = training(data, formulation, method)
+    if is_dnn(method):
+        return fit_dnn_formulation(data, formulation, method, normalization, ns, dnn, fitted_on)
+    return {n: fit_formulation(data, formulation, method, normalization, n, fitted_on) for n in ns}
+
+
+def exact_row(data: StudyData, references: Sequence[tuple[Any, Any]] = (), closed_loop: Any = None) -> dict[str, Any]:
+    """The row of f₀, the exact embedding scheduled at w = 0: e_ẋ calm and windy and, with references, its flights in wind
+    (with a `ClosedLoopSetup`, its closed-loop landings in wind and calm too)."""
     from lpvkit.evaluation.compiled import compile_nonlinear
     from lpvkit.evaluation.flight import flight_stops
+    from lpvkit.evaluation.wind_closed_loop import closed_loop_record
 
     row: dict[str, Any] = {"formulation": EXACT, "method": "exact", "normalization": "", "n": data.zero_wind.embedding(data.route).n_theta}
     row.update(measure(data.zero_wind.f, data.calm, data.windy, data.true_calm, data.true_windy))
     if references:
         row.update(flight_record(compile_nonlinear(data.zero_wind), references, data.base, flight_stops(data.base)))
+    if closed_loop is not None:
+        row.update(closed_loop_record(compile_nonlinear(data.zero_wind), closed_loop))
     return row
 
 
 def formulation_rows(data: StudyData, formulation: str, method: str, normalization: str, ns: Sequence[int],
                      flight_ns: Sequence[int] = (), references: Sequence[tuple[Any, Any]] = (),
-                     log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+                     log: Callable[[str], None] = print, dnn: DNNSettings = DNNSettings(),
+                     closed_loop: Any = None) -> list[dict[str, Any]]:
     """Fit a formulation with one method and normalization at every n, measure each, fly the ``flight_ns`` in wind.
 
     Parameters
@@ -353,7 +476,7 @@ def formulation_rows(data: StudyData, formulation: str, method: str, normalizati
     data : StudyData
         The study's data.
     formulation, method, normalization : str
-        As for `fit_formulation`.
+        As for `fit_models`.
     ns : sequence of int
         The n_θ̂ measured.
     flight_ns : sequence of int
@@ -362,34 +485,49 @@ def formulation_rows(data: StudyData, formulation: str, method: str, normalizati
         The nonlinear flights in wind and their inputs.
     log : callable
         Receives one line per n.
+    dnn : DNNSettings
+        How a DNN method trains.
+    closed_loop : ClosedLoopSetup, optional
+        The fixed controller and validation starts (`lpvkit.evaluation.wind_closed_loop`): the flown n also
+        land under it, in wind and calm.
 
     Returns
     -------
     list of dict
         One row per n: formulation, method, normalization, n, e_ẋ per sample (max, RMS) calm and windy, e_Π of
-        the wind-scheduled Γ on the windy rows and, for the flown n, `flight_record`'s fields; fit and
-        evaluation seconds.
+        the wind-scheduled Γ on the windy rows and, for the flown n, `flight_record`'s fields (and
+        `closed_loop_record`'s); seconds (the fit's share, a DNN stack's split evenly over its n, and the
+        evaluation).
     """
     from lpvkit.evaluation.compiled import compile_model
     from lpvkit.evaluation.flight import flight_stops
+    from lpvkit.evaluation.wind_closed_loop import closed_loop_record
 
-    gamma_route = data.scheduled.embedding(PCA_REGISTRY[method].route or data.route)
+    gamma_route = data.scheduled.embedding(method_route(method, data.route))
     gamma_windy = gamma_route.gamma(*data.windy)
-    fitted_on = training(data, formulation, method)
+    view = data.scheduled if formulation == "scheduled" else data.zero_wind
+    began = time.perf_counter()
+    models = fit_models(data, formulation, method, normalization, ns, dnn)
+    fit_share = (time.perf_counter() - began) / max(len(ns), 1)
     rows = []
     for n in ns:
         began = time.perf_counter()
-        model = fit_formulation(data, formulation, method, normalization, n, fitted_on)
+        model = models[n]
         row: dict[str, Any] = {"formulation": formulation, "method": method, "normalization": normalization, "n": n}
         row.update(measure(model.derivative, data.calm, data.windy, data.true_calm, data.true_windy))
         row.update(pi_errors(model, *data.windy, gamma_windy, gamma_route.names))
         if n in flight_ns and references:
-            row.update(flight_record(compile_model(model), references, data.base, flight_stops(data.base)))
-        row["seconds"] = time.perf_counter() - began
+            row.update(flight_record(compile_model(model, view), references, data.base, flight_stops(data.base)))
+        if n in flight_ns and closed_loop is not None:
+            row.update(closed_loop_record(compile_model(model, view), closed_loop))
+        row["seconds"] = fit_share + time.perf_counter() - began
         rows.append(row)
         log(f"{formulation} {method}/{normalization}/n{n}: e_xdot rms/sample calm {row['rms_e_xdot_per_sample_calm']:.4g}, "
             f"windy {row['rms_e_xdot_per_sample_windy']:.4g}"
             + (f"; {row['flights_landed']}/{row['flights']} flights landed, touchdown max {row['touchdown_distance_max_m']}"
-               if "flights" in row else "") + f" ({row['seconds']:.1f} s)")
+               if "flights" in row else "")
+            + "".join(f"; closed loop {c}: {row[f'closed_loop_{c}_landed']}/{row[f'closed_loop_{c}_flights']} landed, miss max "
+                      f"{row[f'closed_loop_{c}_miss_max_m']}, deviation max {row[f'closed_loop_{c}_deviation_max_m']}"
+                      for c in ("wind", "calm") if f"closed_loop_{c}_flights" in row)
+            + f" ({row['seconds']:.1f} s)")
     return rows
-

@@ -77,7 +77,7 @@ class SchedulingMap(ABC):
 
 
 # Kinds defined outside this module, imported on first use so loading a saved model needs no extra import.
-MAP_MODULES: dict[str, str] = {"dnn": "lpvkit.reduction.dnn.scheduling_map"}
+MAP_MODULES: dict[str, str] = {"dnn": "lpvkit.reduction.dnn.scheduling_map", "zero-wind": "lpvkit.reduction.zero_wind_map"}
 
 
 def scheduling_map_from_arrays(kind: str, arrays: Mapping[str, NDArray], embedding: Any = None) -> SchedulingMap:

@@ -31,7 +31,7 @@ import argparse
 import json
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -41,7 +41,7 @@ from lpvkit.cells import REDUCTION_JSON, CellKey, is_dnn, sweep_keys, write_redu
 from lpvkit.io import atomic_write, jsonable, write_json
 from lpvkit.reduction import PAPER_NORMALIZATIONS
 
-from .protocol import PROTOCOLS, DNNProtocol, cell_seed, resolve_protocol
+from .protocol import PROTOCOLS, DNNProtocol, cell_seed, method_protocol
 from .stack import REQUEST_JSON, cell_request, take_from_stack, write_manifest
 
 if TYPE_CHECKING:
@@ -209,6 +209,41 @@ def subsample(n_rows: int, cap: int | None, seed: int) -> np.ndarray:
     return seeded_subsample(n_rows, cap, [int(seed), 3])
 
 
+def epoch_reporter(epochs: int, rows: int, cells: int, verbose: bool = False) -> Callable[[int, dict[str, np.ndarray]], None]:
+    """A `fit_many` progress callback: a line (epoch, rate, ETA, median losses) every PROGRESS_SECONDS and at the end.
+
+    Parameters
+    ----------
+    epochs : int
+        The protocol's epochs.
+    rows : int
+        Training rows per epoch.
+    cells : int
+        Networks trained together.
+    verbose : bool
+        A line after every epoch.
+
+    Returns
+    -------
+    callable
+        ``report(epoch, curves)``; it prints to standard output (a job's log, or the terminal).
+    """
+    started, last_line = time.perf_counter(), [-float("inf")]
+
+    def report(epoch: int, curves: dict[str, np.ndarray]) -> None:
+        now = time.perf_counter()
+        if not (verbose or epoch + 1 == epochs or now - last_line[0] >= PROGRESS_SECONDS):
+            return
+        last_line[0] = now
+        elapsed = now - started
+        rate = (epoch + 1) * rows * cells / elapsed
+        eta = elapsed / (epoch + 1) * (epochs - epoch - 1)
+        losses = "  ".join(f"{k} {np.median(v):.4g}" for k, v in curves.items() if k.endswith("_loss"))
+        print(f"  epoch {epoch + 1}/{epochs}: {elapsed:.0f} s, {rate:,.0f} cell-samples/s, ETA {eta:.0f} s; median {losses}", flush=True)
+
+    return report
+
+
 def training_record(
     cell: str, reducer: DNNReducer, data: dict[str, Any], final: dict[str, float], arguments: dict[str, Any]
 ) -> dict[str, Any]:
@@ -330,10 +365,8 @@ def train_dnn(args: argparse.Namespace) -> int:
     cells = list(dict.fromkeys(args.cells or DEFAULT_CELLS))
     parsed = {c: parse_cell(c) for c in cells}
     overrides = parse_settings(args.set or [])
-    base = resolve_protocol(args.protocol, **overrides)
-    protocols: dict[str, DNNProtocol] = {}
-    for cell, (method, _, _) in parsed.items():
-        protocols[cell] = base if method == "dnn" else resolve_protocol(method[4:], **overrides)
+    protocols: dict[str, DNNProtocol] = {cell: method_protocol(method, args.protocol, **overrides)
+                                         for cell, (method, _, _) in parsed.items()}
     system = get_system(args.system)
     embedding = system.embedding(args.route)
     names = tuple(embedding.names)
@@ -411,25 +444,7 @@ def train_cells(
             for c in group
         ]
         print(f"train-dnn: {len(group)} cell(s) with protocol {protocol.name!r} on {X.shape[0]} rows: {' '.join(group)}", flush=True)
-
-        started, last_line = time.perf_counter(), [-float("inf")]
-
-        def report(
-            epoch: int, curves: dict[str, np.ndarray], total: int = protocol.epochs, cells: int = len(group),
-            started: float = started, last_line: list[float] = last_line,
-        ) -> None:
-            """A progress line (rate, ETA, median losses) at most every PROGRESS_SECONDS, every epoch with --verbose."""
-            now = time.perf_counter()
-            if not (args.verbose or epoch + 1 == total or now - last_line[0] >= PROGRESS_SECONDS):
-                return
-            last_line[0] = now
-            elapsed = now - started
-            rate = (epoch + 1) * X.shape[0] * cells / elapsed
-            eta = elapsed / (epoch + 1) * (total - epoch - 1)
-            losses = "  ".join(f"{k} {np.median(v):.4g}" for k, v in curves.items() if k.endswith("_loss"))
-            print(f"  epoch {epoch + 1}/{total}: {elapsed:.0f} s, {rate:,.0f} cell-samples/s, ETA {eta:.0f} s; median {losses}",
-                  flush=True)
-
+        report = epoch_reporter(protocol.epochs, X.shape[0], len(group), args.verbose)
         layout = XdotLayout.from_embedding(embedding) if protocol.loss == "xdot" else None
         fit_many(
             reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers,
@@ -474,6 +489,22 @@ def train_cells(
         )
 
 
+def add_training_options(parser: argparse.ArgumentParser) -> None:
+    """Add the options of how DNN cells train (protocol, overrides, seed, threads, device, rows), shared by the commands that train.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser; the options land as ``protocol``, ``set``, ``seed``, ``threads``, ``device``, ``max_rows``.
+    """
+    parser.add_argument("--protocol", default="paper", choices=sorted(PROTOCOLS), help="protocol of the plain 'dnn' cells")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="protocol override, e.g. --set epochs=20 (repeatable)")
+    parser.add_argument("--seed", type=int, default=20261213, help="base seed: per-cell weights/shuffles and the held-out descents")
+    parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: $OMP_NUM_THREADS, else torch's default)")
+    parser.add_argument("--device", default="auto", help="torch device: auto (CUDA when present), cpu, cuda, cuda:1, ...")
+    parser.add_argument("--max-rows", type=int, default=None, help="train on a seeded subsample of this many rows")
+
+
 def register(subparsers) -> None:
     """Add ``train-dnn`` to the lpvkit command line.
 
@@ -489,15 +520,10 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", default="results/sweep", help="sweep folder; cells go to OUT/{method}/{norm}/n{n}")
     parser.add_argument("--cells", nargs="+", default=None, help="cells to train, e.g. dnn/std/n1 dnn-fast/minmax/n3 (default: the 20 dnn cells)")
-    parser.add_argument("--protocol", default="paper", choices=sorted(PROTOCOLS), help="protocol of the plain 'dnn' cells")
-    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="protocol override, e.g. --set epochs=20 (repeatable)")
-    parser.add_argument("--seed", type=int, default=20261213, help="base seed: per-cell weights/shuffles and the held-out descents")
+    add_training_options(parser)
     parser.add_argument("--system", default="gprv", help="system whose embedding the Π tables were written for")
     parser.add_argument("--route", default="physical", help="factorization route of that embedding")
-    parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: $OMP_NUM_THREADS, else torch's default)")
     parser.add_argument("--workers", type=int, default=None, help="concurrent sub-stacks on CPU (default: one per thread)")
-    parser.add_argument("--device", default="auto", help="torch device: auto (CUDA when present), cpu, cuda, cuda:1, ...")
-    parser.add_argument("--max-rows", type=int, default=None, help="train on a seeded subsample of this many rows")
     parser.add_argument("--from-stack", default=None, metavar="DIR",
                         help="take each cell from DIR/{cell} if a stacked run trained it with the same settings (moved, used once)")
     parser.add_argument("--manifest", default=None, help="write this JSON (cells, settings) once every cell is done")

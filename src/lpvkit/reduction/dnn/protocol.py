@@ -251,6 +251,35 @@ def resolve_protocol(spec: str | DNNProtocol | Mapping[str, Any] = "paper", **ov
     return base.replace(**{k: _coerce(k, v, known[k]) for k, v in settings.items()})
 
 
+def method_protocol(method: str, protocol: str | DNNProtocol | Mapping[str, Any] = "paper", **overrides: Any) -> DNNProtocol:
+    """Return the protocol of a DNN method: ``protocol`` for plain "dnn", the preset for "dnn-{preset}", with the overrides.
+
+    Parameters
+    ----------
+    method : str
+        "dnn" or "dnn-{preset}" (a key of PROTOCOLS after the dash).
+    protocol : str or DNNProtocol or mapping, default "paper"
+        The protocol of the plain "dnn" method (as for `resolve_protocol`).
+    **overrides : Any
+        Settings to change in either (the config's ``dnn.settings``).
+
+    Returns
+    -------
+    DNNProtocol
+        The protocol.
+
+    Raises
+    ------
+    ValueError
+        If the method is not a DNN method, or as `resolve_protocol`.
+    """
+    if method == "dnn":
+        return resolve_protocol(protocol, **overrides)
+    if not method.startswith("dnn-"):
+        raise ValueError(f"{method!r} is not a DNN method: expected 'dnn' or 'dnn-{{preset}}' with a preset of {', '.join(PROTOCOLS)}")
+    return resolve_protocol(method[4:], **overrides)
+
+
 def cell_seed(seed: int, normalization: str, n_components: int) -> int:
     """Return the training seed of cell {normalization}/n{n}: independent of which cells train together.
 
