@@ -183,7 +183,21 @@ def _pca_derivative(x, u, w, params, work, out):
     """Reduced-model derivative scheduled by the PCA map (params: the sparse M̂, Π_c, S, U_sᵀ, nodes, weights)."""
     M0, rows, cols, Mv, center, scale, components_T, nodes, weights = params
     gamma, part, xs, us, ws, theta, xu, m = work
-    quadrature_gamma(x, u, w, nodes, weights, gamma, part, xs, us, ws)
+    # `_quadrature_gamma`, written out: called as a bound kernel it cost a PCA flight 8-16 % of its steps/s
+    # (2026-12-23, smoke pca-xdot-ls-ga/minmax/n3, 107-118k against 127k steps/s)
+    for j in range(gamma.size):
+        gamma[j] = 0.0
+    for q in range(nodes.size):
+        lam = nodes[q]
+        for j in range(x.size):
+            xs[j] = lam * x[j]
+        for j in range(u.size):
+            us[j] = lam * u[j]
+        for j in range(w.size):
+            ws[j] = lam * w[j]
+        gamma_kernel(xs, us, ws, part)
+        for j in range(gamma.size):
+            gamma[j] += weights[q] * part[j]
     for j in range(gamma.size):
         gamma[j] = (gamma[j] - center[j]) * scale[j]
     for k in range(theta.size):
@@ -369,7 +383,7 @@ def family_parts(family: str, kernel=None) -> dict[str, numba.core.registry.CPUD
         return {"derivative": bind(_mlp_zero_wind_derivative, error_model="numpy", quadrature_gamma=_gamma_of(kernel)),
                 "make_work": mlp_zero_wind_work}
     if family == "pca":
-        return {"derivative": bind(_pca_derivative, error_model="numpy", quadrature_gamma=_gamma_of(kernel)), "make_work": pca_work}
+        return {"derivative": bind(_pca_derivative, error_model="numpy", gamma_kernel=kernel), "make_work": pca_work}
     if family == "nonlinear":
         return {"derivative": bind(_nonlinear_derivative, error_model="numpy", f_kernel=kernel), "make_work": nonlinear_work}
     raise ValueError(f"unknown model family {family!r}: expected 'nonlinear', 'pca', 'mlp' or 'mlp-zero-wind'")
