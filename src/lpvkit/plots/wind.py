@@ -23,8 +23,8 @@ def wind_figure(rows: Sequence[Mapping[str, Any]], exact: str = EXACT) -> Figure
     rows : sequence of mapping
         The study's rows (`lpvkit.evaluation.wind_study.formulation_rows`): formulation, method, normalization,
         n, rms_e_xdot_per_sample_windy and, for the flown ones, touchdown_distance_max_m [m] (None: not every
-        flight landed; drawn as a cross at the top) and, where the closed loop was flown,
-        closed_loop_wind_deviation_max_m [m] (a third panel, drawn where every closed-loop flight landed; a cross
+        flight landed; drawn hollow at the top) and, where the closed loop was flown,
+        closed_loop_wind_deviation_max_m [m] (a third panel, drawn where every closed-loop flight landed; hollow
         at the top where one did not).
     exact : str
         The formulation of the unreduced bound, drawn as a horizontal line.
@@ -40,7 +40,7 @@ def wind_figure(rows: Sequence[Mapping[str, Any]], exact: str = EXACT) -> Figure
     formulations = sorted({r["formulation"] for r in rows if r["formulation"] != exact})
     methods = sorted({r["method"] for r in rows if r["formulation"] != exact})
     colors = {f: N_COLORS[k % len(N_COLORS)] for k, f in enumerate(formulations)}
-    offsets = {f: 0.12 * (k - (len(formulations) - 1) / 2) for k, f in enumerate(formulations)}  # crosses side by side
+    offsets = {f: 0.12 * (k - (len(formulations) - 1) / 2) for k, f in enumerate(formulations)}  # lost markers side by side
     top = max([r["touchdown_distance_max_m"] for r in rows if r.get("touchdown_distance_max_m")] or [1.0]) * 3
     gaps = [r["closed_loop_wind_deviation_max_m"] for r in rows if r.get("closed_loop_wind_deviation_max_m")]
     closed_top = max(gaps or [1.0]) * 3
@@ -56,16 +56,17 @@ def wind_figure(rows: Sequence[Mapping[str, Any]], exact: str = EXACT) -> Figure
                 flown = [r for r in cell if "touchdown_distance_max_m" in r]
                 touchdown.plot([r["n"] for r in flown], [r["touchdown_distance_max_m"] or np.nan for r in flown], **style)
                 lost = [r["n"] + offsets[formulation] for r in flown if r["touchdown_distance_max_m"] is None]
-                touchdown.plot(lost, [top] * len(lost), linestyle="none", marker="x", color=colors[formulation])
+                hollow = {"linestyle": "none", "marker": style["marker"], "color": colors[formulation], "markerfacecolor": "none"}
+                touchdown.plot(lost, [top] * len(lost), **hollow)
                 looped = [r for r in cell if "closed_loop_wind_flights" in r]
                 if closed and looped:
-                    # a stopped flight's gap is short: drawn as a cross, not a value
+                    # a stopped flight's gap is short: drawn hollow at the top, not as a value
                     landed = [r["closed_loop_wind_landed"] == r["closed_loop_wind_flights"] for r in looped]
                     panels[2].plot([r["n"] for r in looped], [r["closed_loop_wind_deviation_max_m"] if ok else np.nan
                                                               for r, ok in zip(looped, landed)], **style)
                     short = [r["n"] + offsets[formulation] for r, ok in zip(looped, landed) if not ok]
-                    panels[2].plot(short, [closed_top] * len(short), linestyle="none", marker="x", color=colors[formulation])
-    notes = ["x: a flight did not land"]
+                    panels[2].plot(short, [closed_top] * len(short), **hollow)
+    notes = ["hollow, at the top: a flight did not land"]
     for row in (r for r in rows if r["formulation"] == exact):
         error.axhline(row["rms_e_xdot_per_sample_windy"], color="k", linewidth=0.8, linestyle="--")
         if row.get("touchdown_distance_max_m") is not None:
