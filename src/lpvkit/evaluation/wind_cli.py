@@ -17,6 +17,7 @@ from pathlib import Path
 
 from lpvkit.cells import methods
 from lpvkit.cli_options import add_embedding_options
+from lpvkit.evaluation.wind_closed_loop import CONDITIONS
 from lpvkit.evaluation.wind_formulations import DESCRIPTIONS, EXACT
 from lpvkit.reduction import NORMALIZATION_KINDS
 from lpvkit.reduction.dnn.cli import add_training_options, parse_settings
@@ -24,7 +25,7 @@ from lpvkit.reduction.dnn.cli import add_training_options, parse_settings
 TABLE_FIELDS = ("formulation", "method", "normalization", "n", "rms_e_xdot_per_sample_calm", "rms_e_xdot_per_sample_windy",
                 "max_e_xdot_per_sample_windy", "rms_e_pi_windy_per_sample", "flights", "flights_landed", "flights_diverged",
                 "survival_min_s", "touchdown_distance_max_m",
-                *(f"closed_loop_{condition}_{key}" for condition in ("wind", "calm")
+                *(f"closed_loop_{condition}_{key}" for condition in CONDITIONS
                   for key in ("flights", "landed", "miss_max_m", "deviation_max_m", "touchdown_deviation_max_m")))
 
 

@@ -37,6 +37,7 @@ from lpvkit.cells import is_dnn
 from lpvkit.data.pi import PiTable, names_hash
 from lpvkit.data.shards import read_shard_metadata
 from lpvkit.evaluation.errors import normalized_row_errors, paper_rms
+from lpvkit.evaluation.wind_closed_loop import CONDITIONS
 from lpvkit.evaluation.wind_formulations import EXACT, FORMULATIONS
 from lpvkit.reduction.lpv_model import AffineLPV
 from lpvkit.reduction.pca_methods import PCA_REGISTRY, fit_cell
@@ -458,10 +459,11 @@ def exact_row(data: StudyData, references: Sequence[tuple[Any, Any]] = (), close
 
     row: dict[str, Any] = {"formulation": EXACT, "method": "exact", "normalization": "", "n": data.zero_wind.embedding(data.route).n_theta}
     row.update(measure(data.zero_wind.f, data.calm, data.windy, data.true_calm, data.true_windy))
+    compiled = compile_nonlinear(data.zero_wind)
     if references:
-        row.update(flight_record(compile_nonlinear(data.zero_wind), references, data.base, flight_stops(data.base)))
+        row.update(flight_record(compiled, references, data.base, flight_stops(data.base)))
     if closed_loop is not None:
-        row.update(closed_loop_record(compile_nonlinear(data.zero_wind), closed_loop))
+        row.update(closed_loop_record(compiled, closed_loop))
     return row
 
 
@@ -516,10 +518,11 @@ def formulation_rows(data: StudyData, formulation: str, method: str, normalizati
         row: dict[str, Any] = {"formulation": formulation, "method": method, "normalization": normalization, "n": n}
         row.update(measure(model.derivative, data.calm, data.windy, data.true_calm, data.true_windy))
         row.update(pi_errors(model, *data.windy, gamma_windy, gamma_route.names))
-        if n in flight_ns and references:
-            row.update(flight_record(compile_model(model, view), references, data.base, flight_stops(data.base)))
-        if n in flight_ns and closed_loop is not None:
-            row.update(closed_loop_record(compile_model(model, view), closed_loop))
+        compiled = compile_model(model, view) if n in flight_ns else None
+        if compiled is not None and references:
+            row.update(flight_record(compiled, references, data.base, flight_stops(data.base)))
+        if compiled is not None and closed_loop is not None:
+            row.update(closed_loop_record(compiled, closed_loop))
         row["seconds"] = fit_share + time.perf_counter() - began
         rows.append(row)
         log(f"{formulation} {method}/{normalization}/n{n}: e_xdot rms/sample calm {row['rms_e_xdot_per_sample_calm']:.4g}, "
@@ -528,6 +531,6 @@ def formulation_rows(data: StudyData, formulation: str, method: str, normalizati
                if "flights" in row else "")
             + "".join(f"; closed loop {c}: {row[f'closed_loop_{c}_landed']}/{row[f'closed_loop_{c}_flights']} landed, miss max "
                       f"{row[f'closed_loop_{c}_miss_max_m']}, deviation max {row[f'closed_loop_{c}_deviation_max_m']}"
-                      for c in ("wind", "calm") if f"closed_loop_{c}_flights" in row)
+                      for c in CONDITIONS if f"closed_loop_{c}_flights" in row)
             + f" ({row['seconds']:.1f} s)")
     return rows
