@@ -1,8 +1,10 @@
 """Two test commands for tests/test_preload.py, and the `lpvkit` command line with them added.
 
 ``python tests/preload_commands.py ARGS`` runs ``lpvkit ARGS`` as the console script does, and
-``python tests/preload_commands.py --serve SOCKET PARENT`` runs a preload server: both with the commands
-below added to lpvkit's stage modules, so a test can tell from their output where a command ran.
+``python tests/preload_commands.py --serve SOCKET PARENT [DELAY]`` runs a preload server: both with the commands
+below added to lpvkit's stage modules, so a test can tell from their output where a command ran. With DELAY
+(seconds), the server waits that long after each fork before it replies with the child's pid: the child has
+printed by then, so a test can signal a client that does not yet know its child (the race a real run has).
 
 - ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable and
   whether a server socket is named in its environment; an exit hook prints "exit hook ran" and a
@@ -64,6 +66,16 @@ if __name__ == "__main__":
     if sys.argv[1] == "--serve":
         from lpvkit.preload_server import serve
 
+        if len(sys.argv) > 4:
+            fork, delay = os.fork, float(sys.argv[4])
+
+            def slow_fork() -> int:
+                pid = fork()
+                if pid:
+                    time.sleep(delay)
+                return pid
+
+            os.fork = slow_fork
         serve(sys.argv[2], int(sys.argv[3]))
     else:
         sys.exit(lpvkit.cli.main())

@@ -36,11 +36,15 @@ def fields(text: str) -> dict[str, str]:
     return dict(line.split(" ", 1) for line in text.splitlines() if " " in line)
 
 
-@pytest.fixture
-def server(tmp_path):
-    """A server on tmp_path/socket, its parent this test process; yields (its pid, the socket's path)."""
+@pytest.fixture(params=[None])
+def server(request, tmp_path):
+    """A server on tmp_path/socket, its parent this test process; yields (its pid, the socket's path).
+
+    Parametrized indirectly with a delay (s), the server replies with a child's pid that long after the fork.
+    """
     path = tmp_path / "socket"
-    process = subprocess.Popen([sys.executable, str(COMMANDS), "--serve", str(path), str(os.getpid())],
+    delay = [] if request.param is None else [str(request.param)]
+    process = subprocess.Popen([sys.executable, str(COMMANDS), "--serve", str(path), str(os.getpid()), *delay],
                                start_new_session=True)
     deadline = time.monotonic() + SERVER_START_SECONDS
     while not path.exists():
@@ -106,7 +110,9 @@ def test_a_job_the_server_does_not_take_runs_in_its_own_process(server, tmp_path
     assert fields(done.stdout)["ppid"] == str(os.getpid())  # the client ran it: its parent is this test
 
 
+@pytest.mark.parametrize("server", [None, 1.0], indirect=True, ids=["reply at once", "reply after the child printed"])
 def test_a_sigterm_to_the_client_reaches_the_command_which_cleans_up_and_ends_with_143(server, tmp_path):
+    """Whenever the signal comes: with the reply delayed, it comes before the client knows its child's pid."""
     _, path = server
     marker = tmp_path / "marker"
     client = subprocess.Popen([sys.executable, str(COMMANDS), "sleep-until-signal", "60", str(marker)],

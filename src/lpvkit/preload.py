@@ -87,32 +87,38 @@ def run_served(argv: Sequence[str]) -> int | None:
     path = os.environ.get(SOCKET_ENV)
     if not path:
         return None
-    client = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    # The child may print (and a caller read its output and signal this process) before the server's reply
+    # names its pid: the signals wait, blocked, until `forward` is in place, then reach the child.
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, FORWARDED_SIGNALS)
     try:
-        client.connect(path)
-        request = {"argv": list(argv), "cwd": os.getcwd(), "env": dict(os.environ), "umask": _umask(),
-                   "executable": sys.executable, "package": package_path(),
-                   "sigint": signal.getsignal(signal.SIGINT) is signal.SIG_IGN}
-        payload = json.dumps(request).encode()
-        socket.send_fds(client, [HEADER.pack(len(payload)) + payload], list(STREAMS))
-        reply = _read_line(client)
-    except OSError:
-        client.close()
-        return None
-    if not reply.startswith("pid "):
-        client.close()
-        return None
-    pid = int(reply.split()[1])
-
-    def forward(signum: int, frame: object) -> None:
+        client = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
-            os.kill(pid, signum)
-        except ProcessLookupError:
-            pass
+            client.connect(path)
+            request = {"argv": list(argv), "cwd": os.getcwd(), "env": dict(os.environ), "umask": _umask(),
+                       "executable": sys.executable, "package": package_path(),
+                       "sigint": signal.getsignal(signal.SIGINT) is signal.SIG_IGN}
+            payload = json.dumps(request).encode()
+            socket.send_fds(client, [HEADER.pack(len(payload)) + payload], list(STREAMS))
+            reply = _read_line(client)
+        except OSError:
+            client.close()
+            return None
+        if not reply.startswith("pid "):
+            client.close()
+            return None
+        pid = int(reply.split()[1])
 
-    for signum in FORWARDED_SIGNALS:
-        if signal.getsignal(signum) is not signal.SIG_IGN:
-            signal.signal(signum, forward)
+        def forward(signum: int, frame: object) -> None:
+            try:
+                os.kill(pid, signum)
+            except ProcessLookupError:
+                pass
+
+        for signum in FORWARDED_SIGNALS:
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                signal.signal(signum, forward)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a signal held meanwhile arrives here
     try:
         status = _read_line(client)
     except OSError:
