@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from lpvkit.control import lmi
+from lpvkit.control import design, lmi
+from lpvkit.control.design import InnerLoop, design_box
 from lpvkit.control.lmi import check_solution, max_decay_rate, synthesize
 from lpvkit.control.lqr import lqr
 from lpvkit.control.polytope import (
@@ -89,6 +90,44 @@ def test_the_decay_rate_is_bounded_by_the_mode_no_input_reaches() -> None:
     assert np.all(V <= V[0] * np.exp(-2 * best.decay_rate * t) * (1 + 1e-6))
 
 
+def test_the_bisection_builds_its_sdp_once_and_decides_every_rate_as_a_fresh_synthesis(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    A, B = uncontrollable_mode_polytope(0.5)
+    builds = []
+    real_init = lmi._SDP.__init__
+
+    def counted(self, problem):
+        builds.append(problem.decay_rate)
+        real_init(self, problem)
+
+    monkeypatch.setattr(lmi._SDP, "__init__", counted)
+    best = max_decay_rate(A, B, tol=1e-2, solvers=("CLARABEL",))
+    rates = best.info["rates"]
+    assert len(builds) == 1 and len(rates) == best.info["solves"] > 5  # one build, every rate re-solved on it
+    monkeypatch.setattr(lmi._SDP, "__init__", real_init)
+    for rate in rates:  # each answer is the one a fresh build gives: the parameter reaches every vertex block
+        fresh = synthesize(A, B, decay_rate=rate, solvers=("CLARABEL",))
+        assert fresh.feasible == (rate <= best.decay_rate), rate
+    assert best.decay_rate == pytest.approx(0.5, abs=1e-2)
+
+
+def test_a_box_proved_unable_to_meet_the_decay_rate_skips_the_cost_sdp_which_is_indeed_infeasible(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    A, B = uncontrollable_mode_polytope(0.5)  # no gain gives a decay rate above 0.5
+    loop = InnerLoop(states=("a", "b"), integral=(), scales={"a": 1.0, "b": 1.0}, input_scales=(1.0,))
+    Q, R = loop.weights()
+    cost_calls = []
+    real_synthesize = design.synthesize
+    monkeypatch.setattr(design, "synthesize", lambda *a, **k: cost_calls.append(k) or real_synthesize(*a, **k))
+    hopeless = design_box(A, B, ("a", "b"), loop, decay_rate=0.6)
+    assert not cost_calls and hopeless.best_decay.info["proved_infeasible_from"] <= 0.6
+    assert not hopeless.guaranteed_cost.feasible and "nor then 0.6 1/s" in hopeless.guaranteed_cost.status
+    direct = synthesize(A, B, decay_rate=0.6, Q=Q, R=R)  # what the skipped SDP would have said
+    assert not direct.feasible
+    reachable = design_box(A, B, ("a", "b"), loop, decay_rate=0.3)
+    assert len(cost_calls) == 1 and reachable.guaranteed_cost.feasible and reachable.guaranteed_cost.check.passed
+
+
 def test_a_polytope_whose_input_passes_through_zero_is_reported_infeasible() -> None:
     A, B = double_integrator((-1.0, 1.0))  # b = 0 lies in the polytope: the double integrator cannot be stabilized
     result = synthesize(A, B)
@@ -143,9 +182,9 @@ def test_the_check_rejects_a_perturbed_solution(monkeypatch: pytest.MonkeyPatch)
     # a solver that returns that solution as "optimal" is not believed
     real_solve = lmi._solve
 
-    def lying_solver(problem, solver):
-        status, X, K = real_solve(problem, solver)
-        return status, X, -K
+    def lying_solver(problem, solver, built=None):
+        status, X, K, margin = real_solve(problem, solver, built)
+        return status, X, -K, margin
 
     monkeypatch.setattr(lmi, "_solve", lying_solver)
     rejected = synthesize(A, B, decay_rate=0.3)

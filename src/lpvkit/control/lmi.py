@@ -139,6 +139,13 @@ class Synthesis:
         The solver that answered.
     seconds : float
         Wall time of the solve and the check [s].
+    info : dict
+        Further figures of the search that found it (`max_decay_rate`: the bracket, the rates solved at).
+    margin : float or None
+        Without Q and R: the largest common margin t* of the vertex blocks (block ⪯ −t I, in the scaled
+        coordinates, X ⪯ I where the conditions are homogeneous) that the solver found; feasible needs t* ≥ ε,
+        and t* ≤ 0 proves that no gain meets the decay rate (`proved_infeasible`). None with a cost, or when
+        no solver answered.
     """
 
     feasible: bool
@@ -152,6 +159,15 @@ class Synthesis:
     solver: str = ""
     seconds: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
+    margin: float | None = None
+
+    @property
+    def proved_infeasible(self) -> bool:
+        """Whether the solver showed that no gain meets the decay rate at all (t* ≤ 0), not only none with margin ε.
+
+        A guaranteed cost at that rate is then infeasible too: its blocks bound the decay blocks.
+        """
+        return self.margin is not None and self.margin <= 0.0
 
     def gain_at(self, weights: ArrayLike) -> NDArray:
         """K(λ) = Σ_v λ_v K_v at vertex weights λ (N, V) or (V,); the common gain for any λ.
@@ -171,7 +187,7 @@ class Synthesis:
     def to_record(self) -> dict[str, Any]:
         """JSON-ready summary (no matrices)."""
         return {"feasible": self.feasible, "status": self.status, "decay_rate": self.decay_rate, "gain": self.gain,
-                "cost_bound": self.cost_bound, "solver": self.solver, "seconds": self.seconds,
+                "cost_bound": self.cost_bound, "solver": self.solver, "seconds": self.seconds, "margin": self.margin,
                 "check": None if self.check is None else self.check.to_record(), **self.info}
 
 
@@ -205,10 +221,14 @@ class _Problem:
     def n_gains(self) -> int:
         return self.A.shape[0] if self.gain == "vertex" else 1
 
-    def vertex_block(self, v: int, X: Any, Y: Any, bmat: Any, zeros: Any, eye: Any) -> Any:
-        """The vertex's inequality block (−block ≻ 0 wanted): decay, bordered by the cost terms if any."""
+    def vertex_block(self, v: int, X: Any, Y: Any, bmat: Any, zeros: Any, eye: Any, decay_rate: Any = None) -> Any:
+        """The vertex's inequality block (−block ≻ 0 wanted): decay, bordered by the cost terms if any.
+
+        ``decay_rate`` replaces the problem's (the SDP passes its cvxpy parameter).
+        """
         A, B = self.A[v], self.B[v]
-        L = A @ X + X @ A.T + B @ Y + Y.T @ B.T + 2.0 * self.decay_rate * X
+        rate = self.decay_rate if decay_rate is None else decay_rate
+        L = A @ X + X @ A.T + B @ Y + Y.T @ B.T + 2.0 * rate * X
         if self.Cq is None:
             return L
         rq, rr = self.Cq.shape[0], self.Cr.shape[0]
@@ -217,10 +237,11 @@ class _Problem:
                      [self.Cr @ Y, zeros((rr, rq)), -eye(rr)]])
 
 
-def _prepare(A_vertices: ArrayLike, B_vertices: ArrayLike, decay_rate: float, Q: ArrayLike | None, R: ArrayLike | None,
-             cost_weight: ArrayLike | None, gain: str, input_bounds: ArrayLike | None, initial_states: ArrayLike | None,
-             state_scale: ArrayLike | None, input_scale: ArrayLike | None, eps: float) -> _Problem:
-    """Validate the arguments and scale them."""
+def _prepare(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: float = 0.0, Q: ArrayLike | None = None,
+             R: ArrayLike | None = None, cost_weight: ArrayLike | None = None, gain: str = "common",
+             input_bounds: ArrayLike | None = None, initial_states: ArrayLike | None = None,
+             state_scale: ArrayLike | None = None, input_scale: ArrayLike | None = None, eps: float = EPSILON) -> _Problem:
+    """Validate the arguments of `synthesize` (the same names and defaults) and scale them."""
     A = np.asarray(A_vertices, dtype=float)
     B = np.asarray(B_vertices, dtype=float)
     if A.ndim == 2:
@@ -328,65 +349,110 @@ def check_solution(A_vertices: ArrayLike, B_vertices: ArrayLike, X: ArrayLike, K
     """
     K = np.asarray(K, dtype=float)
     gain = "common" if K.ndim == 2 or K.shape[0] == 1 else "vertex"
-    problem = _prepare(A_vertices, B_vertices, decay_rate, Q, R, None, gain, input_bounds, initial_states,
-                       state_scale, input_scale, eps)
+    problem = _prepare(A_vertices, B_vertices, decay_rate=decay_rate, Q=Q, R=R, gain=gain, input_bounds=input_bounds,
+                       initial_states=initial_states, state_scale=state_scale, input_scale=input_scale, eps=eps)
     return _check_scaled(problem, *_to_scaled(problem, np.asarray(X, dtype=float), K.reshape(-1, *K.shape[-2:])))
 
 
-def _solve(problem: _Problem, solver: str) -> tuple[str, NDArray | None, NDArray | None]:
-    """Build and solve the SDP; returns (status, scaled X, scaled gains) with None where there is no solution."""
-    import cvxpy as cp
+class _SDP:
+    """A problem's SDP in cvxpy, built once with the decay rate as a parameter.
 
-    n, m = problem.A.shape[1], problem.B.shape[2]
-    X = cp.Variable((n, n), symmetric=True)
-    Ys = [cp.Variable((m, n)) for _ in range(problem.n_gains)]
-    eye = np.eye
-    constraints = [X >> problem.eps * eye(n)]
-    for v in range(problem.A.shape[0]):
-        block = problem.vertex_block(v, X, Ys[v if problem.gain == "vertex" else 0], cp.bmat, np.zeros, eye)
-        size = block.shape[0]
-        constraints.append((block + block.T) / 2 << -problem.eps * eye(size))
-    for Y in Ys:
-        for k in np.flatnonzero(np.isfinite(problem.bounds)):
-            row = Y[int(k):int(k) + 1, :]
-            constraints.append(cp.bmat([[np.array([[problem.bounds[k] ** 2]]), row], [row.T, X]]) >> 0)
-    for x0 in problem.initial:
-        constraints.append(cp.bmat([[np.ones((1, 1)), x0[None, :]], [x0[:, None], X]]) >> 0)
-    if problem.Cq is not None:
-        Z = cp.Variable((n, n), symmetric=True)
-        constraints.append(cp.bmat([[Z, problem.W_half], [problem.W_half, X]]) >> 0)
-        objective = cp.Minimize(cp.trace(Z))
-    else:
-        if not problem.initial.size and not np.isfinite(problem.bounds).any():
-            constraints.append(X << eye(n))  # the conditions are homogeneous in (X, Y): fix their scale
-        objective = cp.Minimize(0)
-    prob = cp.Problem(objective, constraints)
-    with warnings.catch_warnings():  # "Solution may be inaccurate": the NumPy check decides
-        warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-        prob.solve(solver=solver, **SOLVER_OPTIONS.get(solver, {}))
-    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or X.value is None:
-        return str(prob.status), None, None
-    X_value = (X.value + X.value.T) / 2
-    K_value = np.stack([np.linalg.solve(X_value, Y.value.T).T for Y in Ys])
-    return str(prob.status), X_value, K_value
+    cvxpy's compile of the vertex blocks is most of a solve (23 of 35 s for 1,024 vertices of the GPRV's
+    inner loop): a bisection over the decay rate (`max_decay_rate`) builds this once per solver and re-solves it.
+    """
+
+    def __init__(self, problem: _Problem) -> None:
+        import cvxpy as cp
+
+        self.base = problem
+        n, m = problem.A.shape[1], problem.B.shape[2]
+        self.rate = cp.Parameter(name="decay_rate")
+        self.X = X = cp.Variable((n, n), symmetric=True)
+        self.Ys = Ys = [cp.Variable((m, n)) for _ in range(problem.n_gains)]
+        eye = np.eye
+        # Without a cost, the largest common margin t of the vertex blocks is maximized (capped at 1): the SDP is
+        # always feasible and bounded, and t* < ε is the answer "infeasible". As a bare feasibility problem,
+        # an infeasible rate made Clarabel and CVXOPT fail numerically and SCS run out its iterations.
+        self.margin = None if problem.Cq is not None else cp.Variable(name="margin")
+        bound = -problem.eps if self.margin is None else -self.margin
+        constraints = [X >> problem.eps * eye(n)]
+        for v in range(problem.A.shape[0]):
+            block = problem.vertex_block(v, X, Ys[v if problem.gain == "vertex" else 0], cp.bmat, np.zeros, eye,
+                                         decay_rate=self.rate)
+            constraints.append((block + block.T) / 2 << bound * eye(block.shape[0]))
+        for Y in Ys:
+            for k in np.flatnonzero(np.isfinite(problem.bounds)):
+                row = Y[int(k):int(k) + 1, :]
+                constraints.append(cp.bmat([[np.array([[problem.bounds[k] ** 2]]), row], [row.T, X]]) >> 0)
+        for x0 in problem.initial:
+            constraints.append(cp.bmat([[np.ones((1, 1)), x0[None, :]], [x0[:, None], X]]) >> 0)
+        if self.margin is None:
+            Z = cp.Variable((n, n), symmetric=True)
+            constraints.append(cp.bmat([[Z, problem.W_half], [problem.W_half, X]]) >> 0)
+            objective = cp.Minimize(cp.trace(Z))
+        else:
+            if not problem.initial.size and not np.isfinite(problem.bounds).any():
+                constraints.append(X << eye(n))  # the conditions are homogeneous in (X, Y): fix their scale
+            constraints.append(self.margin <= 1.0)
+            objective = cp.Maximize(self.margin)
+        self.sdp = cp.Problem(objective, constraints)
+
+    def serves(self, problem: _Problem) -> bool:
+        """Whether `problem` is this SDP's but for its decay rate (the same arrays: `dataclasses.replace`)."""
+        return all(getattr(problem, f.name) is getattr(self.base, f.name)
+                   for f in dataclasses.fields(_Problem) if f.name != "decay_rate")
+
+    def solve(self, decay_rate: float, solver: str) -> tuple[str, NDArray | None, NDArray | None, float | None]:
+        """Solve at `decay_rate`: (status, scaled X, scaled gains, largest margin), None where there is none."""
+        import cvxpy as cp
+
+        self.rate.value = decay_rate
+        with warnings.catch_warnings():  # "Solution may be inaccurate": the NumPy check decides
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            self.sdp.solve(solver=solver, **SOLVER_OPTIONS.get(solver, {}))
+        if self.sdp.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.X.value is None:
+            return str(self.sdp.status), None, None, None
+        margin = None if self.margin is None else float(self.margin.value)
+        if margin is not None and margin < self.base.eps:
+            return f"infeasible (the largest margin {margin:.3g} < ε = {self.base.eps:g})", None, None, margin
+        X_value = (self.X.value + self.X.value.T) / 2
+        K_value = np.stack([np.linalg.solve(X_value, Y.value.T).T for Y in self.Ys])
+        return str(self.sdp.status), X_value, K_value, margin
 
 
-def _cost_by_scaling(problem: _Problem, solvers: tuple[str, ...], solver_error: type) -> tuple[NDArray, NDArray, str] | None:
+def _solve(problem: _Problem, solver: str,
+           built: dict | None = None) -> tuple[str, NDArray | None, NDArray | None, float | None]:
+    """Solve the problem's SDP with `solver`: (status, scaled X, scaled gains, the largest margin t* of a problem
+    without cost), None where there is none.
+
+    ``built`` keeps the SDPs built so far, one per solver and kind (decay or cost), for the next call to reuse
+    when only the decay rate differs; None builds afresh.
+    """
+    key = (solver, problem.Cq is not None)
+    sdp = None if built is None else built.get(key)
+    if sdp is None or not sdp.serves(problem):
+        sdp = _SDP(problem)
+        if built is not None:
+            built[key] = sdp
+    return sdp.solve(problem.decay_rate, solver)
+
+
+def _cost_by_scaling(problem: _Problem, solvers: tuple[str, ...], solver_error: type,
+                     built: dict | None = None) -> tuple[NDArray, NDArray, str] | None:
     """A guaranteed-cost solution from the decay-rate problem alone, when the cost SDP fails numerically.
 
     The cost blocks are, by a Schur complement, L_v(X, Y) + M_v(X, Y) ≺ 0 with L_v the decay block and
     M_v = (C_q X)ᵀ(C_q X) + (C_r Y_v)ᵀ(C_r Y_v) quadratic; at (cX, cY) this is c (L_v + c M_v) ≺ 0, which a
     solution of L_v ≺ 0 satisfies for every c < 1/λ_max(M_v, −L_v). So the decay solution scaled by 0.9 times
     the smallest such c over the vertices is a (suboptimal) guaranteed-cost solution. None if the decay
-    problem has no solution either.
+    problem has no solution either. ``built`` as for `_solve`.
     """
     import scipy.linalg
 
-    decay = _Problem(problem.A, problem.B, problem.decay_rate, problem.gain, None, None, problem.W_half,
-                     problem.bounds, problem.initial, problem.eps, problem.Dx, problem.Du)
+    decay = dataclasses.replace(problem, Cq=None, Cr=None)
     for solver in solvers:
         try:
-            _, X, K = _solve(decay, solver)
+            _, X, K, _ = _solve(decay, solver, built)
         except (solver_error, ArithmeticError, np.linalg.LinAlgError):
             continue
         if X is None or not _check_scaled(decay, X, K).passed:
@@ -453,19 +519,26 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
     ValueError
         For inconsistent shapes, non-finite entries, a non-PSD weight, or vertex gains with a varying B.
     """
+    problem = _prepare(A_vertices, B_vertices, decay_rate=decay_rate, Q=Q, R=R, cost_weight=cost_weight, gain=gain,
+                       input_bounds=input_bounds, initial_states=initial_states, state_scale=state_scale,
+                       input_scale=input_scale, eps=eps)
+    return _synthesize(problem, solvers)
+
+
+def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None = None) -> Synthesis:
+    """`synthesize` on a prepared problem; ``built`` as for `_solve`."""
     from cvxpy.error import SolverError
 
     start = time.perf_counter()
-    problem = _prepare(A_vertices, B_vertices, decay_rate, Q, R, cost_weight, gain, input_bounds, initial_states,
-                       state_scale, input_scale, eps)
     statuses = []
-    result = None
+    result = margin = None
     for solver in solvers:
         try:
-            status, X_s, K_s = _solve(problem, solver)
+            status, X_s, K_s, answered = _solve(problem, solver, built)
         except (SolverError, ArithmeticError, np.linalg.LinAlgError) as error:  # it failed numerically: try the next
             statuses.append(f"{solver}: {type(error).__name__}: {error}".splitlines()[0])
             continue
+        margin = margin if answered is None else answered
         if X_s is None:
             statuses.append(f"{solver}: {status}")
             if status.startswith("infeasible"):
@@ -475,13 +548,14 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
         X, K = _from_scaled(problem, X_s, K_s)
         bound = _cost_bound(problem, X_s) if problem.Cq is not None and check.lyapunov_margin > 0 else None
         result = Synthesis(check.passed, status if check.passed else f"rejected by the check ({solver}: {status}): "
-                           + check.summary(), problem.decay_rate, gain, K, X, bound, check, solver)
+                           + check.summary(), problem.decay_rate, problem.gain, K, X, bound, check, solver,
+                           margin=margin)
         if check.passed:
             break
         statuses.append(result.status)
-    certified = any(part.split(": ", 1)[-1] == "infeasible" for part in statuses)
+    certified = any(part.split(": ", 1)[-1].startswith("infeasible") for part in statuses)
     if (result is None or not result.feasible) and problem.Cq is not None and not certified:
-        scaled = _cost_by_scaling(problem, solvers, SolverError)
+        scaled = _cost_by_scaling(problem, solvers, SolverError, built)
         if scaled is not None:
             X_s, K_s, solver = scaled
             check = _check_scaled(problem, X_s, K_s)
@@ -489,12 +563,13 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
                 status = ("the decay-rate solution scaled to a guaranteed cost (the cost SDP failed: "
                           + "; ".join(statuses) + ")")
                 X, K = _from_scaled(problem, X_s, K_s)
-                result = Synthesis(True, status, problem.decay_rate, gain, K, X, _cost_bound(problem, X_s), check, solver)
+                result = Synthesis(True, status, problem.decay_rate, problem.gain, K, X, _cost_bound(problem, X_s), check,
+                                   solver)
     seconds = time.perf_counter() - start
     if result is None or not result.feasible:
         status = "; ".join(statuses) if statuses else "no solver answered"
         kept = {} if result is None else {"K": result.K, "X": result.X, "check": result.check, "solver": result.solver}
-        return Synthesis(False, status, problem.decay_rate, gain, seconds=seconds, **kept)
+        return Synthesis(False, status, problem.decay_rate, problem.gain, seconds=seconds, margin=margin, **kept)
     return dataclasses.replace(result, seconds=seconds)
 
 
@@ -513,23 +588,42 @@ def max_decay_rate(A_vertices: ArrayLike, B_vertices: ArrayLike, *, lower: float
     max_rate : float
         The search stops at this rate [1/s] (then reported as reached, not exceeded).
     **options
-        Further arguments of `synthesize` (Q and R, input bounds, gain, scales, ...).
+        Further arguments of `synthesize` (Q and R, input bounds, gain, scales, solvers, ...).
 
     Returns
     -------
     Synthesis
-        The solution at the largest feasible α found (``info["bracket"]`` = [feasible α, infeasible α]); the
-        infeasible result at ``lower`` if none exists.
+        The solution at the largest feasible α found (``info["bracket"]`` = [feasible α, infeasible α],
+        ``info["rates"]`` the rates solved at, in order, ``info["proved_infeasible_from"]`` the smallest rate at
+        which no gain exists at all, or None); the infeasible result at ``lower`` if none exists.
+
+    Notes
+    -----
+    The SDP is built once per solver, with α a cvxpy parameter, and re-solved at each rate: each step after
+    the first costs the solver's time only (`benchmarks/control.py` measures it against a fresh build per
+    step, which is what a loop of `synthesize` calls does).
     """
     start = time.perf_counter()
-    best = synthesize(A_vertices, B_vertices, decay_rate=lower, **options)
+    solvers = options.pop("solvers", SOLVERS)
+    problem = _prepare(A_vertices, B_vertices, decay_rate=lower, **options)
+    built: dict = {}  # one SDP per solver, re-solved at each rate
+    rates: list[float] = []
+    proved: list[float] = []  # rates at which no gain exists at all
+
+    def solve_at(rate: float) -> Synthesis:
+        rates.append(rate)
+        trial = _synthesize(dataclasses.replace(problem, decay_rate=float(rate)), solvers, built)
+        if trial.proved_infeasible:
+            proved.append(rate)
+        return trial
+
+    best = solve_at(lower)
     if not best.feasible:
         return best
-    solves, low, high = 1, lower, lower + max(1.0, abs(lower))
+    low, high = lower, lower + max(1.0, abs(lower))
     while True:  # widen the bracket until its upper end is infeasible (or max_rate is feasible)
         high = min(high, max_rate)
-        trial = synthesize(A_vertices, B_vertices, decay_rate=high, **options)
-        solves += 1
+        trial = solve_at(high)
         if not trial.feasible:
             break
         best, low = trial, high
@@ -538,11 +632,11 @@ def max_decay_rate(A_vertices: ArrayLike, B_vertices: ArrayLike, *, lower: float
         high = lower + 4.0 * (high - lower)
     while high > low and high - low > tol * max(1.0, abs(low)):
         middle = (low + high) / 2
-        trial = synthesize(A_vertices, B_vertices, decay_rate=middle, **options)
-        solves += 1
+        trial = solve_at(middle)
         if trial.feasible:
             best, low = trial, middle
         else:
             high = middle
     return dataclasses.replace(best, seconds=time.perf_counter() - start,
-                               info={**best.info, "bracket": [low, high], "solves": solves})
+                               info={**best.info, "bracket": [low, high], "solves": len(rates), "rates": rates,
+                                     "proved_infeasible_from": min(proved, default=None)})
