@@ -96,9 +96,9 @@ def test_the_bisection_builds_its_sdp_once_and_decides_every_rate_as_a_fresh_syn
     builds = []
     real_init = lmi._SDP.__init__
 
-    def counted(self, problem):
+    def counted(self, problem, **options):
         builds.append(problem.decay_rate)
-        real_init(self, problem)
+        real_init(self, problem, **options)
 
     monkeypatch.setattr(lmi._SDP, "__init__", counted)
     best = max_decay_rate(A, B, tol=1e-2, solvers=("CLARABEL",))
@@ -126,6 +126,26 @@ def test_a_box_proved_unable_to_meet_the_decay_rate_skips_the_cost_sdp_which_is_
     assert not direct.feasible
     reachable = design_box(A, B, ("a", "b"), loop, decay_rate=0.3)
     assert len(cost_calls) == 1 and reachable.guaranteed_cost.feasible and reachable.guaranteed_cost.check.passed
+
+
+def test_the_cost_bisection_improves_a_poor_verified_bound_to_near_the_sdps_optimum() -> None:
+    from cvxpy.error import SolverError
+
+    A, B = double_integrator((0.5, 2.0))
+    Q, R = np.eye(2), np.array([[1.0]])
+    optimum = synthesize(A, B, decay_rate=0.1, Q=Q, R=R)  # the cost SDP solves this one directly
+    assert optimum.feasible and optimum.status == "optimal"
+    problem = lmi._prepare(A, B, decay_rate=0.1, Q=Q, R=R)
+    poor = lmi._cost_by_scaling(problem, ("CLARABEL",), SolverError)  # the decay solution scaled: verified, far off
+    lower = lmi._vertex_lqr_bound(problem)
+    assert lmi._check_scaled(problem, *poor[:2]).passed and lmi._cost_bound(problem, poor[0]) > 2 * optimum.cost_bound
+    X, K, _ = lmi._cost_by_bisection(problem, ("CLARABEL",), SolverError, {}, poor, lower)
+    bound = lmi._cost_bound(problem, X)
+    assert lmi._check_scaled(problem, X, K).passed
+    # valid (no verified bound beats the SDP's optimum, nor the vertex LQR costs), and within the bisection's accuracy
+    assert lower <= optimum.cost_bound * (1 + 1e-6) <= bound * (1 + 1e-6) <= optimum.cost_bound * (1 + lmi.COST_RTOL) ** 2
+    per_vertex = [np.trace(lqr(a + 0.1 * np.eye(2), b, Q, R)[1]) for a, b in zip(A, B)]
+    assert lower == pytest.approx(max(per_vertex), rel=1e-9)
 
 
 def test_a_polytope_whose_input_passes_through_zero_is_reported_infeasible() -> None:

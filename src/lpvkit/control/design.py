@@ -147,6 +147,7 @@ class BoxDesign:
             "decay_rate": self.guaranteed_cost.decay_rate,
             "cost_bound": bound,
             "cost_bound_over_lqr": None if bound is None or not lqr_cost else bound / lqr_cost,
+            "cost_lower_bound": self.guaranteed_cost.info.get("cost_lower_bound"),  # where the bound came by bisection
             "check": None if self.guaranteed_cost.check is None else self.guaranteed_cost.check.to_record(),
             "coupling": self.coupling,
             "seconds": self.best_decay.seconds + self.guaranteed_cost.seconds,

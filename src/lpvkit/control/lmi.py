@@ -41,13 +41,19 @@ GAINS = ("common", "vertex")
 SOLVERS = ("CLARABEL", "CVXOPT", "SCS")
 """The SDP solvers tried, in order, until one returns a solution that passes the check. Clarabel stops with a
 numerical error on some guaranteed-cost problems of the GPRV's inner loop that CVXOPT solves; SCS, a
-first-order method, is the last resort, with a bounded number of iterations."""
+first-order method, is the last resort for the decay problems, with a bounded number of iterations (a
+guaranteed-cost problem asks `INTERIOR_POINT` only)."""
 SOLVER_OPTIONS: dict[str, dict[str, Any]] = {"SCS": {"max_iters": 5000, "eps_abs": 1e-7, "eps_rel": 1e-7}}
 """Options passed to a solver (SCS unbounded took 480 s on a 10-state, 8-vertex cost problem)."""
 EPSILON = 1e-6
 """Default margin of the strict inequalities, in the scaled coordinates."""
 CHECK_RTOL = 1e-11
 """Relative rounding allowance of the check: an eigenvalue within CHECK_RTOL·‖block‖ of zero counts as zero."""
+INTERIOR_POINT = ("CLARABEL", "CVXOPT")
+"""The solvers a guaranteed-cost problem and each cost-bound bisection step ask, in the order given (SCS's bounded
+iterations answer them too inaccurately: no SCS cost solution passed the check on the GPRV's boxes)."""
+COST_RTOL = 0.1
+"""Relative accuracy of the cost-bound bisection that stands in for a cost SDP the solvers fail on."""
 B_CONSTANT_TOL = 1e-9
 """Relative variation of B over the vertices below which it counts as constant (vertex gains allowed)."""
 
@@ -355,25 +361,28 @@ def check_solution(A_vertices: ArrayLike, B_vertices: ArrayLike, X: ArrayLike, K
 
 
 class _SDP:
-    """A problem's SDP in cvxpy, built once with the decay rate as a parameter.
+    """A problem's SDP in cvxpy, built once with the decay rate (and a cost bound) as parameters.
 
     cvxpy's compile of the vertex blocks is most of a solve (23 of 35 s for 1,024 vertices of the GPRV's
-    inner loop): a bisection over the decay rate (`max_decay_rate`) builds this once per solver and re-solves it.
+    inner loop): a bisection over the decay rate (`max_decay_rate`) or the cost bound (`_cost_by_bisection`)
+    builds this once per solver and re-solves it. With ``bounded_cost``, a cost problem becomes the margin
+    problem of the cost blocks under trace(Z) ≤ γ, γ a parameter.
     """
 
-    def __init__(self, problem: _Problem) -> None:
+    def __init__(self, problem: _Problem, bounded_cost: bool = False) -> None:
         import cvxpy as cp
 
         self.base = problem
         n, m = problem.A.shape[1], problem.B.shape[2]
         self.rate = cp.Parameter(name="decay_rate")
+        self.cost_bound = cp.Parameter(nonneg=True, name="cost_bound") if bounded_cost and problem.Cq is not None else None
         self.X = X = cp.Variable((n, n), symmetric=True)
         self.Ys = Ys = [cp.Variable((m, n)) for _ in range(problem.n_gains)]
         eye = np.eye
         # Without a cost, the largest common margin t of the vertex blocks is maximized (capped at 1): the SDP is
         # always feasible and bounded, and t* < ε is the answer "infeasible". As a bare feasibility problem,
         # an infeasible rate made Clarabel and CVXOPT fail numerically and SCS run out its iterations.
-        self.margin = None if problem.Cq is not None else cp.Variable(name="margin")
+        self.margin = cp.Variable(name="margin") if problem.Cq is None or self.cost_bound is not None else None
         bound = -problem.eps if self.margin is None else -self.margin
         constraints = [X >> problem.eps * eye(n)]
         for v in range(problem.A.shape[0]):
@@ -386,13 +395,15 @@ class _SDP:
                 constraints.append(cp.bmat([[np.array([[problem.bounds[k] ** 2]]), row], [row.T, X]]) >> 0)
         for x0 in problem.initial:
             constraints.append(cp.bmat([[np.ones((1, 1)), x0[None, :]], [x0[:, None], X]]) >> 0)
-        if self.margin is None:
+        if problem.Cq is not None:
             Z = cp.Variable((n, n), symmetric=True)
             constraints.append(cp.bmat([[Z, problem.W_half], [problem.W_half, X]]) >> 0)
             objective = cp.Minimize(cp.trace(Z))
-        else:
-            if not problem.initial.size and not np.isfinite(problem.bounds).any():
-                constraints.append(X << eye(n))  # the conditions are homogeneous in (X, Y): fix their scale
+            if self.cost_bound is not None:
+                constraints.append(cp.trace(Z) <= self.cost_bound)
+        elif not problem.initial.size and not np.isfinite(problem.bounds).any():
+            constraints.append(X << eye(n))  # the conditions are homogeneous in (X, Y): fix their scale
+        if self.margin is not None:
             constraints.append(self.margin <= 1.0)
             objective = cp.Maximize(self.margin)
         self.sdp = cp.Problem(objective, constraints)
@@ -402,39 +413,47 @@ class _SDP:
         return all(getattr(problem, f.name) is getattr(self.base, f.name)
                    for f in dataclasses.fields(_Problem) if f.name != "decay_rate")
 
-    def solve(self, decay_rate: float, solver: str) -> tuple[str, NDArray | None, NDArray | None, float | None]:
-        """Solve at `decay_rate`: (status, scaled X, scaled gains, largest margin), None where there is none."""
+    def solve(self, decay_rate: float, solver: str,
+              cost_bound: float | None = None) -> tuple[str, NDArray | None, NDArray | None, float | None]:
+        """Solve at `decay_rate` (and γ = `cost_bound`): (status, scaled X, scaled gains, largest margin), None
+        where there is none."""
         import cvxpy as cp
 
         self.rate.value = decay_rate
+        if self.cost_bound is not None:
+            self.cost_bound.value = cost_bound
         with warnings.catch_warnings():  # "Solution may be inaccurate": the NumPy check decides
             warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
             self.sdp.solve(solver=solver, **SOLVER_OPTIONS.get(solver, {}))
         if self.sdp.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.X.value is None:
             return str(self.sdp.status), None, None, None
         margin = None if self.margin is None else float(self.margin.value)
-        if margin is not None and margin < self.base.eps:
-            return f"infeasible (the largest margin {margin:.3g} < ε = {self.base.eps:g})", None, None, margin
+        # a bounded-cost step needs only a positive margin (the NumPy check decides): its margins scale with X, which
+        # a large cost makes small
+        needed = 0.0 if self.cost_bound is not None else self.base.eps
+        if margin is not None and margin <= needed:
+            return f"infeasible (the largest margin {margin:.3g} ≤ {needed:g})", None, None, margin
         X_value = (self.X.value + self.X.value.T) / 2
         K_value = np.stack([np.linalg.solve(X_value, Y.value.T).T for Y in self.Ys])
         return str(self.sdp.status), X_value, K_value, margin
 
 
-def _solve(problem: _Problem, solver: str,
-           built: dict | None = None) -> tuple[str, NDArray | None, NDArray | None, float | None]:
-    """Solve the problem's SDP with `solver`: (status, scaled X, scaled gains, the largest margin t* of a problem
-    without cost), None where there is none.
+def _solve(problem: _Problem, solver: str, built: dict | None = None,
+           cost_bound: float | None = None) -> tuple[str, NDArray | None, NDArray | None, float | None]:
+    """Solve the problem's SDP with `solver`: (status, scaled X, scaled gains, the largest margin t* of a margin
+    problem), None where there is none.
 
-    ``built`` keeps the SDPs built so far, one per solver and kind (decay or cost), for the next call to reuse
-    when only the decay rate differs; None builds afresh.
+    ``built`` keeps the SDPs built so far, one per solver and kind (decay, cost, bounded cost), for the next call
+    to reuse when only the decay rate or the cost bound differs; None builds afresh. With `cost_bound`, a cost
+    problem is solved as the margin problem under trace(Z) ≤ cost_bound.
     """
-    key = (solver, problem.Cq is not None)
+    key = (solver, problem.Cq is not None, cost_bound is not None)
     sdp = None if built is None else built.get(key)
     if sdp is None or not sdp.serves(problem):
-        sdp = _SDP(problem)
+        sdp = _SDP(problem, bounded_cost=cost_bound is not None)
         if built is not None:
             built[key] = sdp
-    return sdp.solve(problem.decay_rate, solver)
+    return sdp.solve(problem.decay_rate, solver, cost_bound)
 
 
 def _cost_by_scaling(problem: _Problem, solvers: tuple[str, ...], solver_error: type,
@@ -469,6 +488,57 @@ def _cost_by_scaling(problem: _Problem, solvers: tuple[str, ...], solver_error: 
         c = 0.9 * min(limit, 1e6)
         return c * X, K, solver
     return None
+
+
+def _vertex_lqr_bound(problem: _Problem) -> float:
+    """A lower bound on any common gain's guaranteed cost: the largest vertex LQR cost trace(W P_v) at the decay rate.
+
+    On vertex v alone a gain's cost at decay rate α is at least the LQR optimum of (A_v + αI, B_v); 0 when some
+    vertex has no stabilizing LQR (no bound from it).
+    """
+    from lpvkit.control.lqr import lqr
+
+    Q, R = problem.Cq.T @ problem.Cq, problem.Cr.T @ problem.Cr
+    shift = problem.decay_rate * np.eye(problem.A.shape[1])
+    costs = []
+    for A, B in zip(problem.A, problem.B):
+        try:
+            _, P = lqr(A + shift, B, Q, R)
+        except ValueError:
+            return 0.0
+        costs.append(float(np.trace(problem.W_half @ P @ problem.W_half)))
+    return max(costs)
+
+
+def _cost_by_bisection(problem: _Problem, solvers: tuple[str, ...], solver_error: type, built: dict | None,
+                       upper: tuple[NDArray, NDArray, str], lower_bound: float) -> tuple[NDArray, NDArray, str]:
+    """A better verified guaranteed-cost solution than ``upper`` (X, K, solver), by bisection on the bound γ.
+
+    Where the cost SDP (minimize trace Z) fails numerically, each step solves the margin problem of its blocks
+    under trace(Z) ≤ γ (the largest t with every block ⪯ −tI, X ⪰ εI, t ≤ 1), which interior-point solvers
+    answer reliably; a step whose t* > 0 and whose solution passes the NumPy check (with any of the
+    interior-point solvers among ``solvers``) lowers the bracket's top to its verified trace(W X⁻¹). The
+    bracket is geometric, from ``lower_bound`` (`_vertex_lqr_bound`: no common gain does better) to ``upper``'s
+    bound, and stops at a ratio of 1 + `COST_RTOL`. Returns the best verified solution.
+    """
+    best_X, best_K, best_solver = upper
+    high = _cost_bound(problem, best_X)
+    low = lower_bound if lower_bound > 0 else high * 1e-9
+    steps = [solver for solver in solvers if solver in INTERIOR_POINT] or list(solvers)
+    while high > low * (1.0 + COST_RTOL):
+        middle = float(np.sqrt(low * high))
+        for solver in steps:  # a "no" near the optimum can be one solver's inaccuracy: ask the next
+            try:
+                _, X, K, _ = _solve(problem, solver, built, cost_bound=middle)
+            except (solver_error, ArithmeticError, np.linalg.LinAlgError):
+                continue
+            if X is not None and _check_scaled(problem, X, K).passed:
+                best_X, best_K, best_solver = X, K, solver
+                high = min(middle, _cost_bound(problem, X))
+                break
+        else:
+            low = middle
+    return best_X, best_K, best_solver
 
 
 def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: float = 0.0, Q: ArrayLike | None = None,
@@ -532,7 +602,10 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
     start = time.perf_counter()
     statuses = []
     result = margin = None
-    for solver in solvers:
+    # a cost problem asks the interior-point solvers only: where they fail, the bisection below stands in, and
+    # SCS's bounded iterations were never verified on one (10 min a box at 1,024 vertices)
+    asked = ([s for s in solvers if s in INTERIOR_POINT] or list(solvers)) if problem.Cq is not None else solvers
+    for solver in asked:
         try:
             status, X_s, K_s, answered = _solve(problem, solver, built)
         except (SolverError, ArithmeticError, np.linalg.LinAlgError) as error:  # it failed numerically: try the next
@@ -556,15 +629,16 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
     certified = any(part.split(": ", 1)[-1].startswith("infeasible") for part in statuses)
     if (result is None or not result.feasible) and problem.Cq is not None and not certified:
         scaled = _cost_by_scaling(problem, solvers, SolverError, built)
-        if scaled is not None:
-            X_s, K_s, solver = scaled
+        if scaled is not None and _check_scaled(problem, *scaled[:2]).passed:
+            scaled_bound, lower = _cost_bound(problem, scaled[0]), _vertex_lqr_bound(problem)
+            X_s, K_s, solver = _cost_by_bisection(problem, solvers, SolverError, built, scaled, lower)
             check = _check_scaled(problem, X_s, K_s)
             if check.passed:
-                status = ("the decay-rate solution scaled to a guaranteed cost (the cost SDP failed: "
-                          + "; ".join(statuses) + ")")
+                status = (f"the cost bound by bisection, from the decay-rate solution scaled to a guaranteed cost "
+                          f"(bound {scaled_bound:.4g}; the cost SDP failed: " + "; ".join(statuses) + ")")
                 X, K = _from_scaled(problem, X_s, K_s)
                 result = Synthesis(True, status, problem.decay_rate, problem.gain, K, X, _cost_bound(problem, X_s), check,
-                                   solver)
+                                   solver, info={"cost_lower_bound": lower, "scaled_cost_bound": scaled_bound})
     seconds = time.perf_counter() - start
     if result is None or not result.feasible:
         status = "; ".join(statuses) if statuses else "no solver answered"
