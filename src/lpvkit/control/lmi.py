@@ -149,7 +149,7 @@ class Synthesis:
         Further figures of the search that found it (`max_decay_rate`: the bracket, the rates solved at).
     margin : float or None
         Without Q and R: the largest common margin t* of the vertex blocks (block ⪯ −t I, in the scaled
-        coordinates, X ⪯ I where the conditions are homogeneous) that the solver found; feasible needs t* ≥ ε,
+        coordinates, X ⪯ I where the conditions are homogeneous) that the solver found; feasible needs t* > ε,
         and t* ≤ 0 proves that no gain meets the decay rate (`proved_infeasible`). None with a cost, or when
         no solver answered.
     """
@@ -380,7 +380,7 @@ class _SDP:
         self.Ys = Ys = [cp.Variable((m, n)) for _ in range(problem.n_gains)]
         eye = np.eye
         # Without a cost, the largest common margin t of the vertex blocks is maximized (capped at 1): the SDP is
-        # always feasible and bounded, and t* < ε is the answer "infeasible". As a bare feasibility problem,
+        # always feasible and bounded, and t* ≤ ε is the answer "infeasible". As a bare feasibility problem,
         # an infeasible rate made Clarabel and CVXOPT fail numerically and SCS run out its iterations.
         self.margin = cp.Variable(name="margin") if problem.Cq is None or self.cost_bound is not None else None
         bound = -problem.eps if self.margin is None else -self.margin
@@ -409,7 +409,8 @@ class _SDP:
         self.sdp = cp.Problem(objective, constraints)
 
     def serves(self, problem: _Problem) -> bool:
-        """Whether `problem` is this SDP's but for its decay rate (the same arrays: `dataclasses.replace`)."""
+        """Whether `problem` is this SDP's but for its decay rate (the same arrays: `dataclasses.replace`); the cost
+        bound is a parameter of each solve."""
         return all(getattr(problem, f.name) is getattr(self.base, f.name)
                    for f in dataclasses.fields(_Problem) if f.name != "decay_rate")
 
@@ -603,7 +604,7 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
     statuses = []
     result = margin = None
     # a cost problem asks the interior-point solvers only: where they fail, the bisection below stands in, and
-    # SCS's bounded iterations were never verified on one (10 min a box at 1,024 vertices)
+    # SCS's bounded iterations were never verified on one (about 9 min a box at 1,024 vertices)
     asked = ([s for s in solvers if s in INTERIOR_POINT] or list(solvers)) if problem.Cq is not None else solvers
     for solver in asked:
         try:
