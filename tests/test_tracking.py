@@ -6,6 +6,7 @@ and, where it needs isolation, under a sweep run (parent run) of its own.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -335,6 +336,22 @@ def test_compare_rebuilds_the_summary_table(store, logged, smoke):
         assert float(max_e_xdot) == pytest.approx(row["max_e_xdot"], rel=1e-3)
     with pytest.raises(ValueError, match="unknown columns"):
         comparison(store, "table", ["no_such_column"])
+
+
+def test_compare_lists_a_summary_column_that_is_empty_in_every_cell(smoke, dataset, tmp_path):
+    """summary.csv has a column for every controller figure; one that is None in every cell is logged as no metric,
+    and compare still lists it (the run's summary-columns tag), empty, as summary.csv does."""
+    results, config = smoke
+    folder = tmp_path / "sweep" / PCA_CELL
+    shutil.copytree(results / "sweep" / PCA_CELL, folder)
+    (folder / "controller.json").write_text(json.dumps({"boxes": {"hypercube": {
+        "max_decay_rate": 0.1, "cost_bound_over_lqr": 2.0, "step": {"settling_time_s": None, "saturation_fraction": 0.0}}}}))
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    alone = init_store(uri, "empty-column", "main", artifact_location(uri, None, tmp_path))
+    log_cell(alone, folder, settings_of(config, PCA_CELL), dataset, results / "data" / "pi_validation.parquet")
+    csv = comparison(alone, "csv")
+    assert csv == to_csv(summary_rows([folder]))
+    assert "control_settling_s_hypercube" in csv.splitlines()[0].split(",")
 
 
 def test_pyfunc_model_of_a_pca_cell_predicts_theta_hat(store, logged, smoke, validation_rows):

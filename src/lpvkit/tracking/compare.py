@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from .retry import retrying
 from .store import (
+    COLUMNS_TAG,
     DEFAULT_DB,
     KIND_TAG,
     PARENT_TAG,
@@ -158,7 +159,9 @@ def comparison(store: StoreInfo, output_format: str = "table", columns: Sequence
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {output_format!r}")
     frame = finished_cell_runs(store)
     dynamic = (f"metrics.{TRIM_PREFIX}", f"metrics.{CONTROL_PREFIX}")  # the columns only some runs have
-    known = [*COLUMNS, *sorted(c.removeprefix("metrics.") for c in frame.columns if c.startswith(dynamic))]
+    logged = {c.removeprefix("metrics.") for c in frame.columns if c.startswith(dynamic)}
+    listed = {c for tag in frame.get(f"tags.{COLUMNS_TAG}", ()) if isinstance(tag, str) for c in tag.split(",")}
+    known = [*COLUMNS, *sorted(logged | listed)]  # listed: a column empty in every cell has no metric
     unknown = [c for c in columns or () if c not in known]
     if unknown:
         raise ValueError(f"unknown columns {', '.join(unknown)}; the summary columns are {', '.join(known)}")

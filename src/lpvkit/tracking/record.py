@@ -32,11 +32,12 @@ from typing import Any
 from lpvkit import __version__
 from lpvkit.cells import CellKey, read_cell_json
 from lpvkit.evaluation.errors import PI_METRICS
-from lpvkit.evaluation.summary import TRIM_PREFIX, cell_row
+from lpvkit.evaluation.summary import CONTROL_PREFIX, TRIM_PREFIX, cell_row
 from lpvkit.io import read_optional_json
 
 from .dataset import dataset_entries
 from .settings import flatten, param_value, settings_params
+from .store import COLUMNS_TAG
 
 # Files of a cell folder logged as the run's artifacts, where present.
 ARTIFACTS = ("cell.json", "metrics.json", "model.npz", "model.mat", "regions.json", "regions.npz", "regions.mat",
@@ -135,6 +136,9 @@ def _summary(record: CellRecord) -> None:
     row = cell_row(record.directory)
     for column, value in row.items():
         record.add(column, value)
+    dynamic = [column for column in row if column.startswith((TRIM_PREFIX, CONTROL_PREFIX))]
+    if dynamic:
+        record.tags[COLUMNS_TAG] = ",".join(dynamic)
     for key, column in KEY_METRICS.items():
         record.add(key, row.get(column))
     residuals = [v for c, v in row.items() if c.startswith(TRIM_PREFIX) and c.endswith("_residual_m_s2")

@@ -34,6 +34,9 @@ REMOTE_SCHEMES = ("http", "https", "databricks")
 KIND_TAG = "lpvkit.kind"
 SWEEP_TAG = "lpvkit.sweep"
 PARENT_TAG = "mlflow.parentRunId"
+COLUMNS_TAG = "lpvkit.summary_columns"
+"""A cell run's summary columns beyond the fixed ones (trims, controller), comma-separated: `lpvkit compare` lists a
+column that is empty in every cell (a metric is never logged as None) as summary.csv does."""
 
 
 @dataclass(frozen=True)
