@@ -140,3 +140,47 @@ def test_the_trim_lqr_lands_near_the_target_from_1000_m(gprv, lqr_controller, wi
         h = np.linalg.norm(flight.x[:, :3], axis=1) - radius
         assert abs(h[-1]) < 1e-6 and np.all(flight.u[flight.phase == PH_FLARE] >= controller.u_trim.min() - 1e-12)
         assert 0.0 <= flight.saturation_fraction < 0.5
+
+
+def test_the_baselines_flown_once_stand_in_for_a_cells_own_and_only_for_its_setup(gprv, tmp_path) -> None:
+    """control-baselines' files give back exactly the flights that control-landings would fly itself (same records
+    but the wall time, same tracks), and are refused, in one line naming the file and what differs, for another
+    seed, trim or guidance, or another trim LQR gain."""
+    import json
+
+    from lpvkit.cli import main
+    from lpvkit.control.landings import BASELINES, LandingSetup, fly_baselines, load_baselines
+
+    section = {"validation_descents": 1, "start_altitude": 300.0, "max_duration": 600.0}
+    guidance = {"home_radius": 300.0, "final_altitude": 100.0}
+    output = tmp_path / "baselines.json"
+    assert main(["control-baselines", "--settings", json.dumps(section), "--seed", "7", "--descents", "1",
+                 "--guidance", json.dumps(guidance), "--trim-altitude", "200", "--trim-brake", "0.25",
+                 "--output", str(output)]) == 0
+    setup = LandingSetup.build(gprv, section, 7, 1, guidance, 200.0, 0.25, calm_only=False)
+    K = np.load(tmp_path / "baselines.npz")["lqr_K"]
+    point = setup.point
+    K_here, _ = trim_lqr(*linearization(gprv, point.x, point.u), gprv.state_names, GPRV_INNER_LOOP)
+    np.testing.assert_allclose(K, K_here, rtol=1e-9, atol=0.0)
+    loaded, tracks, failures = load_baselines(output, setup, K_here, "a/minmax/n1")
+    flown, flown_tracks, flown_failures = fly_baselines(setup, compile_nonlinear(gprv), K, "test")
+    assert set(loaded) == set(BASELINES) and failures == flown_failures
+    for name in BASELINES:
+        for condition in ("calm", "wind"):
+            (mine,), (theirs,) = loaded[name][condition], flown[name][condition]
+            assert mine["landed"], (name, condition, mine["status"])
+            mine.pop("wall_s"), theirs.pop("wall_s")
+            assert mine == json.loads(json.dumps(theirs))
+    assert tracks.keys() == flown_tracks.keys()
+    for key, track in tracks.items():
+        np.testing.assert_array_equal(track, flown_tracks[key])
+    others = {"seed": LandingSetup.build(gprv, section, 8, 1, guidance, 200.0, 0.25, calm_only=False),
+              "trim": LandingSetup.build(gprv, section, 7, 1, guidance, 200.0, 0.3, calm_only=False),
+              "guidance": LandingSetup.build(gprv, section, 7, 1, {"home_radius": 250.0}, 200.0, 0.25, calm_only=False),
+              "conditions": LandingSetup.build(gprv, section, 7, 1, guidance, 200.0, 0.25, calm_only=True)}
+    for what, other in others.items():
+        with pytest.raises(ValueError, match=f"{output}.*{what}.*a/minmax/n1") as error:
+            load_baselines(output, other, K, "a/minmax/n1")
+        assert "\n" not in str(error.value)
+    with pytest.raises(ValueError, match="lqr_K"):
+        load_baselines(output, setup, K * (1 + 1e-6), "a/minmax/n1")

@@ -76,9 +76,11 @@ class Progress:
         self.what, self.total, self.unit, self.terminal, self.every = what, total, unit, terminal, every
         self.started = self.last = time.perf_counter()
         self.shown = False  # whether a line has reached the terminal
+        self.done = 0  # the units reported so far
 
     def update(self, done: int, note: str = "") -> str | None:
         """Report `done` of the units (with an optional note) if `every` s have passed or all are done; return the line."""
+        self.done = done
         now = time.perf_counter()
         if now - self.last < self.every and done < self.total:
             return None
@@ -93,3 +95,7 @@ class Progress:
             print(line, file=self.terminal, flush=True)
             self.shown = True
         return line
+
+    def advance(self, units: int = 1, note: str = "") -> str | None:
+        """`update` with `units` more done than so far."""
+        return self.update(self.done + units, note)

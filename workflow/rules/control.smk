@@ -2,14 +2,20 @@
 
 control_cell synthesizes the cell's state feedback over each box of control.boxes by LMIs, checks every
 vertex inequality in NumPy, and flies the gain (and the exact trim's LQR) on the nonlinear model.
-control_landings flies every controller (and the exact-model gain-scheduled LQR) under the landing
-guidance from each validation descent's start, calm and in the §6 wind, and each box's gain on the
-cell's own reduced model.
+control_baselines lands the nonlinear GPRV with the two exact-model baselines (the trim LQR, the
+gain-scheduled LQR) from each validation descent's start, calm and in the §6 wind, once for every cell;
+control_landings flies each box's gain the same way, and on the cell's own reduced model, beside them.
 """
 
 CONTROL = config["control"]
 LANDING = CONTROL["landing"]
 LANDING_GUIDANCE = settings_file("guidance", LANDING["guidance"])
+TRIM_ARGS = f"--trim-altitude {CONTROL['trim_altitude']} --trim-brake {CONTROL['trim_brake']}"
+LANDING_DESCENTS = LANDING["descents"] if LANDING["descents"] is not None else SIMULATION["validation_descents"]
+# the starts, winds and guidance of every landing (control_baselines and control_landings)
+LANDING_ARGS = (f"--seed {config['seed']} --descents {LANDING_DESCENTS} --guidance {LANDING_GUIDANCE}"
+                + ("" if LANDING["wind"] else " --calm-only"))
+BASELINES = results("control", "baselines.json")
 
 
 rule control_cell:
@@ -27,7 +33,7 @@ rule control_cell:
     params:
         outdir=cell_folder,
         boxes=" ".join(CONTROL["boxes"]),
-        trim=f"--trim-altitude {CONTROL['trim_altitude']} --trim-brake {CONTROL['trim_brake']}",
+        trim=TRIM_ARGS,
         check=f"--decay-rate {CONTROL['decay_rate']} --step {CONTROL['step']} --step-seconds {CONTROL['step_seconds']}",
         code=code_digest("lpvkit.control.cli"),
     log:
@@ -43,11 +49,37 @@ rule control_cell:
         "--output {output.json} --log {log}"
 
 
+rule control_baselines:
+    message:
+        "control_baselines: the exact-model baselines land from every validation start, calm and in wind (log {log})"
+    input:
+        settings=DESCENT_SETTINGS,
+        guidance=LANDING_GUIDANCE,
+    output:
+        json=BASELINES,
+        npz=results("control", "baselines.npz"),
+    params:
+        args=f"{TRIM_ARGS} {LANDING_ARGS}",
+        code=code_digest("lpvkit.control.landings"),
+    log:
+        results("logs", "control", "baselines.log"),
+    benchmark:
+        results("benchmarks", "control", "baselines.tsv")
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=60,
+    shell:
+        "{LPVKIT} control-baselines --system {SYSTEM} --settings {input.settings} {params.args} "
+        "--output {output.json} --log {log}"
+
+
 rule control_landings:
     message:
         f"control_landings {CELL_NAME}: guided landings, calm and in wind (log {{log}})"
     input:
         controller=cell_file("controller.json"),
+        baselines=BASELINES,
         settings=DESCENT_SETTINGS,
         guidance=LANDING_GUIDANCE,
     output:
@@ -58,9 +90,7 @@ rule control_landings:
         **CELL_WILDCARDS,
     params:
         outdir=cell_folder,
-        seed=config["seed"],
-        descents=LANDING["descents"] if LANDING["descents"] is not None else SIMULATION["validation_descents"],
-        wind="" if LANDING["wind"] else "--calm-only",
+        args=LANDING_ARGS,
         code=code_digest("lpvkit.control.landings"),
     log:
         results("logs", "control", "{method}", "{norm}", "n{n}-landings.log"),
@@ -71,8 +101,8 @@ rule control_landings:
         mem_mb=3000,
         runtime=60,
     shell:
-        "{LPVKIT} control-landings --cell {params.outdir} --settings {input.settings} --seed {params.seed} "
-        "--descents {params.descents} --guidance {input.guidance} {params.wind} --output {output.json} --log {log}"
+        "{LPVKIT} control-landings --cell {params.outdir} --baselines {input.baselines} --settings {input.settings} "
+        "{params.args} --output {output.json} --log {log}"
 
 
 ALL_TARGETS.extend(results("sweep", cell, name) for cell in CONTROL_CELLS for name in ("controller.json", "landings.json"))

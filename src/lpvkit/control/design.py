@@ -182,7 +182,7 @@ def design_box(A_vertices: ArrayLike, B_vertices: ArrayLike, state_names: Sequen
     scale, input_scale = loop.state_scale(), np.asarray(loop.input_scales, dtype=float)
     options = {"state_scale": scale, "input_scale": input_scale}
     best = max_decay_rate(A_z, B_z, tol=decay_tol, **options)
-    proved = best.decay_rate if not best.feasible and best.proved_infeasible else best.info.get("proved_infeasible_from")
+    proved = best.info["proved_infeasible_from"]
     if proved is not None and proved <= decay_rate:  # no gain meets that decay rate: nor one with a cost bound
         cost = Synthesis(False, f"infeasible: no gain guarantees a decay rate of {proved:g} 1/s over the box (the "
                          f"decay problem's largest margin is ≤ 0), nor then {decay_rate:g} 1/s with a cost bound",

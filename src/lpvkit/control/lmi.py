@@ -670,7 +670,8 @@ def max_decay_rate(A_vertices: ArrayLike, B_vertices: ArrayLike, *, lower: float
     Synthesis
         The solution at the largest feasible α found (``info["bracket"]`` = [feasible α, infeasible α],
         ``info["rates"]`` the rates solved at, in order, ``info["proved_infeasible_from"]`` the smallest rate at
-        which no gain exists at all, or None); the infeasible result at ``lower`` if none exists.
+        which no gain exists at all, or None); the infeasible result at ``lower`` if none exists (its info with
+        the rates and ``proved_infeasible_from`` too).
 
     Notes
     -----
@@ -694,7 +695,8 @@ def max_decay_rate(A_vertices: ArrayLike, B_vertices: ArrayLike, *, lower: float
 
     best = solve_at(lower)
     if not best.feasible:
-        return best
+        return dataclasses.replace(best, seconds=time.perf_counter() - start,
+                                   info={**best.info, "solves": 1, "rates": rates, "proved_infeasible_from": min(proved, default=None)})
     low, high = lower, lower + max(1.0, abs(lower))
     while True:  # widen the bracket until its upper end is infeasible (or max_rate is feasible)
         high = min(high, max_rate)
