@@ -67,7 +67,7 @@ def test_the_digest_is_the_same_in_every_process():
 def test_every_rule_passes_the_digest_of_the_code_it_runs():
     text = "\n".join(path.read_text() for path in (ROOT / "workflow" / "rules").glob("*.smk"))
     rules = len(re.findall(r"(?m)^rule \w+:$", text))
-    assert rules == 33 and len(re.findall(r'(?m)^        code=code_digest\("lpvkit\.', text)) == rules and "LPVKIT_VERSION" not in text
+    assert rules == 34 and len(re.findall(r'(?m)^        code=code_digest\("lpvkit\.', text)) == rules and "LPVKIT_VERSION" not in text
     assert text.count("\n    benchmark:\n") == rules
 
 
