@@ -90,7 +90,8 @@ def control_cell(args: argparse.Namespace) -> int:
         boxes[box] = record
         status = (f"decay ≤ {record['max_decay_rate']:.3g} 1/s, cost bound {record['cost_bound']:.4g} "
                   f"({record['cost_bound_over_lqr']:.2f} × trim LQR), heading step settles in "
-                  f"{record['step']['settling_time_s']:.1f} s" if cost.feasible else f"infeasible: {cost.status}")
+                  f"{record['step']['settling_time_s']:.1f} s" if cost.feasible
+                  else cost.status if cost.status.startswith("infeasible") else f"infeasible: {cost.status}")
         print(f"{key.name} {box}: {status}", flush=True)
         progress.update(len(boxes), f"{box}: {'feasible' if cost.feasible else 'infeasible'}")
     summary = {
