@@ -89,3 +89,36 @@ def test_the_smoke_runs_controllers_land_the_gprv_and_fly_the_lpv_model(smoke_ru
         for name, conditions in record["controllers"].items():
             for condition, figures in conditions.items():
                 assert float(row[f"control_miss_max_{condition}_{name}"]) == figures["miss_max_m"]
+
+
+def test_a_cell_without_a_gain_lands_the_baselines_from_their_file_and_compiles_no_model(smoke_run, tmp_path,
+                                                                                           monkeypatch) -> None:
+    """control-landings of a cell whose every box is infeasible (the paper's routes on the default data) with
+    --baselines: its landings are the baselines' flights, taken from the file, and neither model is compiled."""
+    import shutil
+
+    import lpvkit.evaluation.compiled as compiled
+    from lpvkit.cli import main
+
+    results, configfile = smoke_run
+    config = yaml.safe_load(configfile.read_text())
+    cell = tmp_path / "sweep" / config["control"]["cells"][0]
+    shutil.copytree(results / "sweep" / config["control"]["cells"][0], cell)
+    with np.load(cell / "controller.npz") as arrays:  # every gain dropped: no box is feasible
+        np.savez(cell / "controller.npz", **{k: arrays[k] for k in arrays.files if not k.endswith(".K")})
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a cell without a gain compiled a model")
+
+    monkeypatch.setattr(compiled, "compile_nonlinear", refuse)
+    monkeypatch.setattr(compiled, "compile_model", refuse)
+    baselines = json.loads((results / "control" / "baselines.json").read_text())
+    output = cell / "landings.json"
+    assert main(["control-landings", "--cell", str(cell), "--baselines", str(results / "control" / "baselines.json"),
+                 "--settings", str(results / "settings" / "simulation.json"), "--seed", str(baselines["seed"]),
+                 "--descents", str(baselines["descents"]), "--guidance", str(results / "settings" / "guidance.json"),
+                 *([] if "wind" in baselines["conditions"] else ["--calm-only"]), "--output", str(output)]) == 0
+    record = json.loads(output.read_text())
+    assert set(record["controllers"]) == {"lqr-trim", "lqr-scheduled"} and record["lpv_flights"] == {}
+    assert record["flights"] == baselines["flights"]
+    assert record["controllers"]["lqr-scheduled"]["calm"]["miss_over_scheduled_max"] == 1.0

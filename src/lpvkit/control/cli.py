@@ -41,7 +41,7 @@ def control_cell(args: argparse.Namespace) -> int:
 
     from lpvkit.cells import CellKey
     from lpvkit.control.closed_loop import step_response
-    from lpvkit.control.design import design_box, linearization, trim_lqr
+    from lpvkit.control.design import design_box, trim_lqr_at
     from lpvkit.control.polytope import box_vertex_systems
     from lpvkit.io import atomic_write, write_json
     from lpvkit.progress import Progress
@@ -59,8 +59,7 @@ def control_cell(args: argparse.Namespace) -> int:
     system = get_system(model.system_name)
     loop, trim = inner_loop_of(system)
     point = trim(system, args.trim_altitude, delta=(args.trim_brake, args.trim_brake))
-    A, B = linearization(system, point.x, point.u)
-    K_trim, lqr_cost = trim_lqr(A, B, system.state_names, loop)
+    K_trim, lqr_cost = trim_lqr_at(system, point, loop)
     reference = [args.step]
     flight_options = {"reference": reference, "seconds": args.step_seconds}
     baseline = step_response(system, loop, K_trim, point.x, point.u, **flight_options)

@@ -209,6 +209,26 @@ def trim_lqr(A: ArrayLike, B: ArrayLike, state_names: Sequence[str], loop: Inner
     return K, float(np.trace(np.diag(loop.state_scale() ** 2) @ P))
 
 
+def trim_lqr_at(system: Any, point: Any, loop: InnerLoop) -> tuple[NDArray, float]:
+    """`trim_lqr` of the exact model's Jacobians at a trim point (`linearization` at its x*, u*).
+
+    Parameters
+    ----------
+    system : System
+        The nonlinear model f(x, u).
+    point : Trim
+        The trim (`lpvkit.systems.gprv.trim`): its ``x`` and ``u``.
+    loop : InnerLoop
+        The controlled states, integrals and Bryson weights.
+
+    Returns
+    -------
+    tuple
+        K (n_u, n_z) and the cost trace(W P), as `trim_lqr`.
+    """
+    return trim_lqr(*linearization(system, point.x, point.u), system.state_names, loop)
+
+
 def linearization(system: Any, x: ArrayLike, u: ArrayLike, step: float = 1e-6) -> tuple[NDArray, NDArray]:
     """The exact model's Jacobians at (x, u): ∂f/∂x (`lpvkit.evaluation.jacobian`) and ∂f/∂u by central differences.
 

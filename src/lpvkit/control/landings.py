@@ -222,6 +222,16 @@ class LandingSetup:
         """The conditions flown, of `CONDITIONS`."""
         return tuple(self.starts)
 
+    @property
+    def flights_per_gain(self) -> int:
+        """The landings one gain flies: every start of every condition."""
+        return sum(len(scenarios) for scenarios in self.starts.values())
+
+    @property
+    def track_stride(self) -> int:
+        """The loop steps between two rows of a track at `TRACK_HZ`."""
+        return max(1, round(1.0 / (TRACK_HZ * self.dt)))
+
     def identity(self) -> dict[str, Any]:
         """JSON-ready: the trim, seed, starts, conditions and guidance the flights were made with."""
         return json.loads(json.dumps({
@@ -245,7 +255,7 @@ class LandingSetup:
 
     def track(self, flight: Any) -> np.ndarray:
         """A flight's [t, x, y, z] rows at `TRACK_HZ`."""
-        return np.column_stack([flight.t, flight.x[:, :3]])[::max(1, round(1.0 / (TRACK_HZ * self.dt)))]
+        return np.column_stack([flight.t, flight.x[:, :3]])[::self.track_stride]
 
 
 def _report(label: str, condition: str, scenario: Any, name: str, flight: Any) -> None:
@@ -320,7 +330,7 @@ def load_baselines(path: Path, setup: LandingSetup, K_trim: np.ndarray, cell: st
 
 def control_baselines(args: argparse.Namespace) -> int:
     """Fly the exact-model baselines from every validation start; write baselines.json and baselines.npz."""
-    from lpvkit.control.design import linearization, trim_lqr
+    from lpvkit.control.design import trim_lqr_at
     from lpvkit.evaluation.compiled import compile_nonlinear
     from lpvkit.io import json_argument, write_json, write_npz
     from lpvkit.progress import Progress
@@ -330,10 +340,9 @@ def control_baselines(args: argparse.Namespace) -> int:
     setup = LandingSetup.build(system, json_argument(args.settings, "--settings") or {}, args.seed, args.descents,
                                json_argument(args.guidance, "--guidance"), args.trim_altitude, args.trim_brake,
                                args.calm_only)
-    K_trim, _ = trim_lqr(*linearization(system, setup.point.x, setup.point.u), system.state_names, setup.loop)
+    K_trim, _ = trim_lqr_at(system, setup.point, setup.loop)
     start = time.perf_counter()
-    flights_count = len(BASELINES) * sum(len(s) for s in setup.starts.values())
-    progress = Progress("control_baselines", flights_count, "landings", args.terminal)
+    progress = Progress("control_baselines", len(BASELINES) * setup.flights_per_gain, "landings", args.terminal)
     flights, tracks, failures = fly_baselines(setup, compile_nonlinear(system), K_trim, "baselines", progress)
     output = Path(args.output)
     write_npz(output.with_suffix(".npz"), lqr_K=K_trim, **tracks)
@@ -367,13 +376,13 @@ def control_landings(args: argparse.Namespace) -> int:
     with np.load(folder / CONTROLLER_NPZ) as arrays:
         K_trim = arrays["lqr_K"]
         gains = {box: arrays[f"{box_key(box)}.K"] for box in summary["boxes"] if f"{box_key(box)}.K" in arrays.files}
-    nonlinear = compile_nonlinear(system)
-    reduced = compile_model(model)
-    conditions = setup.conditions
-    starts = setup.starts
-    landings = sum(len(starts[c]) for c in conditions) * len(gains) + len(starts["calm"]) * len(gains)
+    conditions, starts = setup.conditions, setup.starts
+    # every gain flies the nonlinear GPRV from each start, and its own LPV model from each calm start
+    landings = (setup.flights_per_gain + len(starts["calm"])) * len(gains)
     if args.baselines is None:
-        landings += len(BASELINES) * sum(len(starts[c]) for c in conditions)
+        landings += len(BASELINES) * setup.flights_per_gain
+    nonlinear = compile_nonlinear(system) if gains or args.baselines is None else None
+    reduced = compile_model(model) if gains else None
     progress = Progress(f"control_landings {key.name}", landings, "landings", args.terminal)
     start = time.perf_counter()
     if args.baselines is None:

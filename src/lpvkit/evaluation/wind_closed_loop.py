@@ -89,7 +89,7 @@ def closed_loop_setup(system: Any, section: dict, seed: int, descents: int, guid
     ClosedLoopSetup
     """
     from lpvkit.control.cli import inner_loop_of
-    from lpvkit.control.design import linearization, trim_lqr
+    from lpvkit.control.design import trim_lqr_at
     from lpvkit.control.guidance import GuidanceConfig
     from lpvkit.control.landing import Controller
     from lpvkit.control.landings import TRIM, validation_scenarios
@@ -98,7 +98,7 @@ def closed_loop_setup(system: Any, section: dict, seed: int, descents: int, guid
 
     loop, trim = inner_loop_of(system)
     point = trim(system, trim_altitude, delta=(trim_brake, trim_brake))
-    K, _ = trim_lqr(*linearization(system, point.x, point.u), system.state_names, loop)
+    K, _ = trim_lqr_at(system, point, loop)
     controller = Controller(TRIM, K, loop, point.x, point.u, trim_altitude, np.asarray(system.input_bounds, dtype=float))
     radius = float(system.parameters["earth_radius"].value)
     vector = GuidanceConfig(**(guidance or {})).vector(radius, point.glide_ratio, point.sink_rate, trim_altitude)
