@@ -30,6 +30,7 @@ test-fast: $(STAMP)
 
 benchmarks: $(STAMP)
 	for script in benchmarks/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
+	echo "== benchmarks/control.py --cost"; $(BIN)/python benchmarks/control.py --cost
 
 clean-results:
 	rm -rf results .snakemake

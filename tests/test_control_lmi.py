@@ -8,6 +8,8 @@ simulations that must respect the guaranteed decay and input bounds.
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -177,6 +179,28 @@ def test_a_scalar_polytopes_common_gain_cost_matches_brute_force() -> None:
     assert result.cost_bound == pytest.approx(scalar_cost_brute_force(a, b, q, r), rel=1e-4)
 
 
+def test_the_shared_cost_border_poses_the_bordered_problem_with_vertex_blocks_of_the_state_size() -> None:
+    """A common gain's cost posed with one shared border (the default) and bordered at every vertex: the same
+    optimal bound on a 3-state, 8-vertex polytope and on the brute-forced scalar one, each verified by the check;
+    the shared SDP's vertex blocks are n_x square, the bordered ones n_x + rank Q + rank R."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(1, 3, 3)) + rng.normal(size=(8, 3, 3)) * 0.2  # open-loop unstable at every vertex
+    B = rng.normal(size=(1, 3, 2)) + rng.normal(size=(8, 3, 2)) * 0.1
+    Q, R = np.diag([1.0, 2.0, 0.5]), np.diag([1.0, 0.3])
+    shared, bordered = (synthesize(A, B, decay_rate=0.05, Q=Q, R=R, cost_blocks=kind) for kind in lmi.COST_BLOCKS)
+    assert shared.feasible and bordered.feasible and shared.check.passed and bordered.check.passed
+    assert shared.cost_bound == pytest.approx(bordered.cost_bound, rel=1e-4)
+    sizes = {kind: Counter(c.args[0].shape[0] for c in lmi._SDP(lmi._prepare(A, B, Q=Q, R=R, cost_blocks=kind)).sdp.constraints)
+             for kind in lmi.COST_BLOCKS}  # the PSD blocks' sizes: X ⪰ εI, the vertex blocks, [[Z, W½], [W½, X]], the border
+    assert sizes == {"shared": Counter({3: 1 + 8, 6: 1, 3 + 3 + 2: 1}), "bordered": Counter({3: 1, 3 + 3 + 2: 8, 6: 1})}
+    a, b, q, r = np.array([-1.0, 2.0, 0.5]), np.array([1.0, 1.5, 0.6]), 2.0, 0.7
+    for kind in lmi.COST_BLOCKS:
+        scalar = synthesize(a[:, None, None], b[:, None, None], Q=[[q]], R=[[r]], cost_blocks=kind)
+        assert scalar.cost_bound == pytest.approx(scalar_cost_brute_force(a, b, q, r), rel=1e-4)
+    with pytest.raises(ValueError, match="cost_blocks"):
+        synthesize(A, B, Q=Q, R=R, cost_blocks="stacked")
+
+
 def test_vertex_gains_cost_the_worst_vertex_riccati_and_need_a_constant_input() -> None:
     a, b, q, r = np.array([-1.0, 0.5, 3.0]), 2.0, 1.0, 0.5
     # with one gain per vertex and a common p, each vertex is its own Riccati inequality: p ≥ p_ARE(a_v)
@@ -185,7 +209,8 @@ def test_vertex_gains_cost_the_worst_vertex_riccati_and_need_a_constant_input() 
     assert result.feasible and result.K.shape == (3, 1, 1)
     assert result.cost_bound == pytest.approx(p_are.max(), rel=1e-4)
     common = synthesize(a[:, None, None], np.full((3, 1, 1), b), Q=[[q]], R=[[r]])
-    assert common.cost_bound >= result.cost_bound * (1 - 1e-6)
+    # no common gain does better than vertex gains, to the solvers' relative accuracy (CVXOPT stops at a gap of reltol)
+    assert common.cost_bound >= result.cost_bound * (1 - 2 * lmi.SOLVER_OPTIONS["CVXOPT"]["reltol"])
     np.testing.assert_allclose(result.gain_at(np.eye(3))[:, 0, 0], result.K[:, 0, 0])
     with pytest.raises(ValueError, match="does not vary"):
         synthesize(a[:, None, None], np.array([1.0, 2.0, 3.0])[:, None, None], gain="vertex")

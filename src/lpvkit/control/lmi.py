@@ -22,7 +22,9 @@ refuses them otherwise. Strict inequalities are solved as ⪯ −εI, X ⪰ εI,
 are comparable); `check_solution` re-checks every block in NumPy from the returned X and K alone (strictly
 negative beyond the rounding of its eigenvalues), and a solution that fails is returned as infeasible ("rejected by the check"): solvers
 report "optimal_inaccurate". Infeasibility is a result, never an exception. Clarabel, CVXOPT and SCS are
-tried in that order (`SOLVERS`).
+tried in that order (`SOLVERS`); a guaranteed-cost problem asks CVXOPT, then Clarabel (`INTERIOR_POINT`). A
+common gain's cost blocks share their border X Q^{1/2}, Yᵀ R^{1/2}: it is bounded once, by a slack, and each
+vertex keeps an n_x-square block (`COST_BLOCKS`; `_SDP`).
 """
 
 from __future__ import annotations
@@ -43,15 +45,24 @@ SOLVERS = ("CLARABEL", "CVXOPT", "SCS")
 numerical error on some guaranteed-cost problems of the GPRV's inner loop that CVXOPT solves; SCS, a
 first-order method, is the last resort for the decay problems, with a bounded number of iterations (a
 guaranteed-cost problem asks `INTERIOR_POINT` only)."""
-SOLVER_OPTIONS: dict[str, dict[str, Any]] = {"SCS": {"max_iters": 5000, "eps_abs": 1e-7, "eps_rel": 1e-7}}
-"""Options passed to a solver (SCS unbounded took 480 s on a 10-state, 8-vertex cost problem)."""
+SOLVER_OPTIONS: dict[str, dict[str, Any]] = {"SCS": {"max_iters": 5000, "eps_abs": 1e-7, "eps_rel": 1e-7},
+                                             "CVXOPT": {"feastol": 1e-5, "reltol": 1e-5}}
+"""Options passed to a solver. SCS unbounded took 480 s on a 10-state, 8-vertex cost problem. CVXOPT at its
+defaults (residuals 10⁻⁷, relative gap 10⁻⁶) went on at the GPRV's cost optima, where its dual residual stalled
+near 10⁻⁶ and then grew until the KKT matrix was singular (a failure, the iterate lost): it now stops there
+(residuals and relative gap 10⁻⁵), and the NumPy check decides, as for every solver."""
 EPSILON = 1e-6
 """Default margin of the strict inequalities, in the scaled coordinates."""
 CHECK_RTOL = 1e-11
 """Relative rounding allowance of the check: an eigenvalue within CHECK_RTOL·‖block‖ of zero counts as zero."""
-INTERIOR_POINT = ("CLARABEL", "CVXOPT")
-"""The solvers a guaranteed-cost problem and each cost-bound bisection step ask, in the order given (SCS's bounded
-iterations answer them too inaccurately: no SCS cost solution passed the check on the GPRV's boxes)."""
+INTERIOR_POINT = ("CVXOPT", "CLARABEL")
+"""The solvers a guaranteed-cost problem and each cost-bound bisection step ask, in this order, of those given
+(SCS's bounded iterations answer them too inaccurately: no SCS cost solution passed the check on the GPRV's
+boxes). CVXOPT first: on the GPRV's boxes Clarabel stopped with a numerical error, or returned a point the
+check rejected, where CVXOPT's answer passed."""
+COST_BLOCKS = ("shared", "bordered")
+"""How a common gain's cost blocks are posed (`synthesize`'s ``cost_blocks``): with their border shared through
+one slack (the default), or bordered at every vertex."""
 COST_RTOL = 0.1
 """Relative accuracy of the cost-bound bisection that stands in for a cost SDP the solvers fail on."""
 B_CONSTANT_TOL = 1e-9
@@ -222,6 +233,7 @@ class _Problem:
     eps: float
     Dx: NDArray  # (n,)
     Du: NDArray  # (m,)
+    cost_blocks: str = "shared"
 
     @property
     def n_gains(self) -> int:
@@ -246,7 +258,8 @@ class _Problem:
 def _prepare(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: float = 0.0, Q: ArrayLike | None = None,
              R: ArrayLike | None = None, cost_weight: ArrayLike | None = None, gain: str = "common",
              input_bounds: ArrayLike | None = None, initial_states: ArrayLike | None = None,
-             state_scale: ArrayLike | None = None, input_scale: ArrayLike | None = None, eps: float = EPSILON) -> _Problem:
+             state_scale: ArrayLike | None = None, input_scale: ArrayLike | None = None, eps: float = EPSILON,
+             cost_blocks: str = "shared") -> _Problem:
     """Validate the arguments of `synthesize` (the same names and defaults) and scale them."""
     A = np.asarray(A_vertices, dtype=float)
     B = np.asarray(B_vertices, dtype=float)
@@ -259,6 +272,8 @@ def _prepare(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: float 
     n, m = A.shape[1], B.shape[2]
     if gain not in GAINS:
         raise ValueError(f"gain must be one of {GAINS}, got {gain!r}")
+    if cost_blocks not in COST_BLOCKS:
+        raise ValueError(f"cost_blocks must be one of {COST_BLOCKS}, got {cost_blocks!r}")
     if gain == "vertex":
         variation = float(np.max(np.abs(B - B[0]))) / max(1.0, float(np.max(np.abs(B))))
         if variation > B_CONSTANT_TOL:
@@ -295,7 +310,7 @@ def _prepare(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: float 
     initial = np.zeros((0, n)) if initial_states is None else np.atleast_2d(np.asarray(initial_states, dtype=float)) / Dx
     if initial.shape[1] != n:
         raise ValueError(f"initial_states must have {n} columns, got {initial.shape[1]}")
-    return _Problem(A_s, B_s, float(decay_rate), gain, Cq, Cr, W_half, bounds, initial, float(eps), Dx, Du)
+    return _Problem(A_s, B_s, float(decay_rate), gain, Cq, Cr, W_half, bounds, initial, float(eps), Dx, Du, cost_blocks)
 
 
 def _check_scaled(problem: _Problem, X: NDArray, K: NDArray) -> LMICheck:
@@ -367,6 +382,14 @@ class _SDP:
     inner loop): a bisection over the decay rate (`max_decay_rate`) or the cost bound (`_cost_by_bisection`)
     builds this once per solver and re-solves it. With ``bounded_cost``, a cost problem becomes the margin
     problem of the cost blocks under trace(Z) ≤ γ, γ a parameter.
+
+    A common gain's cost blocks share their border: by a Schur complement each is L_v + M ≺ 0 with L_v the
+    vertex's decay block and M = (C_q X)ᵀ(C_q X) + (C_r Y)ᵀ(C_r Y) the same at every vertex. So M is bounded once
+    by a slack S (one bordered block [[S, X C_qᵀ, Yᵀ C_rᵀ], [C_q X, I, 0], [C_r Y, 0, I]] ⪰ 0) and each vertex asks
+    L_v + S ≺ 0, an n × n block instead of an (n + r_q + r_r)-square one: the same feasible (X, Y), as S = M + δI
+    shows, at a fraction of the solver's work over many vertices (`benchmarks/control.py --cost`).
+    ``problem.cost_blocks == "bordered"`` builds the per-vertex bordered blocks instead, as vertex gains always do
+    (their M differs per vertex).
     """
 
     def __init__(self, problem: _Problem, bounded_cost: bool = False) -> None:
@@ -385,9 +408,21 @@ class _SDP:
         self.margin = cp.Variable(name="margin") if problem.Cq is None or self.cost_bound is not None else None
         bound = -problem.eps if self.margin is None else -self.margin
         constraints = [X >> problem.eps * eye(n)]
+        self.shared = problem.Cq is not None and problem.gain == "common" and problem.cost_blocks == "shared"
+        if self.shared:  # S ⪰ M(X, Y), the cost border every vertex shares
+            slack = cp.Variable((n, n), symmetric=True, name="slack")
+            rq, rr = problem.Cq.shape[0], problem.Cr.shape[0]
+            border = cp.bmat([[slack, X @ problem.Cq.T, Ys[0].T @ problem.Cr.T],
+                              [problem.Cq @ X, eye(rq), np.zeros((rq, rr))],
+                              [problem.Cr @ Ys[0], np.zeros((rr, rq)), eye(rr)]])
+            constraints.append((border + border.T) / 2 >> 0)
+            decay = dataclasses.replace(problem, Cq=None, Cr=None)
         for v in range(problem.A.shape[0]):
-            block = problem.vertex_block(v, X, Ys[v if problem.gain == "vertex" else 0], cp.bmat, np.zeros, eye,
-                                         decay_rate=self.rate)
+            if self.shared:
+                block = decay.vertex_block(v, X, Ys[0], cp.bmat, np.zeros, eye, decay_rate=self.rate) + slack
+            else:
+                block = problem.vertex_block(v, X, Ys[v if problem.gain == "vertex" else 0], cp.bmat, np.zeros, eye,
+                                             decay_rate=self.rate)
             constraints.append((block + block.T) / 2 << bound * eye(block.shape[0]))
         for Y in Ys:
             for k in np.flatnonzero(np.isfinite(problem.bounds)):
@@ -525,7 +560,7 @@ def _cost_by_bisection(problem: _Problem, solvers: tuple[str, ...], solver_error
     best_X, best_K, best_solver = upper
     high = _cost_bound(problem, best_X)
     low = lower_bound if lower_bound > 0 else high * 1e-9
-    steps = [solver for solver in solvers if solver in INTERIOR_POINT] or list(solvers)
+    steps = [solver for solver in INTERIOR_POINT if solver in solvers] or list(solvers)
     while high > low * (1.0 + COST_RTOL):
         middle = float(np.sqrt(low * high))
         for solver in steps:  # a "no" near the optimum can be one solver's inaccuracy: ask the next
@@ -546,7 +581,7 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
                R: ArrayLike | None = None, cost_weight: ArrayLike | None = None, gain: str = "common",
                input_bounds: ArrayLike | None = None, initial_states: ArrayLike | None = None,
                state_scale: ArrayLike | None = None, input_scale: ArrayLike | None = None, eps: float = EPSILON,
-               solvers: tuple[str, ...] = SOLVERS) -> Synthesis:
+               cost_blocks: str = "shared", solvers: tuple[str, ...] = SOLVERS) -> Synthesis:
     """Synthesize a state feedback u = K(λ) x over the polytope of vertex systems (A_v, B_v), with a common X.
 
     Parameters
@@ -574,8 +609,14 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
         u/input_scale. Default ones.
     eps : float
         Margin ε of the strict inequalities (⪯ −εI, X ⪰ εI) in the scaled coordinates, asked of the solver.
+    cost_blocks : {"shared", "bordered"}
+        How a common gain's cost inequalities are posed to the solver (`COST_BLOCKS`): "shared", the border
+        X Q^{1/2}, Yᵀ R^{1/2} bounded once by a slack S and each vertex block n_x square (L_v + S ≺ 0); or
+        "bordered", each vertex's block bordered, (n_x + rank Q + rank R) square. The same feasible set; the
+        check is the same either way. Vertex gains are always bordered.
     solvers : tuple of str
-        cvxpy solvers tried in order until one returns a solution that passes the check.
+        cvxpy solvers tried in order until one returns a solution that passes the check (a guaranteed-cost
+        problem asks those of `INTERIOR_POINT` among them, in its order).
 
     Returns
     -------
@@ -592,7 +633,7 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
     """
     problem = _prepare(A_vertices, B_vertices, decay_rate=decay_rate, Q=Q, R=R, cost_weight=cost_weight, gain=gain,
                        input_bounds=input_bounds, initial_states=initial_states, state_scale=state_scale,
-                       input_scale=input_scale, eps=eps)
+                       input_scale=input_scale, eps=eps, cost_blocks=cost_blocks)
     return _synthesize(problem, solvers)
 
 
@@ -605,7 +646,7 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
     result = margin = None
     # a cost problem asks the interior-point solvers only: where they fail, the bisection below stands in, and
     # SCS's bounded iterations were never verified on one (about 9 min a box at 1,024 vertices)
-    asked = ([s for s in solvers if s in INTERIOR_POINT] or list(solvers)) if problem.Cq is not None else solvers
+    asked = ([s for s in INTERIOR_POINT if s in solvers] or list(solvers)) if problem.Cq is not None else solvers
     for solver in asked:
         try:
             status, X_s, K_s, answered = _solve(problem, solver, built)
