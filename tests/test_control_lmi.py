@@ -295,3 +295,23 @@ def test_vertex_weights_rebuild_the_affine_model_in_the_box() -> None:
     np.testing.assert_array_equal(A_sub, A_v[:, [1, 3]][:, :, [1, 3]])
     np.testing.assert_array_equal(B_sub, B_v[:, [1, 3]][:, :, [0]])
     assert coupling(np.diag([1.0, 2.0]), [0]) == 0.0 and coupling(A_v, [0, 1]) > 0
+
+
+def test_a_solvers_claim_that_a_cost_problem_is_infeasible_does_not_end_the_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At the solvers' stopping tolerances an infeasibility certificate of a cost problem can be wrong (CVXOPT said so of
+    a default-run box whose scaled decay solution passes the check): the search goes on to the scaled decay solution
+    and the bisection, whose bound the check verifies."""
+    A, B = double_integrator((0.5, 2.0))
+    Q, R = np.eye(2), np.array([[1.0]])
+    optimum = synthesize(A, B, decay_rate=0.1, Q=Q, R=R)
+    solve = lmi._solve
+
+    def claim_infeasible(problem, solver, built=None, cost_bound=None):
+        if problem.Cq is not None and cost_bound is None:  # the cost SDP itself: every solver says "infeasible"
+            return "infeasible", None, None, None
+        return solve(problem, solver, built, cost_bound)
+
+    monkeypatch.setattr(lmi, "_solve", claim_infeasible)
+    result = synthesize(A, B, decay_rate=0.1, Q=Q, R=R)
+    assert result.feasible and result.check.passed and "bisection" in result.status
+    assert optimum.cost_bound * (1 - 1e-6) <= result.cost_bound <= optimum.cost_bound * (1 + lmi.COST_RTOL) ** 2

@@ -622,9 +622,10 @@ def synthesize(A_vertices: ArrayLike, B_vertices: ArrayLike, *, decay_rate: floa
     -------
     Synthesis
         Feasible with the gain, X, the cost bound and the check; or infeasible with the solver's status
-        (or the failed check) as the reason. When every solver fails on a guaranteed-cost problem without
-        proving it infeasible, the decay-rate solution scaled into a cost solution (`_cost_by_scaling`) is
-        returned if it passes the check, its status saying so.
+        (or the failed check) as the reason. When no solver returns a verified solution of a guaranteed-cost
+        problem (a solver's claim of infeasibility included: it is not a proof at the solvers' tolerances), the
+        decay-rate solution scaled into a cost solution (`_cost_by_scaling`), improved by the bisection on the
+        bound, is returned if it passes the check, its status saying so.
 
     Raises
     ------
@@ -656,8 +657,11 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
         margin = margin if answered is None else answered
         if X_s is None:
             statuses.append(f"{solver}: {status}")
-            if status.startswith("infeasible"):
+            if status.startswith("infeasible") and problem.Cq is None:
                 break  # a certificate of infeasibility: another solver would not change the answer
+            # a cost problem's certificate is not final: CVXOPT, stopping at `SOLVER_OPTIONS`' 1e-5, called
+            # pca-xdot-ls-ga n3's MVEE-axes box (default data) infeasible where the scaled decay solution below passes
+            # the check; the decay problem, whose margin t* ≤ 0 is a proof, decides (`design_box`)
             continue
         check = _check_scaled(problem, X_s, K_s)
         X, K = _from_scaled(problem, X_s, K_s)
@@ -668,8 +672,7 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
         if check.passed:
             break
         statuses.append(result.status)
-    certified = any(part.split(": ", 1)[-1].startswith("infeasible") for part in statuses)
-    if (result is None or not result.feasible) and problem.Cq is not None and not certified:
+    if (result is None or not result.feasible) and problem.Cq is not None:
         scaled = _cost_by_scaling(problem, solvers, SolverError, built)
         if scaled is not None and _check_scaled(problem, *scaled[:2]).passed:
             scaled_bound, lower = _cost_bound(problem, scaled[0]), _vertex_lqr_bound(problem)
