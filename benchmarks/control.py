@@ -58,7 +58,7 @@ def cost_benchmark(A_z: np.ndarray, B_z: np.ndarray, decay_rate: float, options:
         result = synthesize(A_z, B_z, decay_rate=decay_rate, Q=Q, R=R, cost_weight=np.diag(options["state_scale"] ** 2),
                             cost_blocks=kind, **options)
         seconds[kind] = time.perf_counter() - start
-        how = "the SDP's optimum" if result.status == "optimal" else result.status.split(" (")[0]
+        how = "the cost SDP's answer" if result.status == "optimal" else result.status.split(" (")[0]
         bound = "none" if result.cost_bound is None else f"{result.cost_bound:.6g}"
         print(f"{kind:9s}: {seconds[kind]:8.1f} s, feasible {result.feasible}, bound {bound} "
               f"({how}, {result.solver}), check passed {result.check is not None and result.check.passed}", flush=True)

@@ -408,8 +408,8 @@ class _SDP:
         self.margin = cp.Variable(name="margin") if problem.Cq is None or self.cost_bound is not None else None
         bound = -problem.eps if self.margin is None else -self.margin
         constraints = [X >> problem.eps * eye(n)]
-        self.shared = problem.Cq is not None and problem.gain == "common" and problem.cost_blocks == "shared"
-        if self.shared:  # S ⪰ M(X, Y), the cost border every vertex shares
+        shared = problem.Cq is not None and problem.gain == "common" and problem.cost_blocks == "shared"
+        if shared:  # S ⪰ M(X, Y), the cost border every vertex shares
             slack = cp.Variable((n, n), symmetric=True, name="slack")
             rq, rr = problem.Cq.shape[0], problem.Cr.shape[0]
             border = cp.bmat([[slack, X @ problem.Cq.T, Ys[0].T @ problem.Cr.T],
@@ -418,7 +418,7 @@ class _SDP:
             constraints.append((border + border.T) / 2 >> 0)
             decay = dataclasses.replace(problem, Cq=None, Cr=None)
         for v in range(problem.A.shape[0]):
-            if self.shared:
+            if shared:
                 block = decay.vertex_block(v, X, Ys[0], cp.bmat, np.zeros, eye, decay_rate=self.rate) + slack
             else:
                 block = problem.vertex_block(v, X, Ys[v if problem.gain == "vertex" else 0], cp.bmat, np.zeros, eye,
@@ -546,6 +546,11 @@ def _vertex_lqr_bound(problem: _Problem) -> float:
     return max(costs)
 
 
+def _interior_point(solvers: tuple[str, ...]) -> list[str]:
+    """The solvers a cost problem asks: those of `INTERIOR_POINT` among ``solvers``, in its order (all of them if none)."""
+    return [solver for solver in INTERIOR_POINT if solver in solvers] or list(solvers)
+
+
 def _cost_by_bisection(problem: _Problem, solvers: tuple[str, ...], solver_error: type, built: dict | None,
                        upper: tuple[NDArray, NDArray, str], lower_bound: float) -> tuple[NDArray, NDArray, str]:
     """A better verified guaranteed-cost solution than ``upper`` (X, K, solver), by bisection on the bound γ.
@@ -560,7 +565,7 @@ def _cost_by_bisection(problem: _Problem, solvers: tuple[str, ...], solver_error
     best_X, best_K, best_solver = upper
     high = _cost_bound(problem, best_X)
     low = lower_bound if lower_bound > 0 else high * 1e-9
-    steps = [solver for solver in INTERIOR_POINT if solver in solvers] or list(solvers)
+    steps = _interior_point(solvers)
     while high > low * (1.0 + COST_RTOL):
         middle = float(np.sqrt(low * high))
         for solver in steps:  # a "no" near the optimum can be one solver's inaccuracy: ask the next
@@ -647,7 +652,7 @@ def _synthesize(problem: _Problem, solvers: tuple[str, ...], built: dict | None 
     result = margin = None
     # a cost problem asks the interior-point solvers only: where they fail, the bisection below stands in, and
     # SCS's bounded iterations were never verified on one (about 9 min a box at 1,024 vertices)
-    asked = ([s for s in INTERIOR_POINT if s in solvers] or list(solvers)) if problem.Cq is not None else solvers
+    asked = _interior_point(solvers) if problem.Cq is not None else solvers
     for solver in asked:
         try:
             status, X_s, K_s, answered = _solve(problem, solver, built)
