@@ -467,6 +467,11 @@ def test_cell_run_is_described_named_and_has_its_commit(store, logged, smoke):
             smoke[0] / "sweep" / cell / "metrics.json")["entries"])
         models = list(mlflow_client.search_logged_models([store.experiment_id], filter_string=f"source_run_id = '{cell_run.run_id}'"))
         assert [m.name for m in models] == [model_name(cell)] == [cell.replace("/", "-")]
+        # the model's metrics are the run's scalar metrics (step 0), as MLflow links them when a model is logged
+        scalars = read_cell(smoke[0] / "sweep" / cell).metrics
+        linked = {m.key: m for m in models[0].metrics}
+        assert set(linked) == set(scalars) and {(m.step, m.run_id) for m in linked.values()} == {(0, cell_run.run_id)}
+        assert all(linked[key].value == value for key, value in scalars.items() if np.isfinite(value))
 
 
 def test_experiment_opens_on_runs_with_a_review_view(store, logged):

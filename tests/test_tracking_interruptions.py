@@ -44,11 +44,11 @@ from lpvkit.tracking import cell
 
 log_values, logged = cell._log_values, []
 
-def paused(client, run_id, record):
+def paused(client, run_id, record, *args, **kwargs):
     logged.append(record.key.name)
     if len(logged) == 2:  # the first cell has its record; this one stays RUNNING until the test kills the job
         time.sleep(600)
-    return log_values(client, run_id, record)
+    return log_values(client, run_id, record, *args, **kwargs)
 
 cell._log_values = paused
 from lpvkit import cli

@@ -3,8 +3,8 @@
 A cell's run lives in the sweep's experiment, is a child of the sweep run (tag mlflow.parentRunId) and is
 tagged cell=pca/minmax/n3. Logging a cell again replaces its run, in this order:
 
-1. create the new run (RUNNING) and log everything into it: tags, params, metrics, step curves, dataset
-   inputs, artifacts, the model;
+1. create the new run (RUNNING) and log everything into it: tags, the model, params, metrics (each scalar
+   metric also the model's, as MLflow links them), step curves, dataset inputs, artifacts;
 2. finish it (FINISHED); on any error, an interrupt included, it is marked FAILED and deleted instead;
 3. delete every other active run of the same cell and sweep that started before it (and their logged
    models), so the experiment keeps one active run per cell.
@@ -87,8 +87,13 @@ def chunks(items: Sequence[T], size: int) -> Iterator[Sequence[T]]:
         yield items[start:start + size]
 
 
-def _log_values(mlflow_client: RetryingClient, run_id: str, record: CellRecord) -> None:
-    """Params, metrics and step curves in batches within MLflow's limits."""
+def _log_values(mlflow_client: RetryingClient, run_id: str, record: CellRecord, model_id: str | None = None) -> None:
+    """Params, metrics and step curves in batches within MLflow's limits.
+
+    With `model_id` (the run's logged model), the scalar metrics (step 0) are the model's metrics too: what
+    MLflow's model logging links when the metrics come first, where it reads each metric's history back, one
+    query per metric (~0.2 s a cell).
+    """
     from mlflow.entities import Metric, Param
 
     for key, value in record.params.items():
@@ -96,7 +101,7 @@ def _log_values(mlflow_client: RetryingClient, run_id: str, record: CellRecord) 
             raise ValueError(f"{record.key.name}: param {key} has {len(value)} characters, MLflow keeps {MAX_PARAM_LENGTH}")
     now = int(time.time() * 1000)
     params = [Param(key, value) for key, value in record.params.items()]
-    metrics = [Metric(key, value, now, 0) for key, value in record.metrics.items()]
+    metrics = [Metric(key, value, now, 0, model_id=model_id) for key, value in record.metrics.items()]
     metrics += [Metric(key, value, now, step) for key, curve in record.curves.items()
                 for step, value in enumerate(curve, 1) if value is not None and math.isfinite(value)]
     for batch in chunks(params, MAX_PARAMS_PER_BATCH):
@@ -211,14 +216,14 @@ def log_cell(store: StoreInfo, directory: Path | str, settings: Mapping[str, Any
     model = None
     try:
         with fluent_uri(store.tracking_uri), active_run(run_id, store.tracking_uri):  # FINISHED at the end
-            _log_values(mlflow_client, run_id, record)
+            if pi_validation is not None:  # first: the metrics are then logged as the model's at once
+                model = _log_model(mlflow_client, store, run_id, record, system, pi_validation)
+                mlflow_client.set_tag(run_id, MODEL_URI_TAG, model.model_uri)
+            _log_values(mlflow_client, run_id, record, model.model_id if model else None)
             _log_inputs(mlflow_client, run_id, record)
             for path in record.artifacts:
                 mlflow_client.log_artifact(run_id, str(path))
             _log_tables(mlflow_client, run_id, record)
-            if pi_validation is not None:
-                model = _log_model(mlflow_client, store, run_id, record, system, pi_validation)
-                mlflow_client.set_tag(run_id, MODEL_URI_TAG, model.model_uri)
     except BaseException:
         _discard(mlflow_client, store.experiment_id, run_id)
         raise

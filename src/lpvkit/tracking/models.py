@@ -41,9 +41,10 @@ PYFUNC_CODE = Path(__file__).with_name("pyfunc_code.py")
 
 @dataclass(frozen=True)
 class LoggedCellModel:
-    """Where a cell's model went: its MLflow model URI, flavour, and the torch encoder's largest error (DNN)."""
+    """Where a cell's model went: its MLflow model URI and id, flavour, and the torch encoder's largest error (DNN)."""
 
     model_uri: str
+    model_id: str
     flavor: str
     encoder_error: float | None = None
 
@@ -98,7 +99,7 @@ def log_pca_model(cell: Path, example: pd.DataFrame, metadata: dict[str, Any], n
         input_example=example, signature=infer_signature(example, theta), pip_requirements=pinned(PYFUNC_REQUIREMENTS),
         metadata=metadata,
     )
-    return LoggedCellModel(info.model_uri, "pyfunc")
+    return LoggedCellModel(info.model_uri, info.model_id, "pyfunc")
 
 
 def log_dnn_model(cell: Path, example: pd.DataFrame, check: NDArray[np.float64], metadata: dict[str, Any],
@@ -117,7 +118,7 @@ def log_dnn_model(cell: Path, example: pd.DataFrame, check: NDArray[np.float64],
         module, name=name, input_example=rows, signature=infer_signature(rows, encoder_output(module, rows)),
         pip_requirements=pinned(PYTORCH_REQUIREMENTS), metadata=metadata,
     )
-    return LoggedCellModel(info.model_uri, "pytorch", error)
+    return LoggedCellModel(info.model_uri, info.model_id, "pytorch", error)
 
 
 def log_cell_model(cell: Path | str, name: str, method: str, system_name: str, pi_validation: Path | str) -> LoggedCellModel:
