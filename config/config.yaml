@@ -75,6 +75,7 @@ dnn:
   max_rows: null
   device: auto
   train_together: true
+  stack_jobs: null      # one per core on a local CPU run (each on one thread), one on a cluster or a GPU
 evaluation:
   flight_n: [3, 5, 10]
   flight_descent: 0

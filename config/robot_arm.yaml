@@ -24,6 +24,9 @@ sweep:
   conservatism_max_n: 5       # Qhull at n = 6 took 140-410 s per map here (28,000 θ̂ rows), most of the run's time
 dnn:
   protocol: fast
+  # the per-epoch curves on 4,096-row subsamples instead of 16,384 (a third of the stack's time went to them);
+  # the curves only watch the training, so every model is the same byte for byte
+  settings: {monitor_samples: 4096}
 evaluation:
   flight_n: [1, 2, 3, 5, 10]  # open-loop: each validation trajectory's currents replayed on the reduced arm from its initial state
   flight_overrun: 0.0         # the arm has no touchdown to wait for: a flight ends with its inputs (or at the rate limit)

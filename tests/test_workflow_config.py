@@ -9,6 +9,7 @@ on an overlay sees the same config.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -171,6 +172,28 @@ def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(
     track = [c for c in commands if c.startswith("Shell command: lpvkit track-cells ")]
     assert len(track) == 1 and "--settings results/smoke/settings/track-cells.json " in track[0]
     assert "Shell command" not in _snakemake(tmp_path, "-n")  # printshellcmds: false in profiles/default
+
+
+STACK_CELLS = {m: [f"{m}/minmax/n{n}" for n in (1, 2, 3)] for m in ("dnn", "dnn-fast-xdot")}
+
+
+@pytest.mark.workflow
+@pytest.mark.parametrize(("cores", "stack_jobs", "parts"), [
+    # one one-thread job per core; each protocol's cells dealt round-robin, as one job's worker threads take them
+    (2, None, {1: STACK_CELLS["dnn"][0::2] + STACK_CELLS["dnn-fast-xdot"][0::2],
+               2: STACK_CELLS["dnn"][1::2] + STACK_CELLS["dnn-fast-xdot"][1::2]}),
+    (2, 1, {1: STACK_CELLS["dnn"] + STACK_CELLS["dnn-fast-xdot"]}),  # one job on both threads
+    (1, None, {1: STACK_CELLS["dnn"] + STACK_CELLS["dnn-fast-xdot"]}),
+])
+def test_the_dnn_stack_is_one_job_per_core_and_its_cells_are_dealt_round_robin_per_protocol(tmp_path, cores, stack_jobs, parts):
+    overlay = tmp_path / "stack.yaml"
+    overlay.write_text(yaml.safe_dump({"sweep": {"methods": ["dnn", "dnn-fast-xdot"], "normalizations": ["minmax"], "n": [1, 2, 3]},
+                                       "dnn": {"stack_jobs": stack_jobs}, "control": {"cells": []}, "wind_study": {"enabled": False}}))
+    commands = [line for line in _snakemake(tmp_path, "-n", "-p", "--cores", str(cores), overlays=(overlay,)).splitlines()
+                if line.startswith("Shell command: lpvkit train-dnn ") and "--manifest" in line]
+    found = {int(re.search(r"manifest-(\d+)\.json", c).group(1)): re.search(r"--cells (.*?) --out", c).group(1).split() for c in commands}
+    assert found == parts
+    assert {int(re.search(r"--threads (\d+)", c).group(1)) for c in commands} == {cores // len(parts)}
 
 
 @pytest.mark.workflow

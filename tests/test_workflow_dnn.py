@@ -31,15 +31,19 @@ def test_every_dnn_cell_came_from_the_stacked_job(smoke_run):
     settings = yaml.safe_load(config.read_text())["dnn"]
     cells = _dnn_cells(results, config)
     assert cells
-    manifest = json.loads((results / "dnn-stack" / "manifest.json").read_text())
-    assert sorted(manifest["cells"]) == sorted(f"{c.parent.parent.name}/{c.parent.name}/{c.name}" for c in cells)
-    assert sorted(p.name for p in (results / "dnn-stack").iterdir()) == ["manifest.json"]  # every entry taken once
-    for cell in cells:
+    names = [f"{c.parent.parent.name}/{c.parent.name}/{c.name}" for c in cells]
+    # --cores 2: the stack in two one-thread jobs, the cells dealt round-robin
+    parts = {part: json.loads((results / "dnn-stack" / f"manifest-{part}.json").read_text())["cells"] for part in (1, 2)}
+    assert parts == {1: names[0::2], 2: names[1::2]}
+    assert sorted(p.name for p in (results / "dnn-stack").iterdir()) == ["manifest-1.json", "manifest-2.json"]  # every entry taken once
+    part_of = {name: cells for cells in parts.values() for name in cells}
+    for name, cell in zip(names, cells):
         assert DNN_FILES <= {p.name for p in cell.iterdir()}, cell
         record = json.loads((cell / "training.json").read_text())
         assert record["protocol"]["name"] == settings["protocol"]
         assert record["protocol"]["hidden"] == settings["settings"]["hidden"]
-        assert record["training"]["group_size"] == len(cells)  # trained as one stack, not alone
+        assert record["training"]["group_size"] == len(part_of[name])  # trained in its part's stack, not alone
+        assert record["training"]["threads"] == 1
         assert len(record["history"]["val_loss"]) == record["protocol"]["epochs"]
         summary = json.loads((cell / "cell.json").read_text())
         assert summary["n"] == int(cell.name[1:]) and set(summary["regions"]) == set(yaml.safe_load(config.read_text())["sweep"]["regions"])

@@ -260,6 +260,11 @@ properties:
         type: boolean
         description: "train every DNN cell in one stacked job (fast); each cell stays a target that retrains alone"
         default: true
+      stack_jobs:
+        type: [integer, "null"]
+        minimum: 1
+        description: "split the stack into this many jobs (round-robin over the DNN cells), each on its share of the DNN threads (null: one per core, one thread each, on a local CPU run; one job on a cluster or with device cuda); the split changes a cell's numbers at float32 round-off only, and the default's are those of one job on every core"
+        default: null
   evaluation:
     type: object
     default: {}
