@@ -147,9 +147,9 @@ rule wind_cell:
         results("logs", "wind", "cells", "{formulation}", "{method}-{norm}.log"),
     benchmark:
         results("benchmarks", "wind", "cells", "{formulation}", "{method}-{norm}.tsv")
-    # a stack part's threads (one, locally): its models' numbers are the same on any number of sub-stacks, and a
-    # one-core job starts beside the others where one asking for every core waits until none is ready
-    threads: lambda wildcards: DNN_STACK_THREADS if is_dnn(wildcards.method) else 1
+    # every core for a DNN method: its n train as one sub-stack per thread, and one thread would give them other
+    # companions, which moves the study's numbers at float32 round-off (docs/reduction.md)
+    threads: lambda wildcards: DNN_THREADS if is_dnn(wildcards.method) else 1
     resources:
         mem_mb=lambda wildcards: 8000 if is_dnn(wildcards.method) else 6000,
         runtime=lambda wildcards: 180 if is_dnn(wildcards.method) else 60,

@@ -263,7 +263,7 @@ properties:
       stack_jobs:
         type: [integer, "null"]
         minimum: 1
-        description: "split the stack into this many jobs (round-robin over the DNN cells), each on its share of the DNN threads (null: one per core, one thread each, on a local CPU run; one job on a cluster or with device cuda); the split changes a cell's numbers at float32 round-off only, and the default's are those of one job on every core"
+        description: "split the stack into this many jobs (each protocol's cells dealt round-robin), each on its share of the DNN threads (null: one per core, one thread each, on a local CPU run; one job on a cluster or with device cuda); another split changes a cell's numbers at float32 round-off only; the default gives those of one job on every core (one sub-stack per thread)"
         default: null
   evaluation:
     type: object

@@ -17,8 +17,9 @@ curves, timings, seeds, protocol, data sizes, final losses), ``model.mat`` / ``m
 (save_model) and last ``reduction.json`` (the summary the regions stage completes into the cell's
 cell.json; its presence marks a trained cell).
 
-Snakemake (workflow/rules/reduce.smk) uses both ways: one stacked job trains every DNN cell of the
-sweep into a stack folder (``--out results/dnn-stack --manifest ...``), then one job per cell moves its
+Snakemake (workflow/rules/reduce.smk) uses both ways: stacked jobs (one per core, each protocol's cells
+dealt round-robin) train the sweep's DNN cells into a stack folder (``--out results/dnn-stack --manifest
+results/dnn-stack/manifest-1.json``), then one job per cell moves its
 result into the sweep (``--cells dnn/minmax/n3 --from-stack results/dnn-stack``), which trains the cell
 alone when the stack holds no matching result for it, as when the cell is rerun on its own. Each
 stacked result carries ``request.json`` (protocol, seeds, data files, code version) and is taken only
