@@ -36,7 +36,7 @@ def test_every_dnn_cell_came_from_the_stacked_job(smoke_run):
     parts = {part: json.loads((results / "dnn-stack" / f"manifest-{part}.json").read_text())["cells"] for part in (1, 2)}
     assert parts == {1: names[0::2], 2: names[1::2]}
     assert sorted(p.name for p in (results / "dnn-stack").iterdir()) == ["manifest-1.json", "manifest-2.json"]  # every entry taken once
-    part_of = {name: cells for cells in parts.values() for name in cells}
+    part_of = {name: members for members in parts.values() for name in members}
     for name, cell in zip(names, cells):
         assert DNN_FILES <= {p.name for p in cell.iterdir()}, cell
         record = json.loads((cell / "training.json").read_text())
