@@ -1,4 +1,4 @@
-# Quick configuration: the default's whole sweep on less data (8 descents, smaller Π tables, the fast DNN protocol).
+# Quick configuration: the default's whole sweep on less data (8 descents, smaller Π tables, the fast DNN protocols).
 # An overlay: `snakemake --cores 2 --configfile config/quick.yaml` merges it over config/config.yaml, and
 # every key it leaves out keeps that value (the schema's default, workflow/schemas/config.schema.yaml).
 # Its outputs and MLflow store go under results/quick/: name the config in every later command (README).
@@ -9,6 +9,10 @@ simulation:
 dataset:
   pi_train_samples: 200000
   pi_validation_samples: 100000
+sweep:
+  # the default's methods, its ẋ-loss DNN on the fast protocol too: dnn-xdot's own preset is the paper's 200
+  # epochs at batch 128, 90 min per stack job on these 200,000 rows
+  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, dnn-fast-xdot]
 dnn:
   protocol: fast
 mlflow:
