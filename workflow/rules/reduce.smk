@@ -43,7 +43,8 @@ rule reduce_pca:
 
 
 DNN = config["dnn"]
-DNN_CELLS = [key.name for key in SWEEP_KEYS if is_dnn(key.method)]
+DNN_KEYS = [key for key in SWEEP_KEYS if is_dnn(key.method)]
+DNN_CELLS = [key.name for key in DNN_KEYS]
 DNN_STACK = results("dnn-stack")
 # Every core of a local run (--cores); on a cluster the profile sets the threads per job (set-threads).
 DNN_THREADS = workflow.cores or 8
@@ -67,7 +68,7 @@ def stack_parts(keys, jobs):
     return parts
 
 
-DNN_STACK_PART = stack_parts([key for key in SWEEP_KEYS if is_dnn(key.method)], DNN_STACK_JOBS)
+DNN_STACK_PART = stack_parts(DNN_KEYS, DNN_STACK_JOBS)
 
 
 def stack_manifest(part):
