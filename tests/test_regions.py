@@ -336,6 +336,70 @@ def test_mvee_contains_points_and_is_certified_by_textbook(n: int, n_samples: in
     assert ours <= np.linalg.slogdet(ref_shape)[1] + (n + 1) * np.log1p(eps) + 1e-9
 
 
+def numpy_away_step_khachiyan(points: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, int]:
+    """The same iterations as `ellipsoid._khachiyan` in NumPy array operations (its form before it was compiled).
+
+    Khachiyan with Todd–Yildirim away steps and Sherman–Morrison updates of X⁻¹ and of every M_i, with a
+    fresh inverse every 250 iterations: the reference the compiled loop must follow step for step.
+    """
+    m, n = points.shape
+    d = n + 1
+    lifted = np.hstack([points, np.ones((m, 1))])
+    u = np.full(m, 1.0 / m)
+    x_inv = m_vals = None
+    iterations = 0
+    for iterations in range(max_iter):
+        if iterations % 250 == 0 or x_inv is None:
+            x_inv = np.linalg.inv((lifted * u[:, None]).T @ lifted)
+            m_vals = np.einsum("ij,ij->i", lifted @ x_inv, lifted)
+        j = int(np.argmax(m_vals))
+        masked = np.where(u > 0.0, m_vals, np.inf)
+        k = int(np.argmin(masked))
+        eps_plus, eps_minus = m_vals[j] / d - 1.0, 1.0 - masked[k] / d
+        if max(eps_plus, eps_minus) <= tol:
+            break
+        dropped = False
+        if eps_plus >= eps_minus:
+            idx, m_idx = j, m_vals[j]
+            tau = (m_idx - d) / (d * (m_idx - 1.0))
+        else:
+            idx, m_idx = k, m_vals[k]
+            drop = -u[k] / (1.0 - u[k])
+            tau = (m_idx - d) / (d * (m_idx - 1.0)) if m_idx > 1.0 + 1e-12 else drop
+            dropped = tau <= drop
+            tau = max(tau, drop)
+        denom = (1.0 - tau) + tau * m_idx
+        u *= 1.0 - tau
+        u[idx] = 0.0 if dropped else u[idx] + tau
+        if denom <= 1e-12:
+            x_inv = None
+            continue
+        w = x_inv @ lifted[idx]
+        v = lifted @ w
+        m_vals = (m_vals - tau * v * v / denom) / (1.0 - tau)
+        x_inv = (x_inv - tau * np.outer(w, w) / denom) / (1.0 - tau)
+    return u, iterations
+
+
+@pytest.mark.parametrize("n, n_samples, max_iter", [(3, 1500, 1000), (5, 800, 200000)])
+def test_compiled_khachiyan_follows_the_numpy_iterations(n: int, n_samples: int, max_iter: int) -> None:
+    """The compiled loop takes the NumPy reference's steps: the same iteration count, the weights to 1e-9.
+
+    A uniform cube sample (many near-active points, so away steps drop some to 0 and the cap of 1,000 is
+    reached) and a 5-D Gaussian cloud run to convergence at tol 1e-7.
+    """
+    from lpvkit.regions.ellipsoid import _khachiyan
+
+    rng = np.random.default_rng(60 + n)
+    points = rng.uniform(-1.0, 1.0, (n_samples, n)) if n == 3 else anisotropic_cloud(rng, n_samples, [2.0, 1.5, 1.0, 0.7, 0.4])
+    u_ref, it_ref = numpy_away_step_khachiyan(points, 1e-7, max_iter)
+    u, iterations = _khachiyan(points, 1e-7, None, max_iter)
+    assert iterations == it_ref
+    assert (u_ref == 0.0).sum() > 0 and np.array_equal(u == 0.0, u_ref == 0.0)  # the same points dropped
+    np.testing.assert_allclose(u, u_ref, rtol=1e-9, atol=1e-12)
+    assert (iterations == max_iter - 1) == (n == 3)  # the cube case runs to the cap, the Gaussian one converges
+
+
 def test_mvee_hull_and_all_points_paths_agree() -> None:
     rng = np.random.default_rng(7)
     theta = anisotropic_cloud(rng, 30000, [2.0, 1.0, 0.5])

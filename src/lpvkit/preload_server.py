@@ -43,7 +43,7 @@ STOP_SECONDS = 10.0
 
 
 def preload(system: str, route: str) -> None:
-    """Import what the stage commands import and build `system`'s model and kernels, in this process.
+    """Import what the stage commands import and build `system`'s model and kernels (and the MVEE kernel), in this process.
 
     Parameters
     ----------
@@ -72,6 +72,9 @@ def preload(system: str, route: str) -> None:
     with contextlib.suppress(ArithmeticError):  # f at the origin may divide by zero: the kernel is loaded before
         model.f(np.zeros((1, model.n_x)), np.zeros((1, model.n_u)))  # numba loads it from its cache
     model.embedding(route)
+    from lpvkit.regions.ellipsoid import compiled_loop
+
+    compiled_loop()  # the boxes jobs' MVEE kernel
 
 
 def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:

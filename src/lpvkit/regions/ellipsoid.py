@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
 from lpvkit.regions.hull import hull_vertices
+from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
 
 HULL_REDUCTION_MAX_DIM = 5
 ACTIVE_SET_MIN_POINTS = 5000
@@ -23,6 +26,116 @@ def _weights_to_ellipsoid(points: NDArray[np.float64], u: NDArray[np.float64]) -
     return center, np.linalg.inv(scatter) / n
 
 
+def _khachiyan_loop(lifted: NDArray[np.float64], u: NDArray[np.float64], tol: float, max_iter: int,
+                    refresh_every: int) -> int:
+    """Khachiyan's iterations on the lifted points q_i = (x_i, 1), updating the weights ``u`` in place.
+
+    Plain loops, compiled by numba (`compiled_loop`): one iteration is a few passes over the m points,
+    O(m d) with d = n + 1. As NumPy array calls, the Python overhead of ~10 calls per iteration made
+    the MVEE most of a boxes job (2026-12-24, 2-core machine: 15 of 19 s for smoke's pca/minmax/n3, two
+    MVEEs of 200,000 iterations, the cap, 38 of 72 s for quick's pca-ga/minmax/n5). Returns the last
+    iteration's index.
+    """
+    m, d = lifted.shape
+    x_inv = np.empty((d, d))
+    m_vals = np.empty(m)
+    w = np.empty(d)
+    stale = True
+    iterations = 0
+    for iterations in range(max_iter):
+        if stale or iterations % refresh_every == 0:  # X(u) = Σ u_i q_i q_iᵀ factorized afresh
+            scatter = np.zeros((d, d))
+            for i in range(m):
+                if u[i] != 0.0:
+                    for a in range(d):
+                        weighted = u[i] * lifted[i, a]
+                        for b in range(d):
+                            scatter[a, b] += weighted * lifted[i, b]
+            x_inv[:, :] = 0.0  # X⁻¹ by Gauss–Jordan: X is symmetric positive definite, so no pivoting is needed
+            for a in range(d):
+                x_inv[a, a] = 1.0
+            for c in range(d):
+                pivot = 1.0 / scatter[c, c]
+                for b in range(d):
+                    scatter[c, b] *= pivot
+                    x_inv[c, b] *= pivot
+                for r in range(d):
+                    factor = scatter[r, c]
+                    if r != c and factor != 0.0:
+                        for b in range(d):
+                            scatter[r, b] -= factor * scatter[c, b]
+                            x_inv[r, b] -= factor * x_inv[c, b]
+            for i in range(m):
+                value = 0.0
+                for a in range(d):
+                    row = 0.0
+                    for b in range(d):
+                        row += x_inv[a, b] * lifted[i, b]
+                    value += lifted[i, a] * row
+                m_vals[i] = value
+            stale = False
+        j = 0
+        k = -1
+        for i in range(m):
+            if m_vals[i] > m_vals[j]:
+                j = i
+            if u[i] > 0.0 and (k < 0 or m_vals[i] < m_vals[k]):
+                k = i
+        eps_plus = m_vals[j] / d - 1.0
+        eps_minus = 1.0 - m_vals[k] / d
+        if max(eps_plus, eps_minus) <= tol:
+            break
+        dropped = False
+        if eps_plus >= eps_minus:
+            idx = j
+            tau = (m_vals[j] - d) / (d * (m_vals[j] - 1.0))
+        else:
+            idx = k
+            drop = -u[k] / (1.0 - u[k])
+            tau = (m_vals[k] - d) / (d * (m_vals[k] - 1.0)) if m_vals[k] > 1.0 + 1e-12 else drop
+            dropped = tau <= drop
+            tau = max(tau, drop)
+        m_idx = m_vals[idx]
+        denom = (1.0 - tau) + tau * m_idx
+        for i in range(m):
+            u[i] *= 1.0 - tau
+        u[idx] = 0.0 if dropped else u[idx] + tau
+        if denom <= 1e-12:
+            stale = True
+            continue
+        for a in range(d):  # Sherman–Morrison on X⁻¹ and on every M_i = q_iᵀ X⁻¹ q_i
+            value = 0.0
+            for b in range(d):
+                value += x_inv[a, b] * lifted[idx, b]
+            w[a] = value
+        scale = 1.0 / (1.0 - tau)
+        for i in range(m):
+            v = 0.0
+            for a in range(d):
+                v += lifted[i, a] * w[a]
+            m_vals[i] = (m_vals[i] - tau * v * v / denom) * scale
+        for a in range(d):
+            for b in range(d):
+                x_inv[a, b] = (x_inv[a, b] - tau * w[a] * w[b] / denom) * scale
+    return iterations
+
+
+@functools.cache
+def compiled_loop() -> Callable[..., int]:
+    """Return `_khachiyan_loop` compiled by numba, built on first use (numba's disk cache after the first run).
+
+    The preload server (`lpvkit.preload_server.preload`) calls it once, so the boxes jobs it serves find it loaded.
+
+    Returns
+    -------
+    numba dispatcher
+        ``loop(lifted, u, tol, max_iter, refresh_every) -> last iteration index``, updating ``u`` in place.
+    """
+    import numba
+
+    return numba.njit(cache=True, error_model="numpy")(_khachiyan_loop)
+
+
 def _khachiyan(
     points: NDArray[np.float64], tol: float, u0: NDArray[np.float64] | None, max_iter: int
 ) -> tuple[NDArray[np.float64], int]:
@@ -31,46 +144,14 @@ def _khachiyan(
     Stops when max_i M_i <= (1 + tol)(n + 1) and M_i >= (1 - tol)(n + 1) wherever u_i > 0, with
     M_i = q_i^T X(u)^{-1} q_i and q_i = (x_i, 1): then the ellipsoid of u enlarged by 1 + tol·(n+1)/n
     contains every point and is within a factor (1 + tol)^{(n+1)/2} of the minimum volume. One
-    step costs O(m n) (Sherman–Morrison on X^{-1}), with a fresh factorization every few hundred.
+    step costs O(m n) (Sherman–Morrison on X^{-1}), with a fresh factorization every few hundred;
+    the iterations run compiled (`_khachiyan_loop`).
     """
-    m, n = points.shape
-    d = n + 1
-    lifted = np.hstack([points, np.ones((m, 1))])
-    u = np.full(m, 1.0 / m) if u0 is None else u0.copy()
-    x_inv = m_vals = None
-    iterations = 0
-    for iterations in range(max_iter):
-        if iterations % _REFRESH_EVERY == 0 or x_inv is None:
-            x_inv = np.linalg.inv((lifted * u[:, None]).T @ lifted)
-            m_vals = np.einsum("ij,ij->i", lifted @ x_inv, lifted)
-        j = int(np.argmax(m_vals))
-        eps_plus = m_vals[j] / d - 1.0
-        masked = np.where(u > 0.0, m_vals, np.inf)
-        k = int(np.argmin(masked))
-        eps_minus = 1.0 - masked[k] / d
-        if max(eps_plus, eps_minus) <= tol:
-            break
-        dropped = False
-        if eps_plus >= eps_minus:
-            idx, m_idx = j, m_vals[j]
-            tau = (m_idx - d) / (d * (m_idx - 1.0))
-        else:
-            idx, m_idx = k, m_vals[k]
-            drop = -u[k] / (1.0 - u[k])
-            tau = (m_idx - d) / (d * (m_idx - 1.0)) if m_idx > 1.0 + 1e-12 else drop
-            dropped = tau <= drop
-            tau = max(tau, drop)
-        denom = (1.0 - tau) + tau * m_idx
-        u *= 1.0 - tau
-        u[idx] = 0.0 if dropped else u[idx] + tau
-        if denom <= 1e-12:
-            x_inv = None
-            continue
-        w = x_inv @ lifted[idx]
-        v = lifted @ w
-        m_vals = (m_vals - tau * v * v / denom) / (1.0 - tau)
-        x_inv = (x_inv - tau * np.outer(w, w) / denom) / (1.0 - tau)
-    return u, iterations
+    m = points.shape[0]
+    lifted = np.ascontiguousarray(np.hstack([points, np.ones((m, 1))]))
+    u = np.full(m, 1.0 / m) if u0 is None else np.array(u0, dtype=float)
+    iterations = compiled_loop()(lifted, u, float(tol), int(max_iter), _REFRESH_EVERY)
+    return u, int(iterations)
 
 
 def _probe_indices(points: NDArray[np.float64], seed: int) -> NDArray[np.intp]:
