@@ -87,7 +87,8 @@ def runs_by_cell(store: StoreInfo) -> dict[str, list[Run]]:
 
 def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
     smoke = load_config(ROOT / "config" / "smoke.yaml")
-    configfile = smoke_config(tmp_path, sweep=SWEEP, evaluation={**smoke["evaluation"], "flight_n": [], "figure_formats": ["png"]})
+    configfile = smoke_config(tmp_path, sweep=SWEEP, evaluation={**smoke["evaluation"], "flight_n": [], "figure_formats": ["png"]},
+                              wind_study={**smoke["wind_study"], "enabled": False})  # no wind study: the cells' logging is what is killed
     results, log = tmp_path / "results", tmp_path / "first.log"
     store_file = results / "mlflow" / "experiment.json"
 

@@ -17,6 +17,10 @@ Against a real `mlflow server` each round uses a new experiment on one server (d
 an experiment, so a new experiment has none, as a new store has none); there the cells log no MLflow
 model (test_remote_tracking.py logs them through a server), which halves a round's cost. About 30 s
 (SQLite) and 15 s (server) a round on two cores.
+
+Rounds: 3 on SQLite, where the code before the fix failed every round it was given (5 of 5), and 5 against
+the server, where it failed half of them (1 − 0.5⁵ = 97 % to catch that again). SQLite had 5 rounds until
+2026-12-24 (232 s of `make test`, the second slowest test).
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ from lpvkit.tracking.store import ENV_URI, StoreInfo, artifact_location, client,
 
 pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 PROCESSES = 8
-ROUNDS = 5
+SQLITE_ROUNDS = 3
+SERVER_ROUNDS = 5
 # Distinct cells of the smoke run: both normalizations, PCA, PCA-LS and DNN, flown (n3) and not.
 CELLS = ("pca/minmax/n1", "pca/std/n2", "pca/minmax/n3", "pca-ls/std/n1", "pca-ls/minmax/n3",
          "dnn/minmax/n1", "dnn/std/n2", "dnn/minmax/n3")
@@ -128,7 +133,7 @@ def check_round(store: StoreInfo, dataset: dict, recorded: dict[str, dict], data
 
 def test_eight_cells_logging_at_once_on_a_fresh_sqlite_store(smoke, tmp_path):
     env = {**env_without_uri(), "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
-    for k in range(ROUNDS):
+    for k in range(SQLITE_ROUNDS):
         folder = tmp_path / f"round-{k}"
         folder.mkdir()
         database = folder / "mlflow.db"
@@ -143,7 +148,7 @@ def test_eight_cells_logging_at_once_to_a_real_mlflow_server(smoke, tmp_path):
     arguments = ["server", "--backend-store-uri", f"sqlite:///{database}", "--artifacts-destination", str(server / "artifacts")]
     with serving(arguments, server / "server.log") as base:
         env = {**env_without_uri(), ENV_URI: base, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
-        for k in range(ROUNDS):
+        for k in range(SERVER_ROUNDS):
             folder = tmp_path / f"round-{k}"
             folder.mkdir()
             store, dataset = prepare(base, folder, smoke, f"race-{k}")
