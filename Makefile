@@ -31,6 +31,7 @@ test-fast: $(STAMP)
 benchmarks: $(STAMP)
 	for script in benchmarks/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
 	echo "== benchmarks/control.py --cost"; $(BIN)/python benchmarks/control.py --cost
+	echo "== benchmarks/regions.py --cloud cube --dims 3 5"; $(BIN)/python benchmarks/regions.py --cloud cube --dims 3 5
 
 clean-results:
 	rm -rf results .snakemake

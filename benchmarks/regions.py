@@ -1,9 +1,11 @@
 """Time the lpvkit.regions constructions on large scheduling clouds beside naive baselines.
 
-Usage: ``PYTHONPATH=src python benchmarks/regions.py [--n-samples 500000] [--dims 2 3 5 10]``.
+Usage: ``PYTHONPATH=src python benchmarks/regions.py [--n-samples 500000] [--dims 2 3 5 10] [--cloud cube]``.
 The cloud is an anisotropic Gaussian, randomly rotated and shifted (a stand-in for reduced θ̂
-data). Baselines: a brute-force 0.1° rotation grid on all points for the 2-D box, and textbook
-Khachiyan (no away steps, no rank-one updates, no active set) on all points for the MVEE, cut
+data), or with ``--cloud cube`` uniform in a rotated box: many points near the MVEE's boundary,
+the slow case of Khachiyan's iterations, as the real θ̂ clouds are (quick's pca-ga/minmax/n5 ran
+them to the cap of 200,000). Baselines: a brute-force 0.1° rotation grid on all points for the 2-D
+box, and textbook Khachiyan (no away steps, no rank-one updates, no active set) on all points for the MVEE, cut
 off after ``--budget`` seconds.
 """
 
@@ -27,11 +29,12 @@ from lpvkit.regions import (
 from lpvkit.regions.hull import HULL_MAX_DIM
 
 
-def cloud(n_samples: int, n: int, seed: int) -> np.ndarray:
-    """Anisotropic rotated Gaussian cloud with axis scales from 3 down to 0.3."""
+def cloud(n_samples: int, n: int, seed: int, kind: str = "gaussian") -> np.ndarray:
+    """Anisotropic rotated cloud with axis scales from 3 down to 0.3: Gaussian, or uniform in a box ("cube")."""
     rng = np.random.default_rng(seed)
     rotation, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    return rng.standard_normal((n_samples, n)) * np.linspace(3.0, 0.3, n) @ rotation.T + rng.standard_normal(n)
+    samples = rng.standard_normal((n_samples, n)) if kind == "gaussian" else rng.uniform(-1.0, 1.0, (n_samples, n))
+    return samples * np.linspace(3.0, 0.3, n) @ rotation.T + rng.standard_normal(n)
 
 
 def timed(func: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, float]:
@@ -79,10 +82,10 @@ def report(label: str, seconds: float, detail: str) -> None:
     print(f"  {label:<34s} {seconds:8.3f} s   {detail}")
 
 
-def bench_dimension(n_samples: int, n: int, seed: int, budget: float) -> None:
+def bench_dimension(n_samples: int, n: int, seed: int, budget: float, kind: str = "gaussian") -> None:
     """Run every construction (and the baselines) for one dimension."""
-    theta = cloud(n_samples, n, seed)
-    print(f"n = {n}, N = {n_samples}")
+    theta = cloud(n_samples, n, seed, kind)
+    print(f"n = {n}, N = {n_samples}, {kind} cloud")
     box, sec = timed(hypercube, theta)
     report("hypercube", sec, f"volume {box.volume:.6g}")
     box, sec = timed(pca_axes_box, theta)
@@ -123,9 +126,11 @@ def main() -> None:
     parser.add_argument("--dims", type=int, nargs="+", default=[2, 3, 5, 10])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--budget", type=float, default=20.0, help="seconds allowed to the textbook Khachiyan baseline")
+    parser.add_argument("--cloud", choices=("gaussian", "cube"), default="gaussian", help="the cloud's distribution")
     args = parser.parse_args()
+    minimum_volume_ellipsoid(cloud(100, 2, 0))  # the compiled MVEE kernel loaded (or compiled) before any timing
     for n in args.dims:
-        bench_dimension(args.n_samples, n, args.seed, args.budget)
+        bench_dimension(args.n_samples, n, args.seed, args.budget, args.cloud)
 
 
 if __name__ == "__main__":
