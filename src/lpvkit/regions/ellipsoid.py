@@ -32,9 +32,9 @@ def _khachiyan_loop(lifted: NDArray[np.float64], u: NDArray[np.float64], tol: fl
 
     Plain loops, compiled by numba (`compiled_loop`): one iteration is a few passes over the m points,
     O(m d) with d = n + 1. As NumPy array calls, the Python overhead of ~10 calls per iteration made
-    the MVEE most of a boxes job (2026-12-24, 2-core machine: 15 of 19 s for smoke's pca/minmax/n3, two
-    MVEEs of 200,000 iterations, the cap, 38 of 72 s for quick's pca-ga/minmax/n5). Returns the last
-    iteration's index.
+    the MVEE most of a boxes job (2026-12-24, 2-core machine: 15 of 19 s for smoke's pca/minmax/n3; 38 of
+    72 s for quick's pca-ga/minmax/n5, whose two MVEEs ran to the cap of 200,000 iterations). Returns the
+    last iteration's index.
     """
     m, d = lifted.shape
     x_inv = np.empty((d, d))
