@@ -3,7 +3,7 @@
 Usage: ``PYTHONPATH=src python benchmarks/regions.py [--n-samples 500000] [--dims 2 3 5 10] [--cloud cube]``.
 The cloud is an anisotropic Gaussian, randomly rotated and shifted (a stand-in for reduced θ̂
 data), or with ``--cloud cube`` uniform in a rotated box: many points near the MVEE's boundary,
-the slow case of Khachiyan's iterations, as the real θ̂ clouds are (quick's pca-ga/minmax/n5 ran
+the slow case of Khachiyan's iterations; the real θ̂ clouds are slower still (quick's pca-ga/minmax/n5 ran
 them to the cap of 200,000). Baselines: a brute-force 0.1° rotation grid on all points for the 2-D
 box, and textbook Khachiyan (no away steps, no rank-one updates, no active set) on all points for the MVEE, cut
 off after ``--budget`` seconds.
