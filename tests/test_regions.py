@@ -340,8 +340,10 @@ def numpy_away_step_khachiyan(points: np.ndarray, tol: float, max_iter: int) -> 
     """The same iterations as `ellipsoid._khachiyan` in NumPy array operations (its form before it was compiled).
 
     Khachiyan with Todd–Yildirim away steps and Sherman–Morrison updates of X⁻¹ and of every M_i, with a
-    fresh inverse every 250 iterations: the reference the compiled loop must follow step for step.
+    fresh inverse every `_REFRESH_EVERY` iterations: the reference the compiled loop must follow step for step.
     """
+    from lpvkit.regions.ellipsoid import _REFRESH_EVERY
+
     m, n = points.shape
     d = n + 1
     lifted = np.hstack([points, np.ones((m, 1))])
@@ -349,7 +351,7 @@ def numpy_away_step_khachiyan(points: np.ndarray, tol: float, max_iter: int) -> 
     x_inv = m_vals = None
     iterations = 0
     for iterations in range(max_iter):
-        if iterations % 250 == 0 or x_inv is None:
+        if iterations % _REFRESH_EVERY == 0 or x_inv is None:
             x_inv = np.linalg.inv((lifted * u[:, None]).T @ lifted)
             m_vals = np.einsum("ij,ij->i", lifted @ x_inv, lifted)
         j = int(np.argmax(m_vals))

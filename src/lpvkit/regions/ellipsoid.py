@@ -148,7 +148,7 @@ def _khachiyan(
     the iterations run compiled (`_khachiyan_loop`).
     """
     m = points.shape[0]
-    lifted = np.ascontiguousarray(np.hstack([points, np.ones((m, 1))]))
+    lifted = np.hstack([points, np.ones((m, 1))])
     u = np.full(m, 1.0 / m) if u0 is None else np.array(u0, dtype=float)
     iterations = compiled_loop()(lifted, u, float(tol), int(max_iter), _REFRESH_EVERY)
     return u, int(iterations)
