@@ -177,6 +177,22 @@ def test_stacked_gradients_match_autograd_reference() -> None:
         np.testing.assert_allclose(got.decoder_bias, ref["b_dec"], atol=2e-6, rtol=0)
 
 
+def test_more_workers_than_threads_train_the_same_sub_stacks_bit_for_bit(gprv_data) -> None:
+    """Two sub-stacks on one thread (a one-core job, as the workflow's DNN wind cells) give the bits of the same two
+    sub-stacks on two threads: each op of a sub-stack runs on one thread either way."""
+    (X, G, _), _ = gprv_data
+    protocol = resolve_protocol("paper", epochs=2, **TINY)
+    cells = [(1, "std"), (3, "minmax"), (2, "std")]
+    make = lambda threads: [DNNReducer(n, norm, protocol, cell_seed(7, norm, n), 7, threads=threads) for n, norm in cells]  # noqa: E731
+    two_threads = fit_many(make(2), X, G, workers=2)
+    one_thread = fit_many(make(1), X, G, workers=2)
+    for shared, alone in zip(two_threads, one_thread):
+        assert (alone.training_info_["threads"], alone.training_info_["workers"], shared.training_info_["workers"]) == (1, 2, 2)
+        np.testing.assert_array_equal(alone.transform(X), shared.transform(X))
+        np.testing.assert_array_equal(alone.decoder_weight_, shared.decoder_weight_)
+        np.testing.assert_array_equal(alone.history_["train_loss"], shared.history_["train_loss"])
+
+
 def test_batched_equals_each_cell_alone_and_is_deterministic(gprv_data) -> None:
     """Three cells (mixed n and normalization) in one stack = split over 2 worker threads = each trained alone:
     θ̂ to 1e-5 of its scale and decoder to 1e-5; a repeated fit is bitwise identical."""

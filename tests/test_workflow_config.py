@@ -162,6 +162,19 @@ def _snakemake(directory: Path, *args: str, overlays: tuple[Path, ...] = (), tar
 
 
 @pytest.mark.workflow
+def test_a_settings_file_is_written_by_the_snakemake_process_itself(tmp_path):
+    """settings_file (a `run:` rule) writes its JSON in a thread of the Snakemake process (force-use-threads in
+    profiles/default). Without the profile Snakemake spawns a second Snakemake for it, which parses the whole
+    workflow again (~6 s of a core per settings file): its debug line shows there, so the probe can tell."""
+    target = ("results/smoke/settings/guidance.json",)
+    assert "spawned job" not in _snakemake(tmp_path / "profile", "--verbose", targets=target)
+    assert "spawned job" in _snakemake(tmp_path / "none", "--verbose", "--workflow-profile", "none", targets=target)
+    guidance = load_config(ROOT / "config" / "smoke.yaml")["control"]["landing"]["guidance"]
+    for folder in ("profile", "none"):
+        assert json.loads((tmp_path / folder / target[0]).read_text()) == guidance
+
+
+@pytest.mark.workflow
 def test_no_job_has_a_json_wall_on_its_command_line_and_the_profile_echoes_none(tmp_path):
     commands = [line for line in _snakemake(tmp_path, "-n", "-p").splitlines() if line.startswith("Shell command: lpvkit")]
     assert len(commands) > 100 and not [c for c in commands if '{"' in c]  # settings travel as files

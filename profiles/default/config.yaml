@@ -9,3 +9,6 @@ quiet: [reason]
 show-failed-logs: true
 keep-going: false
 latency-wait: 5
+# A `run:` job (settings_file's small JSON) runs in a thread of this process; without this, each spawns a whole
+# second Snakemake that parses the workflow again (~6 s of a core per settings file).
+force-use-threads: true

@@ -15,6 +15,8 @@ show-failed-logs: true
 keep-going: false
 # Shared file systems show a finished job's outputs late.
 latency-wait: 60
+# A local `run:` job (settings_file's small JSON) runs in a thread of this process, not a second Snakemake.
+force-use-threads: true
 # For rules that do not set their own (every rule of this workflow does).
 default-resources:
   mem_mb: 2000

@@ -68,6 +68,19 @@ def boxes_file(key):
     return results("regions", *key.map_key.name.split("/"), BOXES_JSON)
 
 
+# The jobs a controller waits for (its cell's fit, its map's boxes, its regions) and the controller itself go first
+# among the ready jobs: a controller is one of the run's longest jobs, and its landings and the logging wait for it.
+CONTROL_PRIORITY = 5
+CONTROL_MAPS = {CellKey.parse(cell).map_key.name for cell in CONTROL_CELLS}
+
+
+def control_priority(wildcards):
+    """The priority of a job on a cell ({method}) or a scheduling map ({map}): CONTROL_PRIORITY on a control cell's, else 0."""
+    if "map" in wildcards.keys():
+        return CONTROL_PRIORITY if f"{wildcards.map}/{wildcards.norm}/n{wildcards.n}" in CONTROL_MAPS else 0
+    return CONTROL_PRIORITY if cell_key(wildcards).name in CONTROL_CELLS else 0
+
+
 def map_model(wildcards):
     """The model whose scheduling map the boxes of {map}/{norm}/n{n} are built on: the first sweep cell fitting it."""
     method = next(m for m in SWEEP["methods"] if map_name(m) == wildcards.map)

@@ -40,6 +40,7 @@ rule control_cell:
         results("logs", "control", "{method}", "{norm}", "n{n}.log"),
     benchmark:
         results("benchmarks", "control", "{method}-{norm}-n{n}.tsv")
+    priority: CONTROL_PRIORITY
     threads: 1
     resources:
         mem_mb=2000,
@@ -96,6 +97,7 @@ rule control_landings:
         results("logs", "control", "{method}", "{norm}", "n{n}-landings.log"),
     benchmark:
         results("benchmarks", "control", "{method}-{norm}-n{n}-landings.tsv")
+    priority: CONTROL_PRIORITY
     threads: 1
     resources:
         mem_mb=3000,

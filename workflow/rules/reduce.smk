@@ -32,6 +32,7 @@ rule reduce_pca:
         results("logs", "sweep", "{method}", "{norm}", "n{n}.log"),
     benchmark:
         results("benchmarks", "sweep", "{method}-{norm}-n{n}.tsv")
+    priority: control_priority
     threads: 1
     resources:
         mem_mb=4000,

@@ -29,6 +29,7 @@ rule boxes:
         results("logs", "boxes", "{map}", "{norm}", "n{n}.log"),
     benchmark:
         results("benchmarks", "boxes", "{map}-{norm}-n{n}.tsv")
+    priority: control_priority
     threads: 1
     resources:
         mem_mb=4000,
@@ -59,6 +60,7 @@ rule regions:
         results("logs", "regions", "{method}", "{norm}", "n{n}.log"),
     benchmark:
         results("benchmarks", "regions", "{method}-{norm}-n{n}.tsv")
+    priority: control_priority
     threads: 1
     resources:
         mem_mb=2000,

@@ -2,7 +2,7 @@
 
 The windy descents are the calm ones' scenarios (same seed, split and id: the same start, brake programme
 and decisions) flown in the §6 wind (simulation.wind with enabled true). One wind_cell job per formulation ×
-method × normalization (lpvkit.evaluation.wind_study; a DNN method trains its n together on every core, with
+method × normalization (lpvkit.evaluation.wind_study; a DNN method trains its n together, one sub-stack per core, with
 the dnn: settings) fits it at every wind_study.n, measures it on the calm
 and windy validation Π and flies the wind_study.flight_n ones through every windy validation descent
 against the nonlinear flights of wind_reference; wind_exact does the same for the unreduced embedding
@@ -139,17 +139,18 @@ rule wind_cell:
         route=config["embedding"]["route"],
         n=" ".join(map(str, WIND_STUDY["n"])),
         flight_n=" ".join(map(str, WIND_STUDY["flight_n"])),
-        # a DNN method trains its n together, as train-dnn trains the sweep's cells (dnn: in the config)
-        training=lambda wildcards: DNN_TRAINING_ARGS if is_dnn(wildcards.method) else "",
+        # a DNN method trains its n together, as train-dnn trains the sweep's cells (dnn: in the config), in one
+        # sub-stack per core of the run: on the job's one thread, the same sub-stacks and numbers as on every core
+        training=lambda wildcards: f"{DNN_TRAINING_ARGS} --workers {DNN_THREADS}" if is_dnn(wildcards.method) else "",
         seed=config["seed"],
         code=code_digest("lpvkit.evaluation.wind_cli"),
     log:
         results("logs", "wind", "cells", "{formulation}", "{method}-{norm}.log"),
     benchmark:
         results("benchmarks", "wind", "cells", "{formulation}", "{method}-{norm}.tsv")
-    # every core for a DNN method: its n train as one sub-stack per thread, and one thread would give them other
-    # companions, which moves the study's numbers at float32 round-off (docs/reduction.md)
-    threads: lambda wildcards: DNN_THREADS if is_dnn(wildcards.method) else 1
+    # one core: a DNN method's training is a few seconds of a job that mostly measures and flies on one thread,
+    # and a one-core job starts beside the others where one asking for every core waits until none is ready
+    threads: 1
     resources:
         mem_mb=lambda wildcards: 8000 if is_dnn(wildcards.method) else 6000,
         runtime=lambda wildcards: 180 if is_dnn(wildcards.method) else 60,

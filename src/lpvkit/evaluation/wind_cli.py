@@ -85,7 +85,7 @@ def wind_cell(args: argparse.Namespace) -> int:
     else:
         if args.method is None:
             raise ValueError(f"--method is required for the {args.formulation} formulation")
-        dnn = DNNSettings(args.protocol, parse_settings(args.set or []), args.seed, args.max_rows, args.threads, args.device)
+        dnn = DNNSettings(args.protocol, parse_settings(args.set or []), args.seed, args.max_rows, args.threads, args.device, args.workers)
         rows = formulation_rows(data, args.formulation, args.method, args.normalization, args.n, args.flight_n, references, dnn=dnn,
                                 closed_loop=closed_loop)
     record = {"formulation": args.formulation, "data": data.summary(), "rows": rows}

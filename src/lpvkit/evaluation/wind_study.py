@@ -358,7 +358,8 @@ class DNNSettings:
     ``protocol`` is the plain "dnn" method's protocol (a "dnn-{preset}" method uses its preset), ``overrides``
     the settings changed in either (the config's ``dnn.settings``), ``seed`` the run's base seed (each n's
     weights and shuffles by `cell_seed`, the held-out descents, the row subsample), ``max_rows`` a seeded
-    subsample of the training rows (None: all), ``threads`` and ``device`` torch's.
+    subsample of the training rows (None: all), ``threads`` and ``device`` torch's, ``workers`` the sub-stacks the
+    n train in (`lpvkit.reduction.dnn.engine.train_stack`; None: one per thread).
     """
 
     protocol: str = "paper"
@@ -367,6 +368,7 @@ class DNNSettings:
     max_rows: int | None = None
     threads: int | None = None
     device: str = "auto"
+    workers: int | None = None
 
 
 def fit_dnn_formulation(data: StudyData, formulation: str, method: str, normalization: str, ns: Sequence[int],
@@ -390,7 +392,7 @@ def fit_dnn_formulation(data: StudyData, formulation: str, method: str, normaliz
     ns : sequence of int
         The n_θ̂ trained.
     settings : DNNSettings
-        Protocol, seed, rows, threads, device.
+        Protocol, seed, rows, threads, device, workers.
     fitted_on : Training, optional
         `training(data, formulation, method)`, if the caller has it already.
 
@@ -417,7 +419,7 @@ def fit_dnn_formulation(data: StudyData, formulation: str, method: str, normaliz
     layout = XdotLayout.from_embedding(embedding) if protocol.loss == "xdot" else None
     print(f"{formulation} {method}/{normalization}: {len(ns)} network(s), protocol {protocol.name!r}, on {X.shape[0]} rows", flush=True)
     fit_many(reducers, X, gamma, groups=groups, names=tuple(embedding.names), layout=layout,
-             progress=epoch_reporter(protocol.epochs, X.shape[0], len(ns)))
+             progress=epoch_reporter(protocol.epochs, X.shape[0], len(ns)), workers=settings.workers)
     models = {n: from_dnn(embedding, reducer, method) for n, reducer in zip(ns, reducers)}
     if formulation == "scheduled":
         return models

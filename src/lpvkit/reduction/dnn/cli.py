@@ -491,12 +491,12 @@ def train_cells(
 
 
 def add_training_options(parser: argparse.ArgumentParser) -> None:
-    """Add the options of how DNN cells train (protocol, overrides, seed, threads, device, rows), shared by the commands that train.
+    """Add the options of how DNN cells train (protocol, overrides, seed, threads, device, rows, sub-stacks) of every training command.
 
     Parameters
     ----------
     parser : argparse.ArgumentParser
-        The command's parser; the options land as ``protocol``, ``set``, ``seed``, ``threads``, ``device``, ``max_rows``.
+        The command's parser; the options land as ``protocol``, ``set``, ``seed``, ``threads``, ``device``, ``max_rows``, ``workers``.
     """
     parser.add_argument("--protocol", default="paper", choices=sorted(PROTOCOLS), help="protocol of the plain 'dnn' cells")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="protocol override, e.g. --set epochs=20 (repeatable)")
@@ -504,6 +504,8 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: $OMP_NUM_THREADS, else torch's default)")
     parser.add_argument("--device", default="auto", help="torch device: auto (CUDA when present), cpu, cuda, cuda:1, ...")
     parser.add_argument("--max-rows", type=int, default=None, help="train on a seeded subsample of this many rows")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="sub-stacks on CPU, the cells dealt round-robin (default: one per thread; more share the threads)")
 
 
 def register(subparsers) -> None:
@@ -524,7 +526,6 @@ def register(subparsers) -> None:
     add_training_options(parser)
     parser.add_argument("--system", default="gprv", help="system whose embedding the Π tables were written for")
     parser.add_argument("--route", default="physical", help="factorization route of that embedding")
-    parser.add_argument("--workers", type=int, default=None, help="concurrent sub-stacks on CPU (default: one per thread)")
     parser.add_argument("--from-stack", default=None, metavar="DIR",
                         help="take each cell from DIR/{cell} if a stacked run trained it with the same settings (moved, used once)")
     parser.add_argument("--manifest", default=None, help="write this JSON (cells, settings) once every cell is done")

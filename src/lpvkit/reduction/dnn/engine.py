@@ -578,6 +578,9 @@ def _monitor(data: Sequence[tuple[NDArray, ...]], specs: Sequence[ModelSpec], de
 def resolve_workers(workers: int | None, threads: int, n_models: int, device: torch.device) -> int:
     """Return how many sub-stacks train concurrently: 1 on CUDA; on CPU `workers`, default one per thread.
 
+    More workers than threads share the threads (each sub-stack's ops still run on one thread of its own), so a
+    job given fewer cores trains the same sub-stacks, with the same numbers, as one given a thread per worker.
+
     Parameters
     ----------
     workers : int, optional
@@ -592,14 +595,14 @@ def resolve_workers(workers: int | None, threads: int, n_models: int, device: to
     Returns
     -------
     int
-        Between 1 and min(threads, n_models).
+        Between 1 and n_models: `workers`, or `threads` when it is None.
     """
     if device.type != "cpu":
         return 1
     workers = threads if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    return max(1, min(workers, threads, n_models))
+    return max(1, min(workers, n_models))
 
 
 def train_stack(
@@ -629,7 +632,8 @@ def train_stack(
 
     Parallelism on CPU: the models are dealt round-robin to `workers` sub-stacks that train
     concurrently in Python threads (torch releases the GIL inside kernels), each op using
-    threads // workers intra-op threads. With workers = threads (the default) no op waits on a thread
+    max(1, threads // workers) intra-op threads (more workers than threads share them). With workers = threads
+    (the default) no op waits on a thread
     barrier, which is what small per-step kernels need; workers=1 gives one stack with intra-op
     threading instead. A model's result does not depend on which sub-stack it is in. The worker
     threads flush denormal floats to zero (torch.set_flush_denormal, per thread, so the caller's
