@@ -4,7 +4,9 @@
 ``python tests/preload_commands.py --serve SOCKET PARENT [DELAY]`` runs a preload server: both with the commands
 below added to lpvkit's stage modules, so a test can tell from their output where a command ran. With DELAY
 (seconds), the server waits that long after each fork before it replies with the child's pid: the child has
-printed by then, so a test can signal a client that does not yet know its child (the race a real run has).
+printed by then, so a test can signal a client that does not yet know its child (the race a real run has). With
+``PRELOAD_TEST_GATE`` in its environment, the server waits for that file to exist before it listens (a server
+still starting).
 
 - ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable and
   whether a server socket is named in its environment; an exit hook prints "exit hook ran" and a
@@ -76,6 +78,9 @@ if __name__ == "__main__":
                 return pid
 
             os.fork = slow_fork
+        gate = os.environ.get("PRELOAD_TEST_GATE")
+        while gate and not Path(gate).exists():
+            time.sleep(0.02)
         serve(sys.argv[2], int(sys.argv[3]))
     else:
         sys.exit(lpvkit.cli.main())

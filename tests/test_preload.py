@@ -170,6 +170,43 @@ sys.stdin.read()
     assert tmp_path.exists()  # not its own folder (no --owned-folder): only the socket is removed
 
 
+def test_a_job_that_starts_while_the_server_is_starting_waits_for_it_and_is_served(tmp_path):
+    """The first jobs of a run start before the server listens: finding its pid file and no socket yet, a client
+    waits (at most preload.STARTUP_SECONDS) and is served, where it used to run in its own process."""
+    path, gate = tmp_path / "socket", tmp_path / "gate"
+    server = subprocess.Popen([sys.executable, str(COMMANDS), "--serve", str(path), str(os.getpid())],
+                              env={**os.environ, "PRELOAD_TEST_GATE": str(gate)}, start_new_session=True)
+    try:
+        (tmp_path / preload.PID_FILE).write_text(str(server.pid))
+        client = subprocess.Popen([sys.executable, str(COMMANDS), "probe"], env=client_env(path), cwd=tmp_path,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(3.0)  # the client is waiting by now (the gate holds the server back): the wait is what is tested
+        assert client.poll() is None and not path.exists()
+        gate.touch()
+        out, err = client.communicate(timeout=60)
+        assert client.returncode == 0, err
+        assert fields(out)["ppid"] == str(server.pid)  # served: the server's child ran it
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def test_a_job_waits_for_no_server_that_is_not_starting(tmp_path):
+    """No pid file beside the socket (no server starting here), or one naming a process that has ended (a zombie, not
+    yet reaped, included): the wait returns at once."""
+    path = tmp_path / "socket"
+    started = time.monotonic()
+    preload.wait_while_starting(path, timeout=60)
+    ended = subprocess.Popen([sys.executable, "-c", "pass"])
+    while alive(ended.pid):
+        time.sleep(0.02)
+    (tmp_path / preload.PID_FILE).write_text(str(ended.pid))  # exited and not reaped yet: a zombie
+    preload.wait_while_starting(path, timeout=60)
+    ended.wait()
+    preload.wait_while_starting(path, timeout=60)  # reaped: no such process
+    assert time.monotonic() - started < 30
+
+
 def test_start_server_serves_a_real_stage_command_with_the_same_output_bytes_and_stop_server_removes_it(
         monkeypatch, tmp_path):
     """The workflow's own server (imports and the arm's kernels preloaded) runs `lpvkit embedding` to the bytes

@@ -25,6 +25,7 @@ from lpvkit.regions import (
     pca_axes_box,
     transform_affine,
 )
+from lpvkit.regions.calipers import min_area_rectangle
 
 
 def anisotropic_cloud(rng: np.random.Generator, n_samples: int, scales: list[float]) -> np.ndarray:
@@ -223,6 +224,62 @@ def test_min_area_rectangle_matches_brute_force(seed: int) -> None:
     area = minimum_volume_box(theta).volume
     assert area <= reference * (1 + 1e-12)
     assert area >= reference * (1 - 1e-3)
+
+
+def numpy_min_area_rectangle(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The former implementation of `min_area_rectangle` (Qhull's hull, vectorized calipers): the reference the
+    compiled one is held to."""
+    verts = points[ConvexHull(points).vertices]
+    h = verts.shape[0]
+    edges = np.roll(verts, -1, axis=0) - verts
+    units = edges / np.hypot(edges[:, 0], edges[:, 1])[:, None]
+    normals = np.column_stack([-units[:, 1], units[:, 0]])
+    angles = np.unwrap(np.arctan2(edges[:, 1], edges[:, 0]))
+    widths = []
+    for quarter in range(4):
+        wrapped = angles[0] + np.mod(angles + quarter * (np.pi / 2.0) + np.pi / 2.0 - angles[0], 2.0 * np.pi)
+        base = np.searchsorted(angles, wrapped, side="left") % h
+        direction, sign = (units if quarter % 2 == 0 else normals), (1.0 if quarter < 2 else -1.0)
+        widths.append(np.max([sign * np.einsum("ij,ij->i", verts[(base + o) % h], direction) for o in (-1, 0, 1)], axis=0))
+    areas = (widths[0] + widths[2]) * (widths[1] + widths[3])
+    k = int(np.argmin(areas))
+    return np.column_stack([units[k], normals[k]]), float(areas[k])
+
+
+def planar_clouds() -> list[np.ndarray]:
+    """Planar clouds where a hull-based calipers can go wrong: sides of collinear points (a clipped cloud), vertices
+    that coincide but for rounding (a 3-D hull seen along its own edges, a box along its axes: 120 views, of which
+    a kernel that kept such pairs as edges got 3 wrong), repeated points, a rotated rectangle."""
+    rng = np.random.default_rng(21)
+    clouds = [anisotropic_cloud(rng, 500, [3.0, 0.7]), np.clip(rng.standard_normal((800, 2)) * [2.0, 1.0], -1.5, 1.2)]
+    rotation = Rotation.from_euler("zyx", [20, 10, 5], degrees=True).as_matrix()
+    solid = np.clip(rng.standard_normal((2000, 3)) * [2.0, 1.0, 0.5], -1.5, 1.5) @ rotation
+    verts = solid[ConvexHull(solid).vertices]
+    hull = ConvexHull(verts)
+    for a, b in hull.simplices[:6, :2]:
+        normal = (verts[b] - verts[a]) / np.linalg.norm(verts[b] - verts[a])
+        basis = np.linalg.svd(normal[None, :])[2][1:].T
+        clouds.append(verts @ basis)  # the edge (a, b) end-on: its two vertices coincide to rounding
+    corners = np.array(list(itertools.product((-1.5, 1.5), (-1.0, 1.0), (-0.25, 0.25))))
+    for frame in Rotation.random(40, random_state=8).as_matrix():  # a box along each of its axes: 4 pairs of corners
+        for axis in range(3):
+            clouds.append(corners @ frame.T @ np.linalg.svd(frame[:, axis][None, :])[2][1:].T)
+    rectangle = rng.uniform([-2.0, -0.5], [2.0, 0.5], (300, 2)) @ Rotation.from_euler("z", 33.0, degrees=True).as_matrix()[:2, :2].T
+    clouds.append(np.vstack([rectangle, rectangle[:50]]))
+    return clouds
+
+
+def test_compiled_calipers_follow_the_numpy_rectangle_and_their_frame_gives_their_area() -> None:
+    """On every planar cloud, the compiled calipers' area equals the NumPy implementation's to 1e-9 relative, and the
+    rectangle of the frame they return (the points' extents along its columns) has that area: a missed support
+    vertex or an edge of two coinciding vertices (no direction) would report an area smaller than its frame's."""
+    for points in planar_clouds():
+        frame, area = min_area_rectangle(points)
+        _, reference = numpy_min_area_rectangle(points)
+        assert area == pytest.approx(reference, rel=1e-9)
+        np.testing.assert_allclose(frame.T @ frame, np.eye(2), atol=1e-12)
+        assert np.linalg.det(frame) == pytest.approx(1.0, abs=1e-12)
+        assert float(np.prod(np.ptp(points @ frame, axis=0))) == pytest.approx(area, rel=1e-9)
 
 
 def test_min_area_rectangle_known_rectangle() -> None:

@@ -1,7 +1,8 @@
 """The workflow tracking to a real MLflow tracking server (loopback), checked through the server's REST API.
 
 One `mlflow server` with a sqlite backend and `--artifacts-destination` in a temporary folder; the small
-smoke sweep pca/dnn × minmax × n1, n2 (20 s flights at n2) runs with MLFLOW_TRACKING_URI pointing at it. Then
+smoke sweep pca/dnn × minmax × n1, n2 (20 s flights at n2, no wind study: the sweep run's wind files are logged as
+its figures are, which this checks) runs with MLFLOW_TRACKING_URI pointing at it. Then
 the experiment on the server must hold exactly one FINISHED run per cell under the parent sweep run, with
 their metrics, params, artifacts and logged models in the server's artifact folder, and the results
 folder no store of its own. About 2 min on two cores shared with another test run (the server starts in ~8 s).
@@ -48,7 +49,8 @@ def remote(tmp_path_factory):
     server_dir = root / "server"
     server_dir.mkdir()
     smoke = load_config(ROOT / "config" / "smoke.yaml")
-    configfile = smoke_config(root, sweep=SWEEP, evaluation={**smoke["evaluation"], **EVALUATION})
+    configfile = smoke_config(root, sweep=SWEEP, evaluation={**smoke["evaluation"], **EVALUATION},
+                              wind_study={**smoke["wind_study"], "enabled": False})  # the cells' logging is what is checked
     config = yaml.safe_load(configfile.read_text())
     arguments = ["server", "--backend-store-uri", f"sqlite:///{server_dir / 'server.db'}",
                  "--artifacts-destination", str(server_dir / "artifacts")]

@@ -28,7 +28,9 @@ process as before, when its interpreter or lpvkit differ from the server's, when
 one thread (the thread counts Snakemake puts in a job's environment: a forked BLAS or OpenMP pool
 cannot be resized; the DNN stack runs on its own), or when the server has a thread besides its main
 one (fork copies only the forking thread). A job that finds no server (none started, not started yet,
-a node of a cluster) runs in its own process too. The one thing that differs: Snakemake's ``benchmark:``
+a node of a cluster) runs in its own process too; one that starts while the run's server is still starting
+(the first jobs of a run: the server needs a few seconds to import and load what it preloads) waits for it,
+at most `STARTUP_SECONDS`, instead of importing all of that itself beside it. The one thing that differs: Snakemake's ``benchmark:``
 files measure a job's process tree, and a served job's work runs in the server's child, so their
 ``cpu_time`` and memory columns are the client's; the wall time ``s`` is exact. ``preload: false`` in
 the config turns the server off (for CPU-time measurements, or to rule it out).
@@ -45,6 +47,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -62,6 +65,11 @@ HEADER = struct.Struct("!I")
 """The request's length prefix: a JSON object of that many bytes follows."""
 STREAMS = (0, 1, 2)
 """The descriptors a client passes on: its standard input, output and error."""
+PID_FILE = "server.pid"
+"""The file beside the socket naming the server's pid, written by `start_server` before any job can start."""
+STARTUP_SECONDS = 10.0
+"""How long a job that finds the server still starting waits for it to listen before it runs in its own process
+(a few seconds on a machine whose kernels are compiled; a fresh one compiles them in the server first)."""
 
 
 # -- the client: an `lpvkit` job -------------------------------------------------------------------------------
@@ -87,6 +95,7 @@ def run_served(argv: Sequence[str]) -> int | None:
     path = os.environ.get(SOCKET_ENV)
     if not path:
         return None
+    wait_while_starting(Path(path))
     # The child may print (and a caller read its output and signal this process) before the server's reply
     # names its pid: the signals wait, blocked, until `forward` is in place, then reach the child.
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, FORWARDED_SIGNALS)
@@ -131,6 +140,45 @@ def run_served(argv: Sequence[str]) -> int | None:
     return int(status.split()[1])
 
 
+def wait_while_starting(path: Path, timeout: float = STARTUP_SECONDS) -> None:
+    """Wait until the socket `path` exists while the server that is to listen on it is starting, at most `timeout` s.
+
+    The server is starting while the socket is not there yet and `PID_FILE` beside it names a process that runs;
+    this returns at once when there is no such file (no server is starting: a cluster node, a run without one) or
+    the process has ended (its preload failed: the job runs in its own process).
+
+    Parameters
+    ----------
+    path : Path
+        The server's socket.
+    timeout : float
+        The longest wait [s].
+    """
+    deadline = time.monotonic() + timeout
+    while not path.exists() and time.monotonic() < deadline:
+        try:
+            pid = int((path.parent / PID_FILE).read_text())
+        except (OSError, ValueError):
+            return
+        if not _running(pid):
+            return
+        time.sleep(0.02)
+
+
+def _running(pid: int) -> bool:
+    """Whether process `pid` runs: it exists and, where /proc tells, is not a zombie (a server that has ended)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        return "State:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return True
+
+
 def _read_line(connection: socket.socket) -> str:
     """One newline-ended line from `connection` ("" if it closes first); interrupted reads are retried."""
     data = b""
@@ -162,7 +210,7 @@ def start_server(system: str, route: str) -> Path:
     Called by the Snakefile's ``onstart``: the jobs Snakemake starts inherit `SOCKET_ENV`. The server
     runs in a session of its own (a Ctrl-C at the terminal reaches the jobs, not it) and ends when this
     process does, or on `stop_server`. This returns at once: jobs that start before the server listens
-    run in their own processes.
+    wait for it a while (`wait_while_starting`).
 
     Parameters
     ----------
@@ -185,6 +233,7 @@ def start_server(system: str, route: str) -> Path:
     with open(folder / "server.log", "w") as log:
         server = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
                                   start_new_session=True)
+    (folder / PID_FILE).write_text(str(server.pid))  # before any job can see the socket's name: they wait for it
     os.environ[SOCKET_ENV] = str(path)
     _servers[str(path)] = server
     return path

@@ -43,7 +43,7 @@ STOP_SECONDS = 10.0
 
 
 def preload(system: str, route: str) -> None:
-    """Import what the stage commands import and build `system`'s model and kernels (and the MVEE kernel), in this process.
+    """Import what the stage commands import and build `system`'s model and kernels (and the boxes' kernels), in this process.
 
     Parameters
     ----------
@@ -72,9 +72,11 @@ def preload(system: str, route: str) -> None:
     with contextlib.suppress(ArithmeticError):  # f at the origin may divide by zero: the kernel is loaded before
         model.f(np.zeros((1, model.n_x)), np.zeros((1, model.n_u)))  # numba loads it from its cache
     model.embedding(route)
+    from lpvkit.regions.calipers import compiled_rectangle
     from lpvkit.regions.ellipsoid import compiled_loop
 
     compiled_loop()  # the boxes jobs' MVEE kernel
+    compiled_rectangle()  # and their min-area rectangles
 
 
 def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
@@ -98,8 +100,10 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
         nothing behind.
     """
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    listener.bind(str(path))
+    binding = f"{path}.binding"  # the socket appears at `path` only once it listens: a client that sees it can connect
+    listener.bind(binding)
     listener.listen(64)
+    os.replace(binding, path)
     wake_read, wake_write = os.pipe()
     for fd in (wake_read, wake_write):
         os.set_blocking(fd, False)
