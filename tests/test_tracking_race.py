@@ -3,9 +3,9 @@
 Each round follows the workflow's order on a store nobody has written to: `init_store` (rule
 ``mlflow_init``), `log_dataset` (rule ``mlflow_dataset``: the Π tables' dataset rows, written by one writer
 into the parent run), then PROCESSES `track-cell` processes of distinct smoke cells (PCA, PCA-LS and DNN,
-flown and not, each with its MLflow model on SQLite), started together and held at a barrier
-(`track_cell_at_barrier.py`) so that they send their dataset inputs within about a millisecond of each
-other. Every round must end with every process exiting 0, exactly one FINISHED run per cell (the one its
+flown and not, each with its MLflow model on SQLite), forked together from one process that has imported
+what they import and held at a barrier (`track_cell_at_barrier.py`) so that they send their dataset inputs
+within about a millisecond of each other. Every round must end with every process exiting 0, exactly one FINISHED run per cell (the one its
 mlflow_run.json names) and no other run but the parent, one logged model per cell run, the dataset rows
 present once each (read from the database file with sqlite3, not through MLflow), every cell run linked to
 both, and nothing in the Default experiment.
@@ -15,8 +15,9 @@ failed in 5 of 5 rounds (1 to 6 of the 8 processes dying on "UNIQUE constraint f
 datasets.experiment_id, datasets.name, datasets.digest"), the server rounds in 5 of 10 (1 to 4).
 Against a real `mlflow server` each round uses a new experiment on one server (dataset rows belong to
 an experiment, so a new experiment has none, as a new store has none); there the cells log no MLflow
-model (test_remote_tracking.py logs them through a server), which halves a round's cost. About 30 s
-(SQLite) and 15 s (server) a round on two cores.
+model (test_remote_tracking.py logs them through a server), which halves a round's cost. A SQLite round took
+31 s on the idle two cores, 52 s when each of the 8 processes imported MLflow, torch and lpvkit itself
+(2026-12-24); the two tests side by side: 114 s (3 SQLite rounds) and 142 s (5 server rounds).
 
 Rounds: 3 on SQLite, where the code before the fix failed every round it was given (5 of 5), and 5 against
 the server, where it failed half of them (1 − 0.5⁵ = 97 % to catch that again). SQLite had 5 rounds until
@@ -25,6 +26,7 @@ the server, where it failed half of them (1 − 0.5⁵ = 97 % to catch that agai
 
 from __future__ import annotations
 
+import json
 import os
 import sqlite3
 import subprocess
@@ -75,15 +77,19 @@ def race(folder: Path, results: Path, env: dict[str, str], models: bool) -> dict
     """
     barrier = folder / "barrier"
     barrier.mkdir()
-    jobs = {}
+    jobs = []
     for k, cell in enumerate(CELLS):
         arguments = ["--store", str(folder / "experiment.json"), "--cell", str(results / "sweep" / cell),
                      "--dataset", str(folder / "dataset.json"), "--output", str(folder / f"run-{k}.json")]
         arguments += ["--pi-validation", str(results / "data" / "pi_validation.parquet")] if models else []
-        command = [sys.executable, str(BARRIER_SCRIPT), str(barrier), str(PROCESSES), "--", *arguments]
-        jobs[cell] = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    outputs = {cell: job.communicate(timeout=TIMEOUT)[0] for cell, job in jobs.items()}
-    failed = {cell: outputs[cell][-3000:] for cell, job in jobs.items() if job.returncode != 0}
+        jobs.append({"arguments": arguments, "log": str(folder / f"job-{k}.log")})
+    write_json(folder / "jobs.json", jobs)
+    launcher = subprocess.run([sys.executable, str(BARRIER_SCRIPT), str(barrier), str(folder / "jobs.json"), "gprv", "physical"],
+                              env=env, capture_output=True, text=True, timeout=TIMEOUT)
+    assert launcher.returncode == 0, launcher.stderr[-3000:]
+    statuses = json.loads(launcher.stdout.splitlines()[-1])
+    outputs = {cell: Path(job["log"]).read_text() for cell, job in zip(CELLS, jobs)}
+    failed = {cell: outputs[cell][-3000:] for cell, status in zip(CELLS, statuses) if status != 0}
     assert not failed, f"{len(failed)} of {PROCESSES} track-cell processes failed: {failed}"
     assert len(list(barrier.glob("*.arrived"))) == PROCESSES  # every process reached the barrier
     retries = sum(output.count("transient tracking-store error") for output in outputs.values())

@@ -1,18 +1,27 @@
-"""`lpvkit track-cell`, with its first dataset-input write held at a barrier shared by several processes.
+"""Several `lpvkit track-cell` processes at once, their first dataset-input writes held at a barrier they share.
 
-    python tests/track_cell_at_barrier.py BARRIER_DIR PARTIES -- <track-cell arguments>
+    python tests/track_cell_at_barrier.py BARRIER_DIR JOBS_JSON SYSTEM ROUTE
 
-The real command runs unchanged, except that the first call of `MlflowClient.log_inputs` in this process
-first waits until PARTIES processes have reached the same call (each leaves a file in BARRIER_DIR), so
-that they all send the dataset inputs within about a millisecond of each other: the moment at which
-MLflow's check-then-insert of the dataset rows races. Later calls (retries) pass straight through. A
-process that waits over TIMEOUT seconds fails, so a test never hangs on a barrier that cannot fill.
+JOBS_JSON is a list of {"arguments": [<track-cell arguments>], "log": <file>}. This process imports what
+track-cell imports (MLflow, torch for the DNN models, lpvkit) and builds the cells' system and embedding as the
+workflow's preload server does (`lpvkit.preload_server.preload`), then forks one process per job: each writes its
+output to its log and runs the real command unchanged, except that its first call of
+`MlflowClient.log_inputs` first waits until every job has reached the same call (each leaves a file in
+BARRIER_DIR), so that they all send the dataset inputs within about a millisecond of each other: the moment
+at which MLflow's check-then-insert of the dataset rows races. Later calls (retries) pass straight through.
+The jobs are processes of their own, each opening its own connection to the store after the fork (nothing
+here opens one before), as Snakemake's jobs are; forking them from one process that has imported everything
+spares each job the imports (~3 s of a core each: eight of them on two cores were most of a round). This
+process prints each job's exit status (a JSON list) and exits 0. A job that waits over TIMEOUT seconds fails,
+so a test never hangs on a barrier that cannot fill.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -46,14 +55,56 @@ def hold_first_log_inputs(barrier: Path, parties: int) -> None:
     MlflowClient.log_inputs = log_inputs
 
 
-def main(argv: list[str]) -> int:
-    barrier, parties, separator, *arguments = argv
-    if separator != "--":
-        raise SystemExit(__doc__)
-    hold_first_log_inputs(Path(barrier), int(parties))
+def run_job(barrier: Path, parties: int, arguments: list[str], log: str) -> int:
+    """In a forked child: the job's output to `log`, the barrier armed, then `lpvkit track-cell` itself."""
+    descriptor = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(descriptor, 1)
+    os.dup2(descriptor, 2)
+    sys.stdout = os.fdopen(1, "w", buffering=1)
+    sys.stderr = os.fdopen(2, "w", buffering=1)
+    hold_first_log_inputs(barrier, parties)
     from lpvkit.cli import main as lpvkit_main
 
-    return lpvkit_main(["track-cell", *arguments])
+    try:
+        return lpvkit_main(["track-cell", *arguments])
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else 1
+    except BaseException:  # the child must not return into the launcher's code
+        import traceback
+
+        traceback.print_exc()
+        return 1
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 4:
+        raise SystemExit(__doc__)
+    barrier, jobs, system, route = Path(argv[0]), json.loads(Path(argv[1]).read_text()), argv[2], argv[3]
+    import mlflow  # noqa: F401  what track-cell imports, once, before the fork
+    import mlflow.pytorch  # noqa: F401
+    import torch  # noqa: F401
+
+    from lpvkit.preload_server import preload
+    from lpvkit.tracking import cell, models  # noqa: F401
+
+    preload(system, route)
+    if threading.active_count() != 1:  # fork copies only the calling thread
+        raise SystemExit(f"the imports started threads ({threading.enumerate()}): cannot fork safely")
+    children = []
+    for job in jobs:
+        pid = os.fork()
+        if pid == 0:
+            status = 1
+            try:
+                status = run_job(barrier, len(jobs), job["arguments"], job["log"])
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(status)
+        children.append(pid)
+    statuses = [os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) for pid in children]
+    print(json.dumps(statuses))
+    return 0
 
 
 if __name__ == "__main__":

@@ -28,12 +28,11 @@ def _rectangle_loop(points: NDArray[np.float64], out: NDArray[np.float64]) -> in
 
     The hull is Andrew's monotone chain (counter-clockwise, exact turns), then without the vertices where it turns
     by `TURN_RTOL` or less (the vertices of a 3-D hull edge seen end-on coincide but for rounding: their "edge"
-    would have no direction). For each hull
-    edge, with u its unit direction and v = (−u_y, u_x), the rectangle with a side on the edge spans
-    [min p·u, max p·u] × [min p·v, max p·v] over the hull vertices p; the four extreme vertices move forward
-    around the hull as the edge does (rotating calipers), so the edges cost O(h) together. Writes u_x, u_y and
-    the area of the first smallest rectangle into ``out`` and returns the hull's vertex count h (below 3: no
-    area, ``out`` untouched).
+    would have no direction). For each hull edge, with u its unit direction and v = (−u_y, u_x), the rectangle
+    with a side on the edge spans [min p·u, max p·u] × [min p·v, max p·v] over the hull vertices p; the four
+    extreme vertices move forward around the hull as the edge does (rotating calipers), so the edges cost O(h)
+    together. Writes u_x, u_y and the area of the first smallest rectangle into ``out`` and returns the hull's
+    vertex count h (below 3: no area, ``out`` untouched).
 
     The former NumPy version called Qhull and a dozen array functions per rectangle: ~1 ms each, and the 3-D
     min-volume search asks for ~6,300 rectangles per n = 3 box (4–5 s of a smoke boxes job, 2026-12-24).
