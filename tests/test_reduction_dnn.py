@@ -177,15 +177,21 @@ def test_stacked_gradients_match_autograd_reference() -> None:
         np.testing.assert_allclose(got.decoder_bias, ref["b_dec"], atol=2e-6, rtol=0)
 
 
+MIXED_CELLS = [(1, "std"), (3, "minmax"), (2, "std")]  # (n, normalization)
+
+
+def mixed_reducers(protocol, threads: int) -> list[DNNReducer]:
+    """DNNReducers of MIXED_CELLS (seeded from 7) on `threads` torch threads."""
+    return [DNNReducer(n, norm, protocol, cell_seed(7, norm, n), 7, threads=threads) for n, norm in MIXED_CELLS]
+
+
 def test_more_workers_than_threads_train_the_same_sub_stacks_bit_for_bit(gprv_data) -> None:
     """Two sub-stacks on one thread (a one-core job, as the workflow's DNN wind cells) give the bits of the same two
     sub-stacks on two threads: each op of a sub-stack runs on one thread either way."""
     (X, G, _), _ = gprv_data
     protocol = resolve_protocol("paper", epochs=2, **TINY)
-    cells = [(1, "std"), (3, "minmax"), (2, "std")]
-    make = lambda threads: [DNNReducer(n, norm, protocol, cell_seed(7, norm, n), 7, threads=threads) for n, norm in cells]  # noqa: E731
-    two_threads = fit_many(make(2), X, G, workers=2)
-    one_thread = fit_many(make(1), X, G, workers=2)
+    two_threads = fit_many(mixed_reducers(protocol, 2), X, G, workers=2)
+    one_thread = fit_many(mixed_reducers(protocol, 1), X, G, workers=2)
     for shared, alone in zip(two_threads, one_thread):
         assert (alone.training_info_["threads"], alone.training_info_["workers"], shared.training_info_["workers"]) == (1, 2, 2)
         np.testing.assert_array_equal(alone.transform(X), shared.transform(X))
@@ -198,11 +204,9 @@ def test_batched_equals_each_cell_alone_and_is_deterministic(gprv_data) -> None:
     θ̂ to 1e-5 of its scale and decoder to 1e-5; a repeated fit is bitwise identical."""
     (X, G, _), _ = gprv_data
     protocol = resolve_protocol("paper", epochs=3, **TINY)
-    cells = [(1, "std"), (3, "minmax"), (2, "std")]
-    make = lambda threads: [DNNReducer(n, norm, protocol, cell_seed(7, norm, n), 7, threads=threads) for n, norm in cells]  # noqa: E731
-    together = fit_many(make(1), X, G, workers=1)
-    split = fit_many(make(2), X, G, workers=2)
-    for (n, norm), stacked, other in zip(cells, together, split):
+    together = fit_many(mixed_reducers(protocol, 1), X, G, workers=1)
+    split = fit_many(mixed_reducers(protocol, 2), X, G, workers=2)
+    for (n, norm), stacked, other in zip(MIXED_CELLS, together, split):
         alone = DNNReducer(n, norm, protocol, cell_seed(7, norm, n), 7, threads=1).fit(X, G)
         for fit in (alone, other):
             theta, ref = fit.transform(X), stacked.transform(X)
