@@ -148,8 +148,8 @@ rule wind_cell:
         results("logs", "wind", "cells", "{formulation}", "{method}-{norm}.log"),
     benchmark:
         results("benchmarks", "wind", "cells", "{formulation}", "{method}-{norm}.tsv")
-    # one core: a DNN method's training is a few seconds of a job that mostly measures and flies on one thread,
-    # and a one-core job starts beside the others where one asking for every core waits until none is ready
+    # one core, a DNN method's sub-stacks sharing it (the same numbers; most of the job measures and flies on one
+    # thread anyway), as a one-core job starts beside the others where one asking for every core waits for none ready
     threads: 1
     resources:
         mem_mb=lambda wildcards: 8000 if is_dnn(wildcards.method) else 6000,
