@@ -71,14 +71,15 @@ def boxes_file(key):
 # The jobs a controller waits for (its cell's fit, its map's boxes, its regions) and the controller itself go first
 # among the ready jobs: a controller is one of the run's longest jobs, and its landings and the logging wait for it.
 CONTROL_PRIORITY = 5
-CONTROL_MAPS = {CellKey.parse(cell).map_key.name for cell in CONTROL_CELLS}
+CONTROL_KEYS = {CellKey.parse(cell) for cell in CONTROL_CELLS}
+CONTROL_MAPS = {key.map_key for key in CONTROL_KEYS}
 
 
 def control_priority(wildcards):
     """The priority of a job on a cell ({method}) or a scheduling map ({map}): CONTROL_PRIORITY on a control cell's, else 0."""
     if "map" in wildcards.keys():
-        return CONTROL_PRIORITY if f"{wildcards.map}/{wildcards.norm}/n{wildcards.n}" in CONTROL_MAPS else 0
-    return CONTROL_PRIORITY if cell_key(wildcards).name in CONTROL_CELLS else 0
+        return CONTROL_PRIORITY if CellKey(wildcards.map, wildcards.norm, int(wildcards.n)) in CONTROL_MAPS else 0
+    return CONTROL_PRIORITY if cell_key(wildcards) in CONTROL_KEYS else 0
 
 
 def map_model(wildcards):
