@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -53,6 +54,47 @@ def test_the_digest_changes_with_the_stages_code_and_only_with_it(copied_source)
     after = {stage: provenance.code_digest(stage) for stage in before}
     assert after["lpvkit.reduction.cli"] != before["lpvkit.reduction.cli"]
     assert after["lpvkit.simulation.cli"] == before["lpvkit.simulation.cli"]  # descents do not run the PCA code
+
+
+def test_the_digests_are_kept_per_source_tree_and_a_kept_one_is_what_the_source_gives(copied_source, monkeypatch):
+    """The cache saves the import scan of every Snakemake process: a warm call parses nothing, its digest equals
+    the computed one, any edit of any file gives a new tree key (a kept digest is never stale), and a cache that
+    cannot be read or written changes nothing."""
+    stages = ("lpvkit.reduction.cli", "lpvkit.plots.cli")
+    computed = {stage: provenance.code_digest(stage) for stage in stages}
+    cache = copied_source / provenance.CACHE_FILE
+    kept = json.loads(cache.read_text())
+    assert kept == {"tree": provenance.source_tree_digest(), "digests": computed}
+
+    def no_scan(name):
+        raise AssertionError(f"{name} was computed again")
+
+    with monkeypatch.context() as patched:  # warm: read from the cache, in this process and in a new one
+        patched.setattr(provenance, "_closure_digest", no_scan)
+        assert {stage: provenance.code_digest(stage) for stage in stages} == computed
+    # the copy holds the files of src/lpvkit: another process, reading those, finds the same key
+    script = "from lpvkit import provenance; print(provenance.source_tree_digest())"
+    assert subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
+                          cwd=ROOT).stdout.strip() == kept["tree"]
+
+    figure = copied_source / "plots" / "errors.py"  # outside the reduction stage's closure: its digest stays
+    figure.write_text(figure.read_text() + "\n# a change in a figure\n")
+    assert provenance.source_tree_digest() != kept["tree"]
+    provenance.module_imports.cache_clear()
+    original, calls = provenance._closure_digest, []
+    with monkeypatch.context() as patched:
+        patched.setattr(provenance, "_closure_digest", lambda name: calls.append(name) or original(name))
+        assert provenance.code_digest("lpvkit.reduction.cli") == computed["lpvkit.reduction.cli"]
+        assert provenance.code_digest("lpvkit.plots.cli") != computed["lpvkit.plots.cli"]
+    assert calls == list(stages)  # both computed again under the new key
+    assert json.loads(cache.read_text())["tree"] == provenance.source_tree_digest()
+
+    cache.write_text("{not json")  # a corrupt cache is ignored and written again
+    assert provenance.code_digest("lpvkit.plots.cli") != computed["lpvkit.plots.cli"]
+    assert json.loads(cache.read_text())["digests"] == {"lpvkit.plots.cli": provenance.code_digest("lpvkit.plots.cli")}
+    shutil.rmtree(cache.parent)
+    cache.parent.write_text("")  # no folder can be made for the cache (a file in its place): digests as before
+    assert provenance.code_digest("lpvkit.reduction.cli") == computed["lpvkit.reduction.cli"]
 
 
 def test_the_digest_is_the_same_in_every_process():
