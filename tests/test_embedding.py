@@ -166,3 +166,36 @@ def test_trim_point_is_an_equilibrium_of_the_embedding(gprv_system, gprv_embeddi
     trim = gprv.trim(gprv_system, 2500.0)
     xdot = gprv_embedding.derivative(trim.x, trim.u)
     assert np.max(np.abs(xdot[6:12])) < 1e-8
+
+
+def test_kernels_of_the_same_expression_objects_are_keyed_once_as_printing_them_keys_them(monkeypatch):
+    """Every model loaded builds an embedding of the same expression objects: its kernel key is not printed again
+    (srepr costs ~0.05 s an embedding) and is the key printing them gives; new expression objects are printed."""
+    from lpvkit.embedding import codegen
+
+    first = gprv.system().embedding()
+    path = first._kernels.path
+    with monkeypatch.context() as patched:
+        patched.setattr(codegen.sp, "srepr", lambda expression: pytest.fail("the kernel key was printed again"))
+        assert gprv.system().embedding()._kernels.path == path
+    x, u, w = first.system.symbols
+    groups = {"schedule": [e for _, e in first._scheduled], "wind": [e for _, e in first._wind_scheduled]}
+    auxiliaries = first.system.symbolic.auxiliaries
+    key = repr((codegen.CODEGEN_VERSION, f"{first.system.kernel_tag}_{first.route}", [s.name for s in (*x, *u, *w)],
+                [(a.symbol.name, sp.srepr(a.expression)) for a in auxiliaries],
+                {g: [sp.srepr(e) for e in exprs] for g, exprs in groups.items()}))
+    assert path.name == f"{first.system.kernel_tag}_{first.route}_{codegen.hashlib.sha256(key.encode()).hexdigest()[:20]}.py"
+
+    symbols = (sp.symbols("x0:2"), sp.symbols("u0:1"), ())
+    kernels_expression = 2 * symbols[0][0]
+    kernels = [codegen.compile_kernels("keytest", symbols, (), {"g": [e]}) for e in (kernels_expression, 2.0 * symbols[0][0])]
+    assert kernels[0].path != kernels[1].path  # distinct expressions, distinct kernels
+    printed = []
+    with monkeypatch.context() as patched:  # the same expressions, built anew: printed again, the same kernels
+        srepr = sp.srepr
+        patched.setattr(codegen.sp, "srepr", lambda expression: printed.append(expression) or srepr(expression))
+        sp.core.cache.clear_cache()  # else sympy hands back the cached object
+        anew = 2 * sp.Symbol("x0")
+        assert anew is not kernels_expression and anew == kernels_expression
+        again = codegen.compile_kernels("keytest", symbols, (), {"g": [anew]})
+    assert again.path == kernels[0].path and printed == [anew]

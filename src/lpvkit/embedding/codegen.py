@@ -130,12 +130,33 @@ class KernelSet:
         return out
 
 
+_KERNEL_DIGESTS: dict[tuple, tuple[tuple[sp.Expr, ...], str]] = {}  # see _kernel_digest
+
+
+def _kernel_digest(tag: str, names: tuple[str, ...], auxiliaries: tuple[tuple[str, sp.Expr], ...],
+                   groups: tuple[tuple[str, tuple[sp.Expr, ...]], ...]) -> str:
+    """The cache key of a kernel set: SHA-256 over the srepr of every expression.
+
+    Printing them costs ~0.05 s, and every model loaded builds an embedding of the same expression objects
+    (the system's symbolic model is built once per process): the digest is kept per identity of the
+    expressions, which are kept alive with it so that no id is reused. (Identity, not equality: what
+    decides the generated code is the printed text, and comparing large expressions is not free.)
+    """
+    expressions = (*(e for _, e in auxiliaries), *(e for _, group in groups for e in group))
+    key = (tag, names, tuple(name for name, _ in auxiliaries), tuple((g, len(group)) for g, group in groups),
+           tuple(map(id, expressions)))
+    if key not in _KERNEL_DIGESTS:
+        text = repr((CODEGEN_VERSION, tag, list(names), [(name, sp.srepr(e)) for name, e in auxiliaries],
+                     {g: [sp.srepr(e) for e in group] for g, group in groups}))
+        _KERNEL_DIGESTS[key] = (expressions, hashlib.sha256(text.encode()).hexdigest()[:20])
+    return _KERNEL_DIGESTS[key][1]
+
+
 def compile_kernels(tag: str, symbols, auxiliaries: Sequence[Auxiliary], groups: Mapping[str, Sequence[sp.Expr]]) -> KernelSet:
     """Generate (or reuse from the cache) and import the kernels for ``groups``."""
     x, u, w = symbols
-    key = repr((CODEGEN_VERSION, tag, [s.name for s in (*x, *u, *w)], [(a.symbol.name, sp.srepr(a.expression)) for a in auxiliaries],
-                {g: [sp.srepr(e) for e in exprs] for g, exprs in groups.items()}))
-    digest = hashlib.sha256(key.encode()).hexdigest()[:20]
+    digest = _kernel_digest(tag, tuple(s.name for s in (*x, *u, *w)), tuple((a.symbol.name, a.expression) for a in auxiliaries),
+                            tuple((g, tuple(exprs)) for g, exprs in groups.items()))
     path = cache_dir() / f"{tag}_{digest}.py"
     if not path.exists():
         source = _HEADER.format(version=CODEGEN_VERSION, tag=tag)
