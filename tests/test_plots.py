@@ -72,6 +72,25 @@ def test_flight_figure_with_a_diverged_flight(tmp_path):
     assert_pdf(pdf)
 
 
+def test_the_layout_is_solved_once_for_every_format_and_the_png_is_the_one_a_png_alone_gives(tmp_path, monkeypatch):
+    """save_figure solves the constrained layout for its first format and keeps it for the next (~0.5 s a figure)."""
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    def figure():
+        spectra = {norm: Spectrum(norm, np.r_[np.logspace(0, -8, 40), np.full(29, 1e-17), 0.0], 40, 1e-12) for norm in ("std", "minmax")}
+        return singular_values_figure(spectra)
+
+    solved = []
+    execute = ConstrainedLayoutEngine.execute
+    monkeypatch.setattr(ConstrainedLayoutEngine, "execute", lambda engine, fig: solved.append(fig) or execute(engine, fig))
+    png, pdf = save_figure(figure(), tmp_path / "both")
+    assert len(solved) == 1
+    assert_png(png, 2.3)
+    assert_pdf(pdf)
+    alone, = save_figure(figure(), tmp_path / "alone", formats=("png",))
+    assert png.read_bytes() == alone.read_bytes()
+
+
 @pytest.mark.slow
 def test_regions_figure_computes_ball_and_box_without_regions_json(tmp_path):
     theta = np.random.default_rng(0).normal(size=(500, 3)) * [3.0, 1.0, 0.5]

@@ -66,7 +66,11 @@ def new_figure(height_in: float, width_in: float = COLUMN_WIDTH_IN, layout: str 
 
 
 def save_figure(fig: Figure, stem: Path | str, formats: Sequence[str] = FORMATS) -> list[Path]:
-    """Write ``stem``.png / .pdf through temporary names renamed into place, then close the figure."""
+    """Write ``stem``.png / .pdf through temporary names renamed into place, then close the figure.
+
+    The layout (constrained, where the figure has one) is solved for the first format and kept for the others:
+    every format shows the same axes positions, and each further format saves a layout pass (~0.5 s a figure).
+    """
     stem = Path(stem)
     paths = []
     with plt.rc_context(PAPER_RC):
@@ -74,6 +78,7 @@ def save_figure(fig: Figure, stem: Path | str, formats: Sequence[str] = FORMATS)
             path = stem.with_name(f"{stem.name}.{fmt}")
             with atomic_path(path) as tmp:
                 fig.savefig(tmp, format=fmt, dpi=DPI)
+            fig.set_layout_engine("none")  # the positions just solved stay
             paths.append(path)
     plt.close(fig)
     return paths
