@@ -102,6 +102,35 @@ def test_the_gain_holds_a_heading_step_on_the_nonlinear_gprv(braked_design) -> N
         assert flight.saturation_fraction < 0.1
 
 
+def test_the_step_response_is_the_documented_law_flown_by_rk4_on_f() -> None:
+    """step_response against a plain loop of its docstring's law, u = clip(u* + K z), RK4 steps of `System.f`
+    (the checked, batched evaluation; the loop itself calls the compiled point kernel): the same flight."""
+    system = get_system("gprv")
+    point = trim(system, 1000.0, delta=(BRAKED, BRAKED))
+    A, B = linearization(system, point.x, point.u)
+    K, _ = trim_lqr(A, B, system.state_names, GPRV_INNER_LOOP)
+    dt, steps, reference = 0.01, 300, 0.6
+    flight = step_response(system, GPRV_INNER_LOOP, K, point.x, point.u, reference=[reference], seconds=steps * dt, dt=dt)
+    names = list(system.state_names)
+    controlled = [names.index(s) for s in GPRV_INNER_LOOP.states]
+    tracked = names.index(GPRV_INNER_LOOP.integral[0])
+    x, integral = point.x.copy(), 0.0
+    for k in range(steps):
+        e = (x[tracked] - reference + np.pi) % (2 * np.pi) - np.pi  # the heading's error, wrapped
+        z = np.r_[x[controlled] - point.x[controlled], integral]
+        z[GPRV_INNER_LOOP.states.index(GPRV_INNER_LOOP.integral[0])] = e
+        command = point.u + K @ z
+        u = np.clip(command, 0.0, 1.0)
+        assert np.array_equal(u, flight.u[k]) and flight.saturated[k] == bool(np.any(u != command))
+        integral += 0.0 if flight.saturated[k] else e * dt
+        k1 = system.f(x, u)
+        k2 = system.f(x + dt / 2 * k1, u)
+        k3 = system.f(x + dt / 2 * k2, u)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + system.f(x + dt * k3, u))
+        assert np.array_equal(x, flight.x[k + 1]), k
+    assert not flight.diverged and flight.x.shape == (steps + 1, system.n_x)
+
+
 def test_the_linearization_matches_f_to_first_order() -> None:
     system = get_system("gprv")
     point = trim(system, 1000.0, delta=(BRAKED, BRAKED))

@@ -110,8 +110,12 @@ def step_response(system: Any, loop: InnerLoop, K: ArrayLike, x_trim: ArrayLike,
     saturated = np.zeros(steps + 1, dtype=bool)
     x[0], integral, last = x_trim, np.zeros(tracked.size), steps
 
+    f_point, calm = system.f_point, np.zeros(system.n_w)  # the compiled f, unchecked: 4 calls a step
+
     def rhs(state: NDArray, inputs: NDArray) -> NDArray:
-        return system.f(state[None], inputs[None])[0]
+        out = np.empty(x_trim.size)
+        f_point(state, inputs, calm, out)
+        return out
 
     for k in range(steps + 1):
         e = x[k, tracked] - reference
