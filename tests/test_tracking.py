@@ -115,6 +115,51 @@ def test_tracking_uri_env_wins_then_config_then_results_default(monkeypatch, tmp
     assert artifact_location("http://host:5000", "s3://bucket/lpvkit", "r") == "s3://bucket/lpvkit"
 
 
+def test_a_new_sqlite_store_is_a_copy_of_an_empty_one_and_what_mlflow_builds_itself(tmp_path, monkeypatch):
+    """client() seeds a new local store from an empty one built once per MLflow version (its migrations take
+    1.5 s): the same schema and version as a store MLflow builds, the Default experiment (id 0) in the store's
+    own artifact root, the next experiment id 1; an existing store is never replaced."""
+    import sqlite3
+
+    import mlflow
+
+    from lpvkit.tracking.retry import RetryingClient
+    from lpvkit.tracking.store import empty_store, seed_sqlite_store, sqlite_file
+
+    monkeypatch.setenv("LPVKIT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)  # MLflow's default artifact root of a sqlite store: ./mlruns
+
+    def schema(database: Path):
+        """Tables, indexes and every table's columns, and the schema version. (Not the CREATE text: MLflow's
+        own builds order a table's constraints by the process's hash seed.)"""
+        with sqlite3.connect(database) as connection:
+            objects = connection.execute("SELECT type, name FROM sqlite_master ORDER BY type, name").fetchall()
+            columns = {name: connection.execute(f"PRAGMA table_info('{name}')").fetchall() for kind, name in objects if kind == "table"}
+            version = connection.execute("SELECT version_num FROM alembic_version").fetchall()
+        return objects, columns, version
+
+    built, seeded = tmp_path / "built" / "mlflow.db", tmp_path / "seeded" / "mlflow.db"
+    built.parent.mkdir()
+    by_mlflow = RetryingClient(f"sqlite:///{built}")  # MLflow builds this one itself
+    uri = f"sqlite:///{seeded}"
+    assert sqlite_file(uri) == seeded and sqlite_file("http://host:5000") is None and sqlite_file("sqlite:///:memory:") is None
+    mlflow_client = client(uri)
+    template = empty_store()
+    assert template.parent == tmp_path / "cache" and mlflow.__version__ in template.name
+    assert schema(seeded) == schema(built) == schema(template)
+    default, expected = mlflow_client.get_experiment("0"), by_mlflow.get_experiment("0")
+    assert (default.name, default.artifact_location, default.lifecycle_stage) == (
+        expected.name, expected.artifact_location, expected.lifecycle_stage) == ("Default", str(tmp_path / "mlruns" / "0"), "active")
+    assert mlflow_client.create_experiment("next") == by_mlflow.create_experiment("next") == "1"
+    with sqlite3.connect(template) as connection:
+        assert connection.execute("SELECT COUNT(*) FROM experiments").fetchone() == (0,)  # the copy changed, not it
+
+    before = seeded.read_bytes()
+    seed_sqlite_store(uri)  # a store that exists is left as it is
+    assert seeded.read_bytes() == before and mlflow_client.get_experiment_by_name("next").experiment_id == "1"
+    assert not list(seeded.parent.glob(".*.seed"))
+
+
 def test_init_store_is_idempotent(store, tmp_path, monkeypatch):
     again = init_store(store.tracking_uri, "tests", "main", None)
     assert again == store

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -162,9 +163,74 @@ def artifact_location(uri: str, configured: str | None, results: Path | str) -> 
 def client(uri: str) -> RetryingClient:
     """An MlflowClient on the store whose calls are retried on a lost race or a busy database (`retry`).
 
-    mlflow is imported only here: it takes seconds to import.
+    mlflow is imported only here: it takes seconds to import. A local SQLite store that does not exist yet
+    starts as a copy of an empty one (`seed_sqlite_store`).
     """
+    seed_sqlite_store(uri)
     return RetryingClient(uri)
+
+
+def sqlite_file(uri: str) -> Path | None:
+    """The database file of a local SQLite tracking URI (made absolute), None for any other store."""
+    prefix = "sqlite:///"
+    if not uri.startswith(prefix):
+        return None
+    path = uri[len(prefix):].split("?", 1)[0]
+    return None if path in ("", ":memory:") else Path(path).resolve()
+
+
+def seed_sqlite_store(uri: str) -> None:
+    """Start a new local SQLite store as a copy of an empty one, if `uri` names one whose file does not exist.
+
+    MLflow builds a new store by running its ~70 schema migrations (1.5 s on the project's machine, in every
+    `mlflow_init` and in every test that makes a store); the empty store is built that way once per MLflow
+    version (`empty_store`) and copied. The copy has MLflow's tables and schema version and no experiment:
+    MLflow adds the Default experiment, with its artifact location, when it opens the store. The copy is put
+    in place with a hard link, which never replaces a store made meanwhile. Where the copy cannot be made,
+    nothing is done and MLflow builds the store itself.
+    """
+    import sqlite3
+
+    path = sqlite_file(uri)
+    if path is None or path.exists():
+        return
+    seed = path.with_name(f".{path.name}.{os.getpid()}.seed")
+    try:
+        template = empty_store()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(template, seed)
+        with contextlib.suppress(FileExistsError):
+            os.link(seed, path)
+    except (OSError, sqlite3.Error):
+        pass
+    finally:
+        seed.unlink(missing_ok=True)
+
+
+def empty_store() -> Path:
+    """An MLflow SQLite store with every table and no experiment, built once per MLflow version in lpvkit's cache
+    folder (``mlflow-<version>-empty-store.db``; `lpvkit.embedding.codegen.cache_dir`)."""
+    import sqlite3
+    import tempfile
+
+    import mlflow
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    from lpvkit.embedding.codegen import cache_dir
+
+    path = cache_dir() / f"mlflow-{mlflow.__version__}-empty-store.db"
+    if path.is_file():
+        return path
+    folder = Path(tempfile.mkdtemp(prefix=".mlflow-store-", dir=path.parent))
+    try:
+        database = folder / "store.db"
+        SqlAlchemyStore(f"sqlite:///{database}", str(folder)).engine.dispose()  # migrated, with the Default experiment
+        with contextlib.closing(sqlite3.connect(database)) as connection, connection:
+            connection.execute("DELETE FROM experiments")  # MLflow adds Default, with the store's own location, on open
+        os.replace(database, path)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return path
 
 
 @contextlib.contextmanager
