@@ -259,3 +259,12 @@ sys.stdin.read()
     while alive(server) or path.parent.exists():
         assert time.monotonic() < deadline, "the server or its folder outlived the killed run"
         time.sleep(0.05)
+
+
+def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
+    """Every forked job finds f's and Γ's compiled kernels loaded (Γ's first call costs a job ~0.1 s otherwise)."""
+    script = ("import sys; from lpvkit.preload_server import preload; from lpvkit.systems import get_system; "
+              "preload('gprv', 'physical'); tag = get_system('gprv').kernel_tag; "
+              "print(sorted(m[len('lpvkit_generated_'):].split('_')[-2] for m in sys.modules if m.startswith('lpvkit_generated_' + tag)))")
+    loaded = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert loaded.split() == ["['f',", "'physical']"]

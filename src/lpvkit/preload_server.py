@@ -69,9 +69,10 @@ def preload(system: str, route: str) -> None:
     import numpy as np
 
     model = get_system(system)
-    with contextlib.suppress(ArithmeticError):  # f at the origin may divide by zero: the kernel is loaded before
-        model.f(np.zeros((1, model.n_x)), np.zeros((1, model.n_u)))  # numba loads it from its cache
-    model.embedding(route)
+    origin = np.zeros((1, model.n_x)), np.zeros((1, model.n_u))
+    for kernel in (model.f, model.embedding(route).gamma):  # numba loads each from its cache (Γ: ~0.1 s of every
+        with contextlib.suppress(ArithmeticError):  # job that schedules); f at the origin divides by zero after that
+            kernel(*origin)
     from lpvkit.regions.calipers import compiled_rectangle
     from lpvkit.regions.ellipsoid import compiled_loop
 
