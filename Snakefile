@@ -5,8 +5,8 @@ import time
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version
 
-from lpvkit.config_checks import ConfigError, check_config
-from lpvkit.configuration import ConfigFileError, fill_defaults, located, workflow_sources
+from lpvkit.config_checks import workflow_config_problems
+from lpvkit.configuration import workflow_sources
 from lpvkit.preload import start_server, stop_server
 from lpvkit.run_summary import on_error, on_success
 
@@ -24,13 +24,9 @@ configfile: "config/config.yaml"
 # what depends on several keys; a bad config stops here with one line per problem: the file that set the key,
 # the key path, what is wrong, what is allowed (and "did you mean" for a misspelt key).
 CONFIG_SOURCES = workflow_sources("config/config.yaml", workflow.config_settings.configfiles, workflow.config_settings.config)
-try:
-    fill_defaults(config, CONFIG_SOURCES)
-    check_config(config)
-except ConfigFileError as error:
-    raise WorkflowError("\n".join(error.problems)) from None
-except ConfigError as error:
-    raise WorkflowError("\n".join(located(error.problems, CONFIG_SOURCES))) from None
+CONFIG_PROBLEMS = workflow_config_problems(config, CONFIG_SOURCES)
+if CONFIG_PROBLEMS:
+    raise WorkflowError("\n".join(CONFIG_PROBLEMS))
 
 
 report: "workflow/report/workflow.rst"

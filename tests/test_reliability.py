@@ -1,8 +1,8 @@
 """Bad input fails before any work with a message naming the key and what is allowed; bad files say what to rerun.
 
-Every case runs the real workflow (or the real command line) against the results of one small smoke run
-and checks that the failure leaves every earlier result in place: same files, same sizes, same mtimes.
-About 1.5 min on two cores, most of it the small run and one Snakemake start per bad config.
+Every case runs the real workflow's check (or the real command line) against the results of one small smoke run;
+a few bad configs run the workflow itself, and check that the failure leaves every earlier result in place:
+same files, same sizes, same mtimes. About 1 min on two cores, most of it the small run.
 """
 
 from __future__ import annotations
@@ -15,8 +15,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import run_snakemake
+from conftest import ROOT, run_snakemake
 from lpvkit.cli import main
+from lpvkit.config_checks import workflow_config_problems
+from lpvkit.configuration import merge, read_yaml, workflow_sources
 from lpvkit.data.shards import decode_metadata, encode_metadata
 from lpvkit.systems import gprv
 from workflow_runs import CELLS, RUN_RECORDS, load_config, npz_arrays, small_config, snapshot, targets, write_config
@@ -80,19 +82,42 @@ BAD_CONFIGS = {
     "unknown DNN setting": ({("dnn", "settings"): {"epocs": 3}}, ["dnn.settings", "'epocs'", "known settings are"]),
     "DNN rows above N": ({("dnn", "max_rows"): 10**6}, ["dnn.max_rows = 1000000", "allowed: null (all rows) or 1..5000"]),
 }
+# Through the workflow itself (a Snakemake start each, ~5 s): a schema error, a check of one key and a check
+# against the computed shards. Every case goes through the same function of the Snakefile in the test above.
+WORKFLOW_CASES = ("n as text", "n above n_Pi", "N above the samples")
 
 
-@pytest.mark.parametrize("case", BAD_CONFIGS)
-def test_bad_config_fails_before_any_work(computed, tmp_path, case):
-    """The workflow stops at parse time naming the key and the allowed values; the earlier results are untouched."""
+def bad_config(computed, tmp_path: Path, case: str) -> tuple[Path, list[str]]:
+    """The computed run's config with the case's changes, written to tmp_path/bad.yaml, and the fragments its error
+    must contain."""
     results, configfile = computed
     changes, fragments = BAD_CONFIGS[case]
     rows = train_rows(results)
     changes = {keys: value(rows) if callable(value) else value for keys, value in changes.items()}
-    fragments = [f.format(rows=rows, more=rows + 1) for f in fragments]
     config = apply(load_config(configfile), changes)
+    return write_config(tmp_path / "bad.yaml", config), [f.format(rows=rows, more=rows + 1) for f in fragments]
+
+
+@pytest.mark.parametrize("case", BAD_CONFIGS)
+def test_bad_config_is_refused_naming_its_file_the_key_and_what_is_allowed(computed, tmp_path, monkeypatch, case):
+    """Each case through the Snakefile's own check (`workflow_config_problems`, on the config and sources Snakemake
+    gives it: config/config.yaml with the bad file over it); the test below runs the workflow on a few of them."""
+    path, fragments = bad_config(computed, tmp_path, case)
+    monkeypatch.chdir(ROOT)  # where Snakemake runs: the files are named relative to it
+    sources = workflow_sources("config/config.yaml", [path])
+    config = merge(read_yaml("config/config.yaml"), read_yaml(path))
+    text = "\n".join(workflow_config_problems(config, sources))
+    missing = [f for f in fragments if f not in text]
+    assert text and not missing, f"{case}: error lacks {missing}:\n{text}"
+
+
+@pytest.mark.parametrize("case", WORKFLOW_CASES)
+def test_bad_config_fails_the_workflow_before_any_work(computed, tmp_path, case):
+    """The workflow stops at parse time with the lines above; the earlier results are untouched."""
+    results, _ = computed
+    path, fragments = bad_config(computed, tmp_path, case)
     before = snapshot(results)
-    run = run_snakemake(write_config(tmp_path / "bad.yaml", config), *targets(results))
+    run = run_snakemake(path, *targets(results))
     assert run.returncode != 0, f"{case}: the workflow accepted the config"
     missing = [f for f in fragments if f not in run.stderr]
     assert not missing, f"{case}: error lacks {missing}:\n{run.stderr[-3000:]}"

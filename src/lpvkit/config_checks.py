@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from lpvkit.cells import is_dnn, methods, sweep_keys
+from lpvkit.configuration import ConfigFileError, Source, fill_defaults, located
 from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
 from lpvkit.reduction import NORMALIZATION_KINDS
 from lpvkit.reduction.dnn.protocol import PROTOCOLS, resolve_protocol
@@ -50,6 +51,32 @@ class ConfigError(ValueError):
     def __init__(self, message: str, problems: list[str] | None = None):
         super().__init__(message)
         self.problems = problems if problems is not None else [message]
+
+
+def workflow_config_problems(config: dict[str, Any], sources: Sequence[Source]) -> list[str]:
+    """What the Snakefile checks at parse time: fill the schema's defaults into `config` (in place), then check it.
+
+    Parameters
+    ----------
+    config : dict
+        The merged config of a run (Snakemake's ``config``).
+    sources : sequence of (name, mapping)
+        Where its keys came from, in merge order (`lpvkit.configuration.workflow_sources`).
+
+    Returns
+    -------
+    list of str
+        One line per problem, naming the file that set the key, the key path, what is wrong and what is
+        allowed; empty when the config can run.
+    """
+    try:
+        fill_defaults(config, sources)
+        check_config(config)
+    except ConfigFileError as error:
+        return list(error.problems)
+    except ConfigError as error:
+        return located(error.problems, sources)
+    return []
 
 
 def check_config(config: Config) -> None:
