@@ -8,9 +8,10 @@ printed by then, so a test can signal a client that does not yet know its child 
 ``PRELOAD_TEST_GATE`` in its environment, the server waits for that file to exist before it listens (a server
 still starting).
 
-- ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable and
-  whether a server socket is named in its environment; an exit hook prints "exit hook ran" and a
-  thread that is not a daemon prints "thread joined" late, as the interpreter's own exit waits for it.
+- ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable,
+  whether a server socket is named in its environment and which of MLflow and torch it finds
+  imported; an exit hook prints "exit hook ran" and a thread that is not a daemon prints "thread joined"
+  late, as the interpreter's own exit waits for it.
 - ``sleep-until-signal SECONDS MARKER``: inside `terminate_as_exit`, prints its pid and sleeps; on
   SIGTERM it writes MARKER (its cleanup) and lpvkit ends it with status 143.
 """
@@ -37,7 +38,8 @@ def probe(args) -> int:
     mask = os.umask(0)
     os.umask(mask)
     print(f"pid {os.getpid()}", f"ppid {os.getppid()}", f"cwd {os.getcwd()}", f"umask {mask:o}", f"argv {sys.argv[1:]}",
-          f"value {os.environ.get('PRELOAD_TEST_VALUE')}", f"socket {SOCKET_ENV in os.environ}", sep="\n", flush=True)
+          f"value {os.environ.get('PRELOAD_TEST_VALUE')}", f"socket {SOCKET_ENV in os.environ}",
+          f"preloaded {' '.join(m for m in ('mlflow', 'torch') if m in sys.modules) or 'none'}", sep="\n", flush=True)
     print("to stderr", file=sys.stderr, flush=True)
     atexit.register(lambda: print("exit hook ran", flush=True))
     threading.Thread(target=lambda: (time.sleep(0.3), print("thread joined", flush=True))).start()

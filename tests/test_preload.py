@@ -93,7 +93,7 @@ def test_a_served_command_prints_and_exits_as_the_same_command_run_on_its_own(se
     alone = run(["probe", "--status", "0"], client_env(None), tmp_path)
     assert fields(alone.stdout)["ppid"] != fields(served.stdout)["ppid"]
     def where_free(out: str) -> list[str]:
-        return [line for line in out.splitlines() if not line.startswith(("pid ", "ppid ", "socket "))]
+        return [line for line in out.splitlines() if not line.startswith(("pid ", "ppid ", "socket ", "preloaded "))]
 
     assert where_free(served.stdout) == where_free(alone.stdout)
     assert (served.stderr, served.returncode) == (alone.stderr, alone.returncode)
@@ -268,3 +268,15 @@ def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
               "print(sorted(m[len('lpvkit_generated_'):].split('_')[-2] for m in sys.modules if m.startswith('lpvkit_generated_' + tag)))")
     loaded = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
     assert loaded.split() == ["['f',", "'physical']"]
+
+
+def test_the_server_imports_mlflow_and_torch_once_it_listens_and_its_jobs_find_them(server, tmp_path):
+    """The tracking and DNN jobs' libraries (DEFERRED_MODULES) are imported after the server listens, while
+    nothing waits, so no job of a run's start waits for them; a command run on its own has neither."""
+    _, path = server
+    deadline = time.monotonic() + 60
+    while (served := fields(run(["probe"], client_env(path), tmp_path).stdout))["preloaded"] != "mlflow torch":
+        assert time.monotonic() < deadline, served
+        time.sleep(0.2)
+    assert int(served["ppid"]) == server[0]
+    assert fields(run(["probe"], client_env(None), tmp_path).stdout)["preloaded"] == "none"

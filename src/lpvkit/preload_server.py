@@ -38,6 +38,11 @@ PRELOADED_MODULES = (
 )
 """What the server imports besides lpvkit's command modules: the libraries the stage commands import at start."""
 
+DEFERRED_MODULES = ("mlflow", "torch", "mlflow.pytorch")
+"""What the server imports once it listens, one module at a time while no request waits: what the tracking jobs
+(MLflow, 1.0 s) and the DNN jobs (torch, 1.5 s) import. Before the server listens, every job of the run's start
+waits for it; a job that comes during one of these imports waits for that one only."""
+
 STOP_SECONDS = 10.0
 """How long a stopping server waits for the commands it stopped with SIGTERM before it kills them."""
 
@@ -114,8 +119,11 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
     signal.signal(signal.SIGCHLD, lambda signum, frame: None)  # only to wake the select below
     running: dict[int, socket.socket] = {}  # child pid -> its client's connection
     server = (listener, wake_read, wake_write)
+    deferred = list(DEFERRED_MODULES)
     while not stopping and os.getppid() == parent:
-        readable, _, _ = select.select([listener, wake_read, *running.values()], [], [], 1.0)
+        readable, _, _ = select.select([listener, wake_read, *running.values()], [], [], 0.05 if deferred else 1.0)
+        if not readable and deferred:  # nothing waits: the next deferred import (a fork only ever follows a whole one)
+            _preload_module(deferred.pop(0))
         for ready in readable:
             if ready is listener:
                 _accept(listener, running, server)
@@ -142,6 +150,18 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
     else:
         with contextlib.suppress(OSError):
             os.unlink(path)
+
+
+def _preload_module(name: str) -> None:
+    import importlib
+
+    start = time.monotonic()
+    try:
+        importlib.import_module(name)
+    except ImportError as error:
+        print(f"did not preload {name}: {error}", flush=True)
+        return
+    print(f"preloaded {name} ({time.monotonic() - start:.1f} s)", flush=True)
 
 
 def _drain(fd: int) -> bool:
