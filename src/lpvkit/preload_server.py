@@ -38,10 +38,11 @@ PRELOADED_MODULES = (
 )
 """What the server imports besides lpvkit's command modules: the libraries the stage commands import at start."""
 
-DEFERRED_MODULES = ("mlflow", "torch", "mlflow.pytorch")
+DEFERRED_MODULES = ("mlflow", "torch", "mlflow.pytorch", "torch.export._trace")
 """What the server imports once it listens, one module at a time while no request waits: what the tracking jobs
-(MLflow, 1.0 s) and the DNN jobs (torch, 1.5 s) import. Before the server listens, every job of the run's start
-waits for it; a job that comes during one of these imports waits for that one only."""
+(MLflow, 1.0 s; torch.export._trace, 1.7 s, what `torch.export.export` imports on the first DNN model they
+log) and the DNN jobs (torch, 1.5 s) import. Before the server listens, every job of the run's start waits
+for it; a job that comes during one of these imports waits for that one only."""
 
 STOP_SECONDS = 10.0
 """How long a stopping server waits for the commands it stopped with SIGTERM before it kills them."""

@@ -16,6 +16,7 @@ them costs seconds per model.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
@@ -49,9 +50,15 @@ class LoggedCellModel:
     encoder_error: float | None = None
 
 
+@functools.cache
+def _pinned(distributions: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(f"{name}=={version(name).split('+')[0]}" for name in distributions)
+
+
 def pinned(distributions: tuple[str, ...]) -> list[str]:
-    """pip requirements 'name==version' for installed distributions (local labels such as +cpu dropped)."""
-    return [f"{name}=={version(name).split('+')[0]}" for name in distributions]
+    """pip requirements 'name==version' for installed distributions (local labels such as +cpu dropped; read once
+    per process: each lookup parses the distribution's metadata)."""
+    return list(_pinned(distributions))
 
 
 def input_columns(system_name: str) -> list[str]:
