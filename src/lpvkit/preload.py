@@ -7,8 +7,9 @@ kernels, 1.5–3 s a job on this project's 2-core machine (and MLflow and torch,
 tracking and DNN jobs). The workflow (Snakefile, ``onstart``) starts one server per run that does all of that
 once (MLflow and torch once it listens, while no job waits) and then waits on a Unix socket; each
 ``lpvkit`` job, seeing `SOCKET_ENV` in its environment, hands its command line, working directory,
-environment and standard streams to the server, which forks a child to run the command as the job would have run it itself. This
-is the application preloader of Rails' Spring or Java's Nailgun, for a Snakemake workflow.
+environment and standard streams to the server, which forks a child to run the command as the job would
+have run it itself. This is the application preloader of Rails' Spring or Java's Nailgun, for a Snakemake
+workflow.
 
 What a job sees is the same as without the server:
 
