@@ -6,7 +6,8 @@ below added to lpvkit's stage modules, so a test can tell from their output wher
 (seconds), the server waits that long after each fork before it replies with the child's pid: the child has
 printed by then, so a test can signal a client that does not yet know its child (the race a real run has). With
 ``PRELOAD_TEST_GATE`` in its environment, the server waits for that file to exist before it listens (a server
-still starting).
+still starting); it imports `DEFERRED_MODULES` only with ``PRELOAD_TEST_DEFERRED`` set (MLflow and torch: 3 s of
+a core that the other tests do not need).
 
 - ``probe``: prints its pid, parent pid, working directory, umask, argv, one environment variable,
   whether a server socket is named in its environment and which of MLflow and torch it finds
@@ -68,7 +69,7 @@ def register(subparsers) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1] == "--serve":
-        from lpvkit.preload_server import serve
+        from lpvkit.preload_server import DEFERRED_MODULES, serve
 
         if len(sys.argv) > 4:
             fork, delay = os.fork, float(sys.argv[4])
@@ -83,6 +84,6 @@ if __name__ == "__main__":
         gate = os.environ.get("PRELOAD_TEST_GATE")
         while gate and not Path(gate).exists():
             time.sleep(0.02)
-        serve(sys.argv[2], int(sys.argv[3]))
+        serve(sys.argv[2], int(sys.argv[3]), deferred=DEFERRED_MODULES if os.environ.get("PRELOAD_TEST_DEFERRED") else ())
     else:
         sys.exit(lpvkit.cli.main())

@@ -40,12 +40,14 @@ def fields(text: str) -> dict[str, str]:
 def server(request, tmp_path):
     """A server on tmp_path/socket, its parent this test process; yields (its pid, the socket's path).
 
-    Parametrized indirectly with a delay (s), the server replies with a child's pid that long after the fork.
+    Parametrized indirectly with a delay (s), the server replies with a child's pid that long after the fork;
+    with "deferred", it imports the deferred modules as a run's server does.
     """
     path = tmp_path / "socket"
-    delay = [] if request.param is None else [str(request.param)]
+    delay = [] if request.param in (None, "deferred") else [str(request.param)]
+    env = {**os.environ, **({"PRELOAD_TEST_DEFERRED": "1"} if request.param == "deferred" else {})}
     process = subprocess.Popen([sys.executable, str(COMMANDS), "--serve", str(path), str(os.getpid()), *delay],
-                               start_new_session=True)
+                               start_new_session=True, env=env)
     deadline = time.monotonic() + SERVER_START_SECONDS
     while not path.exists():
         assert process.poll() is None, "the server ended before it listened"
@@ -93,7 +95,7 @@ def test_a_served_command_prints_and_exits_as_the_same_command_run_on_its_own(se
     alone = run(["probe", "--status", "0"], client_env(None), tmp_path)
     assert fields(alone.stdout)["ppid"] != fields(served.stdout)["ppid"]
     def where_free(out: str) -> list[str]:
-        return [line for line in out.splitlines() if not line.startswith(("pid ", "ppid ", "socket ", "preloaded "))]
+        return [line for line in out.splitlines() if not line.startswith(("pid ", "ppid ", "socket "))]
 
     assert where_free(served.stdout) == where_free(alone.stdout)
     assert (served.stderr, served.returncode) == (alone.stderr, alone.returncode)
@@ -270,6 +272,7 @@ def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
     assert loaded.split() == ["['f',", "'physical']"]
 
 
+@pytest.mark.parametrize("server", ["deferred"], indirect=True)
 def test_the_server_imports_mlflow_and_torch_once_it_listens_and_its_jobs_find_them(server, tmp_path):
     """The tracking and DNN jobs' libraries (DEFERRED_MODULES) are imported after the server listens, while
     nothing waits, so no job of a run's start waits for them; a command run on its own has neither."""

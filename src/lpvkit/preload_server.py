@@ -86,7 +86,7 @@ def preload(system: str, route: str) -> None:
     compiled_rectangle()  # and their min-area rectangles
 
 
-def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
+def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred: Sequence[str] = DEFERRED_MODULES) -> None:
     """Serve jobs on the Unix socket `path` until SIGTERM or until the process `parent` has ended.
 
     Single-threaded: each request is read whole, then a child is forked for it; the loop sends each
@@ -105,6 +105,8 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
         Whether the socket's folder is the server's own (`lpvkit.preload.start_server`'s temporary folder):
         then the server removes it and what it holds (its log) too, so that a run killed outright leaves
         nothing behind.
+    deferred : sequence of str
+        The modules imported once the server listens, while no request waits (`DEFERRED_MODULES`).
     """
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     binding = f"{path}.binding"  # the socket appears at `path` only once it listens: a client that sees it can connect
@@ -120,7 +122,7 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False) -> None:
     signal.signal(signal.SIGCHLD, lambda signum, frame: None)  # only to wake the select below
     running: dict[int, socket.socket] = {}  # child pid -> its client's connection
     server = (listener, wake_read, wake_write)
-    deferred = list(DEFERRED_MODULES)
+    deferred = list(deferred)
     while not stopping and os.getppid() == parent:
         readable, _, _ = select.select([listener, wake_read, *running.values()], [], [], 0.05 if deferred else 1.0)
         if not readable and deferred:  # nothing waits: the next deferred import (a fork only ever follows a whole one)
