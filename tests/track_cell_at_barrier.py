@@ -4,8 +4,8 @@
 
 JOBS_JSON is a list of {"arguments": [<track-cell arguments>], "log": <file>}. This process imports what
 track-cell imports (MLflow, torch for the DNN models, lpvkit) and builds the cells' system and embedding as the
-workflow's preload server does (`lpvkit.preload_server.preload`), then forks one process per job: each writes its
-output to its log and runs the real command unchanged, except that its first call of
+workflow's preload server does (`lpvkit.preload_server.preload`, then its `DEFERRED_MODULES`), then forks one
+process per job: each writes its output to its log and runs the real command unchanged, except that its first call of
 `MlflowClient.log_inputs` first waits until every job has reached the same call (each leaves a file in
 BARRIER_DIR), so that they all send the dataset inputs within about a millisecond of each other: the moment
 at which MLflow's check-then-insert of the dataset rows races. Later calls (retries) pass straight through.
@@ -80,14 +80,14 @@ def main(argv: list[str]) -> int:
     if len(argv) != 4:
         raise SystemExit(__doc__)
     barrier, jobs, system, route = Path(argv[0]), json.loads(Path(argv[1]).read_text()), argv[2], argv[3]
-    import mlflow  # noqa: F401  what track-cell imports, once, before the fork
-    import mlflow.pytorch  # noqa: F401
-    import torch  # noqa: F401
+    import importlib
 
-    from lpvkit.preload_server import preload
-    from lpvkit.tracking import cell, models  # noqa: F401
+    from lpvkit.preload_server import DEFERRED_MODULES, preload
+    from lpvkit.tracking import cell, models  # noqa: F401  what track-cell imports, once, before the fork
 
     preload(system, route)
+    for name in DEFERRED_MODULES:  # MLflow and torch, as the workflow's server imports them once it listens
+        importlib.import_module(name)
     if threading.active_count() != 1:  # fork copies only the calling thread
         raise SystemExit(f"the imports started threads ({threading.enumerate()}): cannot fork safely")
     children = []

@@ -103,10 +103,9 @@ def store_name(uri: str) -> str:
     str
         E.g. ``results/quick/mlflow.db``.
     """
-    prefix = "sqlite:///"
-    if not uri.startswith(prefix):
+    path = sqlite_file(uri)
+    if path is None:
         return uri
-    path = Path(uri[len(prefix):]).resolve()
     try:
         return str(path.relative_to(Path.cwd().resolve()))
     except ValueError:
