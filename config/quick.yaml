@@ -12,7 +12,7 @@ dataset:
 sweep:
   # the default's methods, its ẋ-loss DNN on the fast protocol too: dnn-xdot's own preset is the paper's 200
   # epochs at batch 128, 90 min per stack job on these 200,000 rows
-  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, dnn-fast-xdot]
+  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-td, pca-td-ls, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, dnn-fast-xdot]
 dnn:
   protocol: fast
 mlflow:

@@ -53,8 +53,13 @@ def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalizatio
     return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
 
 
-def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str, center: Any = None) -> Fit:
-    """PCA of (Γ − Π_c)·w with the ẋ weights w of `lpvkit.reduction.xdot_weighting`, and the model of its decoder."""
+def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str, center: Any = None,
+              touchdown: bool = False) -> Fit:
+    """PCA of (Γ − Π_c)·w with the ẋ weights w of `lpvkit.reduction.xdot_weighting`, and the model of its decoder.
+
+    ``touchdown``: the rows sized by their touchdown sensitivity (`lpvkit.reduction.touchdown_weighting`), each
+    signal by its RMS ("std", "none") or its largest |value| ("minmax"), instead of the ẋ rows' spread.
+    """
     import numpy as np
 
     from lpvkit.reduction.lpv_model import derivative_from_gamma, from_pca
@@ -65,7 +70,16 @@ def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization
     gamma = train.gamma()
     x, u = train.signals(system)
     xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
-    weighting = FixedNormalizer(xdot_weights(embedding.entries, x, u, xdot, normalization), center)
+    if touchdown:
+        from lpvkit.reduction.touchdown_weighting import trim_touchdown_sensitivity
+
+        sensitivity = trim_touchdown_sensitivity(system)
+        weights = xdot_weights(embedding.entries, x, u, xdot, normalization,
+                               row_size=1.0 / np.maximum(sensitivity, sensitivity.max() * 1e-12),
+                               signal_size="max" if normalization == "minmax" else "rms")
+    else:
+        weights = xdot_weights(embedding.entries, x, u, xdot, normalization)
+    weighting = FixedNormalizer(weights, center)
     reducer = PCAReducer(n_components=n, normalization=normalization, normalizer=weighting).fit(gamma, names=embedding.names)
     return Fit(from_pca(embedding, reducer), reducer)
 
@@ -98,6 +112,21 @@ def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normali
     return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
 
 
+def fit_pca_td(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """Touchdown-weighted PCA (ours): entry j scaled by size(signal it multiplies) × touchdown shift per unit of its ẋ row."""
+    return _xdot_pca(embedding, system, train, n, normalization, touchdown=True)
+
+
+def fit_pca_td_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """The touchdown-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-xdot-ls)."""
+    from lpvkit.reduction.lpv_model import refit_least_squares
+
+    model, reducer = fit_pca_td(embedding, system, train, n, normalization)
+    gamma = train.gamma()
+    x, u = train.signals(system)
+    return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
+
+
 @dataclass(frozen=True)
 class PCAMethod:
     """A reduction method fitted by reduce-pca: its fit, the method whose map it keeps (if any), its embedding route.
@@ -118,6 +147,9 @@ PCA_REGISTRY: dict[str, PCAMethod] = {
     "pca-xdot": PCAMethod(fit_pca_xdot),
     "pca-xdot-ls": PCAMethod(fit_pca_xdot_ls, shares_map_of="pca-xdot"),
     "pca-xdot-trim": PCAMethod(fit_pca_xdot_trim),
+    # Weighted by each entry's effect on the touchdown point (a descent system with a trim: the GPRV).
+    "pca-td": PCAMethod(fit_pca_td),
+    "pca-td-ls": PCAMethod(fit_pca_td_ls, shares_map_of="pca-td"),
     # The same reductions of the GPRV's "gravity-attitude" factorization (gravity through the attitude, not r).
     "pca-ga": PCAMethod(fit_pca, route=GRAVITY_ATTITUDE),
     "pca-ls-ga": PCAMethod(fit_pca_ls, shares_map_of="pca-ga", route=GRAVITY_ATTITUDE),

@@ -30,6 +30,8 @@ from lpvkit.reduction import check_kind
 from lpvkit.reduction.lpv_model import entry_layout
 from lpvkit.reduction.samples import as_samples
 
+SIGNAL_SIZES = ("rms", "max")
+
 
 def row_scales(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
     """The size d_i of each ẋ row: std (ddof=1) for "std", max |ẋ_i| for "minmax", 1 for "none"; 1 where that is 0.
@@ -54,7 +56,8 @@ def row_scales(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
     return np.where(np.isfinite(size) & (size > 0), size, 1.0)
 
 
-def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
+def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: ArrayLike, kind: str,
+                 row_size: ArrayLike | None = None, signal_size: str = "rms") -> NDArray[np.float64]:
     """Return w_j = RMS(s_{c_j}) / d_{i_j} for every Γ entry (the module docstring's weights).
 
     Parameters
@@ -69,6 +72,11 @@ def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: Array
         ẋ on the same rows.
     kind : {"std", "minmax", "none"}
         The normalization that sets the row sizes d_i (`row_scales`).
+    row_size : array_like, shape (n_x,), optional
+        d_i given instead [units of ẋ_i], all > 0 (the touchdown-weighted PCA's 1/s_i,
+        `lpvkit.reduction.touchdown_weighting`); ``kind`` is then only checked.
+    signal_size : {"rms", "max"}
+        The size of each signal: its RMS over the rows (the weights above), or its largest |value|.
 
     Returns
     -------
@@ -82,8 +90,18 @@ def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: Array
     """
     x, u = as_samples(x, "x"), as_samples(u, "u")
     layout = entry_layout(entries, x.shape[1], u.shape[1])
-    rms = np.sqrt(np.mean(np.hstack([x, u]) ** 2, axis=0))[layout.cols]
-    weights = np.abs(layout.coefficient) * rms / row_scales(xdot, kind)[layout.rows]  # per position
+    signals = np.hstack([x, u])
+    if signal_size not in SIGNAL_SIZES:
+        raise ValueError(f"unknown signal_size {signal_size!r}: allowed values are {', '.join(map(repr, SIGNAL_SIZES))}")
+    size = (np.sqrt(np.mean(signals**2, axis=0)) if signal_size == "rms" else np.abs(signals).max(axis=0))[layout.cols]
+    if row_size is None:
+        row_size = row_scales(xdot, kind)
+    else:
+        check_kind(kind, "kind")
+        row_size = np.asarray(row_size, dtype=np.float64)
+        if row_size.shape != (x.shape[1],) or not (np.isfinite(row_size) & (row_size > 0)).all():
+            raise ValueError(f"row_size must hold {x.shape[1]} finite sizes > 0, got {row_size}")
+    weights = np.abs(layout.coefficient) * size / row_size[layout.rows]  # per position
     if layout.shared:  # an entry with copies moves several ẋ rows: the root sum of squares of its positions' weights
         weights = np.sqrt(np.bincount(layout.source, weights=weights**2, minlength=layout.n_gamma))
     if not (weights > 0).all():

@@ -1,0 +1,111 @@
+"""Touchdown weights of the ẋ rows: how far a constant error in each row moves the touchdown (docs/reduction.md).
+
+Linearized at a trim (x*, u*) with J = ∂f/∂x there, an error c held constant in row i of ẋ from t = 0 moves
+the state at t = T by
+
+    δx(T) = ∫₀ᵀ e^{J s} ds · e_i c,
+
+the top-right block of exp([[J, I], [0, 0]]·T) (Van Loan). A descent ends where the altitude reaches 0, so
+a position error δr at a fixed time moves the touchdown point by P δr, with
+
+    P = I − ṙ* n̂ᵀ / (n̂ᵀ ṙ*),
+
+the slide along the flight path ṙ* that takes the altitude error n̂ᵀδr back to 0 (n̂ = r*/|r*|, the local
+vertical). The sensitivity of row i is then
+
+    s_i = ‖P [∫₀ᵀ e^{J s} ds]_{r, i}‖   [m of touchdown per unit of ẋ_i],
+
+over the trim's time to the ground, T = h* / (−n̂ᵀṙ*) (altitude over sink rate: the GPRV's 5.5 km glide,
+1,152 s, the descents 1,320–1,340 s). `lpvkit.reduction.xdot_weighting.xdot_weights` takes 1/s_i as the
+size of row i, so the weighted Γ loss of the touchdown-weighted PCA (``pca-td``) counts every entry's error
+in metres of touchdown.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+
+
+def touchdown_sensitivity(J: ArrayLike, x: ArrayLike, xdot: ArrayLike, position: ArrayLike, horizon: float) -> NDArray[np.float64]:
+    """Return s_i, the touchdown shift per unit of a constant error in ẋ_i, for the linearization J.
+
+    Parameters
+    ----------
+    J : array_like, shape (n_x, n_x)
+        ∂f/∂x at the trim [1/s in the states' units].
+    x : array_like, shape (n_x,)
+        The trim state; its ``position`` entries are r* [m], measured from the planet's centre.
+    xdot : array_like, shape (n_x,)
+        f(x*, u*); its ``position`` entries are the trim's velocity ṙ* [m/s] (descending: n̂ᵀṙ* < 0).
+    position : array_like of int, shape (3,)
+        The indices of the position states r.
+    horizon : float
+        T [s], the time over which the error acts.
+
+    Returns
+    -------
+    ndarray, shape (n_x,)
+        s_i [m per (unit of x_i)/s], all ≥ 0.
+
+    Raises
+    ------
+    ValueError
+        If the shapes disagree, the horizon is not positive, or the trim does not descend.
+    """
+    J = np.asarray(J, dtype=np.float64)
+    x, xdot = np.asarray(x, dtype=np.float64), np.asarray(xdot, dtype=np.float64)
+    position = np.asarray(position, dtype=np.int64)
+    n = J.shape[0]
+    if J.shape != (n, n) or x.shape != (n,) or xdot.shape != (n,) or position.shape != (3,):
+        raise ValueError(f"J must be (n_x, n_x) with x and xdot (n_x,) and 3 position indices, got {J.shape}, {x.shape}, "
+                         f"{xdot.shape}, {position.shape}")
+    if not horizon > 0:
+        raise ValueError(f"the horizon must be > 0 s, got {horizon}")
+    up = x[position] / np.linalg.norm(x[position])
+    velocity = xdot[position]
+    if not up @ velocity < 0:
+        raise ValueError(f"the trim does not descend (vertical speed {up @ velocity:+.3g} m/s): it has no touchdown to weight for")
+    van_loan = np.zeros((2 * n, 2 * n))
+    van_loan[:n, :n], van_loan[:n, n:] = J, np.eye(n)
+    integral = expm(van_loan * horizon)[:n, n:]  # ∫₀ᵀ e^{J s} ds
+    slide = np.eye(3) - np.outer(velocity, up) / (up @ velocity)
+    return np.linalg.norm(slide @ integral[position], axis=0)
+
+
+def trim_touchdown_sensitivity(system: Any) -> NDArray[np.float64]:
+    """s_i of `touchdown_sensitivity` at the system's first trim (`System.trim_points`), over its time to the ground.
+
+    J is the central-difference Jacobian of f there (`lpvkit.evaluation.jacobian`, relative error ~1e-10 on the
+    GPRV), T = h*/(−n̂ᵀṙ*) with h* = |r*| − R (R the ``earth_radius`` parameter).
+
+    Parameters
+    ----------
+    system : System
+        A descent system: trim points, a flight spec with touchdown and three position states.
+
+    Returns
+    -------
+    ndarray, shape (n_x,)
+        s_i [m per (unit of x_i)/s].
+
+    Raises
+    ------
+    ValueError
+        If the system declares no trim points or no touchdown.
+    """
+    from lpvkit.evaluation.jacobian import jacobian
+
+    if system.trim_points is None or not system.flight.touchdown or len(system.flight.position) != 3:
+        raise ValueError(f"system {system.name!r} is not a descent with trim points (System.trim_points, flight.touchdown): "
+                         "touchdown weights need both; use pca-xdot instead")
+    x, u = next(iter(system.trim_points(system).values()))
+    xdot = system.f(x[None, :], u[None, :])[0]
+    position = [system.state_names.index(name) for name in system.flight.position]
+    up = x[position] / np.linalg.norm(x[position])
+    horizon = (np.linalg.norm(x[position]) - float(system.parameters["earth_radius"].value)) / -(up @ xdot[position])
+    J = jacobian(lambda a, b: system.f(a, b), x[None, :], u[None, :]).J[0]
+    return touchdown_sensitivity(J, x, xdot, position, horizon)
