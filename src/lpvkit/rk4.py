@@ -36,6 +36,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
+import lpvkit.numba_cache  # noqa: F401  (before the decorators below: numba keeps their code per import closure)
+
 Dispatcher = numba.core.registry.CPUDispatcher
 _BOUND: dict[tuple, Dispatcher] = {}
 

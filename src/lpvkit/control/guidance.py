@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+import lpvkit.numba_cache  # noqa: F401  (before the decorators below: numba keeps their code per import closure)
 from lpvkit.simulation.programme import density_ratio, wrap_angle
 
 PH_INIT, PH_HOMING, PH_ENERGY, PH_FINAL, PH_FLARE = -1, 0, 1, 2, 3

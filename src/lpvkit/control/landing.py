@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import lpvkit.numba_cache  # noqa: F401  (before the decorators below: numba keeps their code per import closure)
 from lpvkit.control.design import InnerLoop
 from lpvkit.control.guidance import (
     GP_TARGET_X,

@@ -12,7 +12,6 @@ import hashlib
 import importlib.util
 import os
 import sys
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
+
+from lpvkit.user_cache import cache_dir
 
 if TYPE_CHECKING:
     from lpvkit.systems.auxiliary import Auxiliary
@@ -37,18 +38,6 @@ class _KernelPrinter(PythonCodePrinter):
 
     def _print_sinc(self, expr):
         return f"_sinc({self._print(expr.args[0])})"
-
-
-def cache_dir() -> Path:
-    """Folder for generated kernels (and numba's cache beside them)."""
-    root = Path(os.environ.get("LPVKIT_CACHE_DIR", Path.home() / ".cache" / "lpvkit"))
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        return root
-    except OSError:
-        fallback = Path(tempfile.gettempdir()) / "lpvkit-cache"
-        fallback.mkdir(parents=True, exist_ok=True)
-        return fallback
 
 
 def substitute_auxiliaries(expressions: Sequence[sp.Expr], auxiliaries: Sequence[Auxiliary]) -> list[sp.Expr]:

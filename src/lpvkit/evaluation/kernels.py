@@ -30,6 +30,7 @@ import math
 import numba
 import numpy as np
 
+import lpvkit.numba_cache  # noqa: F401  (before the decorators below: numba keeps their code per import closure)
 from lpvkit.rk4 import bind, hold, rk4_scratch, rk4_step
 from lpvkit.systems.base import STOP_REASONS
 

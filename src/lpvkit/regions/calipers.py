@@ -121,6 +121,8 @@ def compiled_rectangle() -> Callable[..., int]:
     """
     import numba
 
+    import lpvkit.numba_cache  # noqa: F401  (numba keeps the compiled loop per import closure)
+
     return numba.njit(cache=True)(_rectangle_loop)
 
 

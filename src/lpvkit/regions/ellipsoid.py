@@ -133,6 +133,8 @@ def compiled_loop() -> Callable[..., int]:
     """
     import numba
 
+    import lpvkit.numba_cache  # noqa: F401  (numba keeps the compiled loop per import closure)
+
     return numba.njit(cache=True, error_model="numpy")(_khachiyan_loop)
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+import lpvkit.numba_cache  # noqa: F401  (before the decorators below: numba keeps their code per import closure)
 from lpvkit.rk4 import bind, rk4_scratch, rk4_step
 from lpvkit.simulation.brakes import EVENT_COLUMNS
 from lpvkit.simulation.programme import (

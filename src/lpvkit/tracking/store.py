@@ -208,14 +208,14 @@ def seed_sqlite_store(uri: str) -> None:
 
 def empty_store() -> Path:
     """An MLflow SQLite store with every table and no experiment, built once per MLflow version in lpvkit's cache
-    folder (``mlflow-<version>-empty-store.db``; `lpvkit.embedding.codegen.cache_dir`)."""
+    folder (``mlflow-<version>-empty-store.db``; `lpvkit.user_cache.cache_dir`)."""
     import sqlite3
     import tempfile
 
     import mlflow
     from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
 
-    from lpvkit.embedding.codegen import cache_dir
+    from lpvkit.user_cache import cache_dir
 
     path = cache_dir() / f"mlflow-{mlflow.__version__}-empty-store.db"
     if path.is_file():
