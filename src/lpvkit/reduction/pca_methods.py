@@ -102,14 +102,18 @@ def fit_pca_xdot_trim(embedding: Any, system: Any, train: PiTable, n: int, norma
     return _xdot_pca(embedding, system, train, n, normalization, trim_gamma(embedding, system))
 
 
-def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
-    """The ẋ-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-ls on PCA's map)."""
+def _refit_on_xdot(fit: Fit, system: Any, train: PiTable) -> Fit:
+    """A fit's map kept, M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (the ``-ls`` of a weighted PCA)."""
     from lpvkit.reduction.lpv_model import refit_least_squares
 
-    model, reducer = fit_pca_xdot(embedding, system, train, n, normalization)
     gamma = train.gamma()
     x, u = train.signals(system)
-    return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
+    return Fit(refit_least_squares(fit.model, gamma, fit.reducer.transform(gamma), target="derivative", x=x, u=u), fit.reducer)
+
+
+def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """The ẋ-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-ls on PCA's map)."""
+    return _refit_on_xdot(fit_pca_xdot(embedding, system, train, n, normalization), system, train)
 
 
 def fit_pca_td(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
@@ -119,12 +123,7 @@ def fit_pca_td(embedding: Any, system: Any, train: PiTable, n: int, normalizatio
 
 def fit_pca_td_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """The touchdown-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-xdot-ls)."""
-    from lpvkit.reduction.lpv_model import refit_least_squares
-
-    model, reducer = fit_pca_td(embedding, system, train, n, normalization)
-    gamma = train.gamma()
-    x, u = train.signals(system)
-    return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
+    return _refit_on_xdot(fit_pca_td(embedding, system, train, n, normalization), system, train)
 
 
 @dataclass(frozen=True)
