@@ -41,6 +41,35 @@ def arm_system():
     return robot_arm.system()
 
 
+def pi_table(system, embedding, x: np.ndarray, u: np.ndarray):
+    """A one-descent Π table (t, descent_id, the states, inputs and the embedding's Γ) of the rows x, u."""
+    from lpvkit.data.pi import PiTable
+
+    gamma = embedding.gamma(x, u)
+    columns = {"t": np.arange(x.shape[0], dtype=float), "descent_id": np.zeros(x.shape[0], dtype=np.int32)}
+    columns.update({s: x[:, k] for k, s in enumerate(system.state_names)})
+    columns.update({s: u[:, k] for k, s in enumerate(system.input_names)})
+    columns.update({s: gamma[:, k] for k, s in enumerate(embedding.names)})
+    return PiTable(columns, {"gamma_names": list(embedding.names), "wind": False})
+
+
+@pytest.fixture(scope="session")
+def gprv_table():
+    """The GPRV, its embedding and a 400-row Π table near its trims (positions from 5.5 km down to 500 m)."""
+    from lpvkit.systems import get_system
+
+    system = get_system("gprv")
+    embedding = system.embedding("physical")
+    trims = list(system.trim_points(system).values())
+    rng = np.random.default_rng(11)
+    n = 400
+    mix = rng.uniform(0, 1, (n, 1))
+    x = (1 - mix) * trims[0][0] + mix * trims[1][0]
+    x = x + rng.normal(size=(n, 12)) * np.array([100, 100, 0, 0.05, 0.05, 1.0, 0.5, 0.5, 0.3, 0.02, 0.02, 0.02])
+    u = rng.uniform(0.0, 0.4, size=(n, 2))
+    return system, embedding, pi_table(system, embedding, x, u)
+
+
 def sample_paper_box(n: int, seed: int = 0, max_euler: float = np.radians(80.0), max_wind: float = 18.0):
     """Uniform points of the paper's operating box (|η| < max_euler) with wind of magnitude up to max_wind."""
     rng = np.random.default_rng(seed)

@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 import pytest
+from conftest import pi_table
 from sklearn.decomposition import PCA
 
 from lpvkit.cells import CellKey, wildcard_constraints
-from lpvkit.data.pi import PiTable
 from lpvkit.evaluation.errors import PI_METRICS, error_measures, metric_row_errors
 from lpvkit.evaluation.metrics import cell_error_measures, metrics_record
 from lpvkit.evaluation.summary import COLUMNS, cell_row
@@ -113,12 +113,7 @@ def arm_table(n: int, seed: int):
     rng = np.random.default_rng(seed)
     x = np.hstack([rng.uniform(-np.pi, np.pi, (n, 2)), rng.uniform(-2 * np.pi, 2 * np.pi, (n, 2))])
     u = rng.uniform(-1.0, 1.0, (n, 2))
-    gamma = embedding.gamma(x, u)
-    columns = {"t": np.arange(n, dtype=float), "descent_id": np.zeros(n, dtype=np.int32)}
-    columns.update({s: x[:, k] for k, s in enumerate(system.state_names)})
-    columns.update({s: u[:, k] for k, s in enumerate(system.input_names)})
-    columns.update({s: gamma[:, k] for k, s in enumerate(embedding.names)})
-    return system, embedding, PiTable(columns, {"gamma_names": list(embedding.names), "wind": False})
+    return system, embedding, pi_table(system, embedding, x, u)
 
 
 @pytest.fixture(scope="module")

@@ -6,13 +6,11 @@ import numpy as np
 import pytest
 
 from lpvkit.cells import map_name
-from lpvkit.data.pi import PiTable
 from lpvkit.reduction.lpv_model import derivative_from_gamma
 from lpvkit.reduction.normalization import FixedNormalizer
 from lpvkit.reduction.pca import PCAReducer
 from lpvkit.reduction.pca_methods import fit_cell
 from lpvkit.reduction.xdot_weighting import row_scales, xdot_weights
-from lpvkit.systems import get_system
 
 ENTRIES = [("A", 0, 0), ("A", 0, 1), ("A", 0, 2)]  # three entries of one ẋ row, multiplying x_0, x_1, x_2
 
@@ -65,26 +63,6 @@ def test_xdot_weighting_provably_matters_on_a_hand_built_gamma() -> None:
     assert weighted_error == pytest.approx(2.0, rel=0.05)  # the dropped pair: (x_1 + x_2)·std(z) ≈ 2
     assert weighted_error < 0.25 * paper_error
     assert abs(weighted.components_[0, 0]) > 0.99 and abs(paper.components_[0, 0]) < 0.05
-
-
-@pytest.fixture(scope="module")
-def gprv_table():
-    """The GPRV, its embedding and a 400-row Π table near its trims (positions from 5.5 km down to 500 m)."""
-    system = get_system("gprv")
-    embedding = system.embedding("physical")
-    trims = list(system.trim_points(system).values())
-    rng = np.random.default_rng(11)
-    n = 400
-    mix = rng.uniform(0, 1, (n, 1))
-    x = (1 - mix) * trims[0][0] + mix * trims[1][0]
-    x = x + rng.normal(size=(n, 12)) * np.array([100, 100, 0, 0.05, 0.05, 1.0, 0.5, 0.5, 0.3, 0.02, 0.02, 0.02])
-    u = rng.uniform(0.0, 0.4, size=(n, 2))
-    gamma = embedding.gamma(x, u)
-    columns = {"t": np.arange(n, dtype=float), "descent_id": np.zeros(n, dtype=np.int32)}
-    columns.update({s: x[:, k] for k, s in enumerate(system.state_names)})
-    columns.update({s: u[:, k] for k, s in enumerate(system.input_names)})
-    columns.update({s: gamma[:, k] for k, s in enumerate(embedding.names)})
-    return system, embedding, PiTable(columns, {"gamma_names": list(embedding.names), "wind": False})
 
 
 @pytest.mark.parametrize("normalization", ["std", "minmax", "none"])

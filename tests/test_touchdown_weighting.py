@@ -111,29 +111,15 @@ def test_touchdown_weights_are_signal_size_times_row_sensitivity() -> None:
         xdot_weights(entries, x, u, x, "std", signal_size="mean")
 
 
-def test_pca_td_ls_keeps_the_pca_td_map_and_does_not_raise_its_training_xdot_error() -> None:
+def test_pca_td_ls_keeps_the_pca_td_map_and_does_not_raise_its_training_xdot_error(gprv_table) -> None:
     """pca-td-ls shares pca-td's map (and boxes); its LS re-fit lowers every row's training ẋ error; the norms differ."""
-    from lpvkit.data.pi import PiTable
-
-    system = get_system("gprv")
-    embedding = system.embedding("physical")
-    trims = list(system.trim_points(system).values())
-    rng = np.random.default_rng(5)
-    n = 400
-    mix = rng.uniform(0, 1, (n, 1))
-    x = (1 - mix) * trims[0][0] + mix * trims[1][0] + rng.normal(size=(n, 12)) * [100, 100, 0, .05, .05, 1, .5, .5, .3, .02, .02, .02]
-    u = rng.uniform(0.0, 0.4, size=(n, 2))
-    gamma = embedding.gamma(x, u)
-    columns = {"t": np.arange(n, dtype=float), "descent_id": np.zeros(n, dtype=np.int32)}
-    columns.update({name: x[:, k] for k, name in enumerate(system.state_names)})
-    columns.update({name: u[:, k] for k, name in enumerate(system.input_names)})
-    columns.update({name: gamma[:, k] for k, name in enumerate(embedding.names)})
-    table = PiTable(columns, {"gamma_names": list(embedding.names), "wind": False})
+    system, embedding, table = gprv_table
+    x, u = table.signals(system)
     base, _ = fit_cell("pca-td", system, table, 3, "std")
     refit, _ = fit_cell("pca-td-ls", system, table, 3, "std")
     assert map_name("pca-td-ls") == "pca-td" and refit.method == "pca-td-ls"
     np.testing.assert_array_equal(refit.schedule(x, u), base.schedule(x, u))
-    xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
+    xdot = derivative_from_gamma(embedding.entries, table.gamma(), x, u, np.hstack(embedding.constant_part()[:2]))
     err = lambda model: np.sum((model.derivative(x, u) - xdot) ** 2, axis=0)  # noqa: E731
     assert np.all(err(refit) <= err(base) * (1 + 1e-9) + 1e-18)
     minmax, _ = fit_cell("pca-td", system, table, 3, "minmax")
