@@ -12,7 +12,9 @@ compiled code is never loaded. numba's own stamp (the file's SHA-256) is still c
 Files outside the package (the generated kernels, which are named by their content; a user's own code)
 keep numba's locators. A module that defines cached functions imports this one before its decorators run
 (`install` is idempotent); an unwritable cache folder falls back to numba's locators too. The folders of
-older code stay until removed: deleting ``<lpvkit cache>/numba`` is always safe.
+older code stay until removed: deleting ``<lpvkit cache>/numba`` while no lpvkit process runs only costs
+the next run its compilation. A numba whose cache implementation has no ``CacheImpl._locator_classes`` list
+(other releases name it otherwise) keeps its own locators.
 """
 
 from __future__ import annotations
@@ -71,9 +73,9 @@ class SourceClosureLocator(caching._SourceFileBackedLocatorMixin, caching._Cache
 
 
 def install() -> None:
-    """Put `SourceClosureLocator` first among numba's cache locators (once per process)."""
-    locators = caching.CacheImpl._locator_classes
-    if SourceClosureLocator not in locators:
+    """Put `SourceClosureLocator` first among numba's cache locators (once per process; numba's own where it has no list)."""
+    locators = getattr(getattr(caching, "CacheImpl", None), "_locator_classes", None)
+    if isinstance(locators, list) and SourceClosureLocator not in locators:
         locators.insert(0, SourceClosureLocator)
 
 
