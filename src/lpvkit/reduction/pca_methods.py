@@ -43,17 +43,34 @@ def fit_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: 
     return _pca(embedding, train.gamma(), n, normalization)
 
 
-def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
-    """PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (ours)."""
+class _Rows(NamedTuple):
+    """The training table's Γ (N, n_Π), x (N, n_x) and u (N, n_u), stacked once per fit (each a copy of N columns)."""
+
+    gamma: Any
+    x: Any
+    u: Any
+
+
+def _rows(system: Any, train: PiTable) -> _Rows:
+    x, u = train.signals(system)
+    return _Rows(train.gamma(), x, u)
+
+
+def _refit_on_xdot(fit: Fit, rows: _Rows) -> Fit:
+    """A fit's map kept, M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (every ``-ls`` method)."""
     from lpvkit.reduction.lpv_model import refit_least_squares
 
-    gamma = train.gamma()
-    model, reducer = _pca(embedding, gamma, n, normalization)
-    x, u = train.signals(system)
-    return Fit(refit_least_squares(model, gamma, reducer.transform(gamma), target="derivative", x=x, u=u), reducer)
+    theta_hat = fit.reducer.transform(rows.gamma)
+    return Fit(refit_least_squares(fit.model, rows.gamma, theta_hat, target="derivative", x=rows.x, u=rows.u), fit.reducer)
 
 
-def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization: str, center: Any = None,
+def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
+    """PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (ours)."""
+    rows = _rows(system, train)
+    return _refit_on_xdot(_pca(embedding, rows.gamma, n, normalization), rows)
+
+
+def _xdot_pca(embedding: Any, system: Any, rows: _Rows, n: int, normalization: str, center: Any = None,
               touchdown: bool = False) -> Fit:
     """PCA of (Γ − Π_c)·w with the ẋ weights w of `lpvkit.reduction.xdot_weighting`, and the model of its decoder.
 
@@ -67,8 +84,7 @@ def _xdot_pca(embedding: Any, system: Any, train: PiTable, n: int, normalization
     from lpvkit.reduction.pca import PCAReducer
     from lpvkit.reduction.xdot_weighting import xdot_weights
 
-    gamma = train.gamma()
-    x, u = train.signals(system)
+    gamma, x, u = rows
     xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
     if touchdown:
         from lpvkit.reduction.touchdown_weighting import trim_touchdown_sensitivity
@@ -94,36 +110,29 @@ def trim_gamma(embedding: Any, system: Any) -> Any:
 
 def fit_pca_xdot(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """ẋ-weighted PCA (ours): entry j scaled by RMS(signal it multiplies) / size of its ẋ row, centred at the mean."""
-    return _xdot_pca(embedding, system, train, n, normalization)
+    return _xdot_pca(embedding, system, _rows(system, train), n, normalization)
 
 
 def fit_pca_xdot_trim(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """ẋ-weighted PCA centred at the trim's Γ (ours): θ̂ = 0 and Γ̂ = Γ exactly there, so f̂(x*, u*) = f(x*, u*)."""
-    return _xdot_pca(embedding, system, train, n, normalization, trim_gamma(embedding, system))
-
-
-def _refit_on_xdot(fit: Fit, system: Any, train: PiTable) -> Fit:
-    """A fit's map kept, M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (the ``-ls`` of a weighted PCA)."""
-    from lpvkit.reduction.lpv_model import refit_least_squares
-
-    gamma = train.gamma()
-    x, u = train.signals(system)
-    return Fit(refit_least_squares(fit.model, gamma, fit.reducer.transform(gamma), target="derivative", x=x, u=u), fit.reducer)
+    return _xdot_pca(embedding, system, _rows(system, train), n, normalization, trim_gamma(embedding, system))
 
 
 def fit_pca_xdot_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """The ẋ-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-ls on PCA's map)."""
-    return _refit_on_xdot(fit_pca_xdot(embedding, system, train, n, normalization), system, train)
+    rows = _rows(system, train)
+    return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization), rows)
 
 
 def fit_pca_td(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """Touchdown-weighted PCA (ours): entry j scaled by size(signal it multiplies) × touchdown shift per unit of its ẋ row."""
-    return _xdot_pca(embedding, system, train, n, normalization, touchdown=True)
+    return _xdot_pca(embedding, system, _rows(system, train), n, normalization, touchdown=True)
 
 
 def fit_pca_td_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
     """The touchdown-weighted PCA's map, then M̂_0, M̂_i re-fitted by least squares on ẋ (ours, as pca-xdot-ls)."""
-    return _refit_on_xdot(fit_pca_td(embedding, system, train, n, normalization), system, train)
+    rows = _rows(system, train)
+    return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization, touchdown=True), rows)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 
+def _vertical(x: NDArray[np.float64], xdot: NDArray[np.float64], position: NDArray[np.int64]) -> tuple[NDArray[np.float64], float]:
+    """n̂ = r*/|r*| (the local vertical) and the vertical speed n̂ᵀṙ* [m/s] of a trim."""
+    up = x[position] / np.linalg.norm(x[position])
+    return up, float(up @ xdot[position])
+
+
 def touchdown_sensitivity(J: ArrayLike, x: ArrayLike, xdot: ArrayLike, position: ArrayLike, horizon: float) -> NDArray[np.float64]:
     """Return s_i, the touchdown shift per unit of a constant error in ẋ_i, for the linearization J.
 
@@ -65,14 +71,13 @@ def touchdown_sensitivity(J: ArrayLike, x: ArrayLike, xdot: ArrayLike, position:
                          f"{xdot.shape}, {position.shape}")
     if not horizon > 0:
         raise ValueError(f"the horizon must be > 0 s, got {horizon}")
-    up = x[position] / np.linalg.norm(x[position])
-    velocity = xdot[position]
-    if not up @ velocity < 0:
-        raise ValueError(f"the trim does not descend (vertical speed {up @ velocity:+.3g} m/s): it has no touchdown to weight for")
+    up, climb = _vertical(x, xdot, position)
+    if not climb < 0:
+        raise ValueError(f"the trim does not descend (vertical speed {climb:+.3g} m/s): it has no touchdown to weight for")
     van_loan = np.zeros((2 * n, 2 * n))
     van_loan[:n, :n], van_loan[:n, n:] = J, np.eye(n)
     integral = expm(van_loan * horizon)[:n, n:]  # ∫₀ᵀ e^{J s} ds
-    slide = np.eye(3) - np.outer(velocity, up) / (up @ velocity)
+    slide = np.eye(3) - np.outer(xdot[position], up) / climb
     return np.linalg.norm(slide @ integral[position], axis=0)
 
 
@@ -80,7 +85,8 @@ def trim_touchdown_sensitivity(system: Any) -> NDArray[np.float64]:
     """s_i of `touchdown_sensitivity` at the system's first trim (`System.trim_points`), over its time to the ground.
 
     J is the central-difference Jacobian of f there (`lpvkit.evaluation.jacobian`, relative error ~1e-10 on the
-    GPRV), T = h*/(−n̂ᵀṙ*) with h* = |r*| − R (R the ``earth_radius`` parameter).
+    GPRV), T = h*/(−n̂ᵀṙ*) with h* = |r*| − R; the position states r and the radius R are those the flights stop
+    at (`lpvkit.evaluation.flight.flight_stops`).
 
     Parameters
     ----------
@@ -97,6 +103,7 @@ def trim_touchdown_sensitivity(system: Any) -> NDArray[np.float64]:
     ValueError
         If the system declares no trim points or no touchdown.
     """
+    from lpvkit.evaluation.flight import flight_stops
     from lpvkit.evaluation.jacobian import jacobian
 
     if system.trim_points is None or not system.flight.touchdown or len(system.flight.position) != 3:
@@ -104,8 +111,8 @@ def trim_touchdown_sensitivity(system: Any) -> NDArray[np.float64]:
                          "touchdown weights need both; use pca-xdot instead")
     x, u = next(iter(system.trim_points(system).values()))
     xdot = system.f(x[None, :], u[None, :])[0]
-    position = [system.state_names.index(name) for name in system.flight.position]
-    up = x[position] / np.linalg.norm(x[position])
-    horizon = (np.linalg.norm(x[position]) - float(system.parameters["earth_radius"].value)) / -(up @ xdot[position])
+    stops = flight_stops(system)
+    _, climb = _vertical(x, xdot, stops.position)
+    horizon = (np.linalg.norm(x[stops.position]) - stops.radius) / -climb
     J = jacobian(lambda a, b: system.f(a, b), x[None, :], u[None, :]).J[0]
-    return touchdown_sensitivity(J, x, xdot, position, horizon)
+    return touchdown_sensitivity(J, x, xdot, stops.position, horizon)
