@@ -18,7 +18,7 @@ import torch
 from dnn_reference import ReferenceNetwork, train_reference
 from lpvkit.reduction import PCAReducer, load_model, save_model
 from lpvkit.reduction.dnn.cli import parse_cell, register
-from lpvkit.reduction.dnn.engine import train_stack
+from lpvkit.reduction.dnn.engine import _tanh_layer, train_stack
 from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many, from_dnn
 from lpvkit.reduction.dnn.forward import features
 from lpvkit.reduction.dnn.protocol import PROTOCOLS, cell_seed, resolve_protocol
@@ -156,6 +156,27 @@ def test_learns_a_nonlinear_2d_scheduling() -> None:
 
 
 # --- the trainer -------------------------------------------------------------------------------
+
+
+def test_tanh_layer_is_tanh_to_float32_round_off() -> None:
+    """The step's hidden layer, 2 σ(2a) - 1 with a = hW + b (torch's tanh is ~10× slower than sigmoid on CPU), against
+    tanh in float64 of the same float32 pre-activation a: within 3e-7 absolute (two roundings of values ≤ 2, where
+    torch.tanh keeps 1.2e-7), for |a| from ~1e-6 to ~30 (saturation: ±1 to an ulp), also into a strided view."""
+    rng = np.random.default_rng(3)
+    h = torch.as_tensor(rng.standard_normal((3, 50, 8)) * np.logspace(-6, 1, 50)[:, None], dtype=torch.float32)
+    W = torch.as_tensor(rng.standard_normal((3, 8, 6)), dtype=torch.float32)
+    b = torch.as_tensor(rng.standard_normal((3, 1, 6)) * 1e-6, dtype=torch.float32)
+    a = torch.bmm(h, W).add_(b)
+    exact = torch.tanh(a.double())
+    assert a.abs().max() > 20 and a.abs().min() < 1e-5
+    minus_one = torch.tensor(-1.0)
+    out = _tanh_layer(h, W, b, torch.empty(3, 50, 6), minus_one)
+    assert (out.double() - exact).abs().max() < 3e-7
+    assert (torch.tanh(a).double() - exact).abs().max() < 1.2e-7
+    block = torch.zeros(3, 50, 9)
+    _tanh_layer(h, W, b, block[:, :, :6], minus_one)
+    assert (block[:, :, :6].double() - exact).abs().max() < 3e-7
+    assert not block[:, :, 6:].any()
 
 
 def test_stacked_gradients_match_autograd_reference() -> None:

@@ -8,9 +8,9 @@ monitor losses from `forward`; it imports nothing of the estimator.
 
 M networks (cells) train together on the same rows, each with its own weights, its own seeded
 shuffling (so its own batches) and its own Adam state. Parameters are stacked along a leading model
-axis and every layer is one batched matrix product (torch.bmm / baddbmm) over the M models; cells with
-a smaller n_θ̂ than the group's largest carry zero columns in the bottleneck (output layer, bypass,
-bias) and zero decoder rows. Those stay exactly zero: their gradients are zero (they meet zero weights
+axis and every layer is one batched matrix product (torch.bmm / baddbmm) over the M models; the bottleneck
+is as wide as the group's largest n_θ̂ rounded up to a multiple of 16 (thin products are slow), and each
+cell carries zero columns beyond its own n_θ̂ there (output layer, bypass, bias) and zero decoder rows. Those stay exactly zero: their gradients are zero (they meet zero weights
 on both sides) and the ℓ2 term 2λW of a zero weight is zero, so a padded cell computes the same
 function as the cell trained alone.
 
@@ -50,6 +50,39 @@ from .protocol import DNNProtocol
 from .weights import ModelSpec, TrainedWeights, initial_weights, shuffle_generator
 
 _tanh_backward = torch.ops.aten.tanh_backward.grad_input
+_BOTTLENECK_MULTIPLE = 16
+
+
+def _tanh_layer(h: torch.Tensor, W: torch.Tensor, b: torch.Tensor, out: torch.Tensor, minus_one: torch.Tensor) -> torch.Tensor:
+    """Write tanh(h W + b) into `out` (batched over the model axis) as 2 σ(2 (h W + b)) - 1.
+
+    tanh(a) = 2 σ(2a) - 1 exactly; in float32 the difference from torch.tanh is at most one rounding near 1
+    (absolute, ~1e-7, what the matmul before it already carries). On CPU torch's tanh costs about 2 ns per
+    element against 0.2 ns for sigmoid (torch 2.13, AVX-512), a fifth of the paper protocol's step
+    (benchmarks/train_dnn.py). 2s - 1 is one add with alpha = 2 onto a preallocated -1 (`Workspace.minus_one`:
+    nothing is allocated per step, so a CUDA graph can capture it).
+
+    Parameters
+    ----------
+    h : torch.Tensor, shape (M, b, a)
+        The layer's input.
+    W : torch.Tensor, shape (M, a, c)
+        Its weights.
+    b : torch.Tensor, shape (M, 1, c)
+        Its biases.
+    out : torch.Tensor, shape (M, b, c)
+        Where the activation is written.
+    minus_one : torch.Tensor, shape ()
+        -1 in `out`'s dtype, on its device.
+
+    Returns
+    -------
+    torch.Tensor
+        `out`.
+    """
+    torch.bmm(h, W, out=out)  # not baddbmm: into the strided view of the last layer, CPU baddbmm loops over the models
+    out.add_(b).mul_(2.0).sigmoid_()
+    return torch.add(minus_one, out, alpha=2.0, out=out)
 
 
 def resolve_threads(threads: int | None = None) -> int:
@@ -149,15 +182,17 @@ class StackedNetwork:
         """Allocate the stacked parameters and copy each model's (padded) initial weights in."""
         self.M, self.F, self.hidden, self.P = len(specs), n_features, tuple(hidden), n_out
         self.n = [s.n for s in specs]
-        self.n_max = max(self.n)
+        # the bottleneck's width: the largest n rounded up to a multiple of 16, zero columns beyond each model's n;
+        # MKL's batched sgemm runs the thin (b × 142) @ (142 × n) products 2.6× faster at 16 columns than at 10
+        self.n_width = -(-max(self.n) // _BOTTLENECK_MULTIPLE) * _BOTTLENECK_MULTIPLE
         self.L = len(self.hidden)
         self.H_last = self.hidden[-1] if self.hidden else n_features
         widths = [n_features, *self.hidden]
         shapes = {
             "enc_w": [(f"W{k}", (a, b)) for k, (a, b) in enumerate(zip(widths[:-1], widths[1:]))]
-            + [("W_aug", (self.H_last + n_features, self.n_max))],
-            "enc_b": [(f"b{k}", (1, b)) for k, b in enumerate(self.hidden)] + [("b_out", (1, self.n_max))],
-            "dec_w": [("W_dec", (self.n_max, n_out))],
+            + [("W_aug", (self.H_last + n_features, self.n_width))],
+            "enc_b": [(f"b{k}", (1, b)) for k, b in enumerate(self.hidden)] + [("b_out", (1, self.n_width))],
+            "dec_w": [("W_dec", (self.n_width, n_out))],
             "dec_b": [("b_dec", (1, n_out))],
         }
         self.flat: dict[str, torch.Tensor] = {}
@@ -192,7 +227,7 @@ class StackedNetwork:
             for k in range(self.L):
                 self.p[f"W{k}"][m].copy_(torch.as_tensor(w[f"W{k}"]))
                 self.p[f"b{k}"][m, 0].copy_(torch.as_tensor(w[f"b{k}"]))
-            aug = np.zeros((self.H_last + self.F, self.n_max))
+            aug = np.zeros((self.H_last + self.F, self.n_width))
             aug[:, :n] = readout_weight(w["W_out"], w["W_bypass"])
             self.p["W_aug"][m].copy_(torch.as_tensor(aug))
             self.p["b_out"][m].zero_()
@@ -248,7 +283,7 @@ class StackedNetwork:
 
         Returns
         -------
-        theta : torch.Tensor, shape (M, b, n_max)
+        theta : torch.Tensor, shape (M, b, n_width)
             θ̂ (zero beyond each model's n).
         gamma : torch.Tensor, shape (M, b, P)
             Γ̄̂.
@@ -375,11 +410,12 @@ class Workspace:
         self.Y = torch.empty(M, b, net.P, device=device, dtype=dtype)
         self.acts = [torch.empty(M, b, h, device=device, dtype=dtype) for h in net.hidden[:-1]]
         self.cat = torch.empty(M, b, net.H_last + net.F, device=device, dtype=dtype)
-        self.theta = torch.empty(M, b, net.n_max, device=device, dtype=dtype)
+        self.theta = torch.empty(M, b, net.n_width, device=device, dtype=dtype)
         self.res = torch.empty(M, b, net.P, device=device, dtype=dtype)
-        self.dtheta = torch.empty(M, b, net.n_max, device=device, dtype=dtype)
+        self.dtheta = torch.empty(M, b, net.n_width, device=device, dtype=dtype)
         self.dh = [torch.empty(M, b, h, device=device, dtype=dtype) for h in net.hidden]
         self.sq = torch.empty(M, device=device, dtype=dtype)
+        self.minus_one = torch.tensor(-1.0, device=device, dtype=dtype)
         if n_states:
             self.W = torch.empty(M, b, net.P, device=device, dtype=dtype)
             self.r = torch.empty(M, b, n_states, device=device, dtype=dtype)
@@ -433,8 +469,7 @@ def train_step(
     acts = [*ws.acts, h_last] if L else []
     h = Z
     for k in range(L):
-        torch.bmm(h, p[f"W{k}"], out=acts[k])
-        acts[k].add_(p[f"b{k}"]).tanh_()
+        _tanh_layer(h, p[f"W{k}"], p[f"b{k}"], acts[k], ws.minus_one)
         h = acts[k]
     torch.baddbmm(p["b_out"], ws.cat, p["W_aug"], out=ws.theta)
     torch.baddbmm(p["b_dec"], ws.theta, p["W_dec"], out=ws.res)
