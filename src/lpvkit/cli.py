@@ -43,7 +43,8 @@ STAGE_MODULES = (
 )
 
 
-USER_COMMANDS = ("info", "embedding", "check-descents", "summarize", "results-tables", "stage-times", "plot", "compare")
+USER_COMMANDS = ("info", "embedding", "check-descents", "summarize", "results-tables", "stage-times", "touchdown-budget", "plot",
+                 "compare")
 """What a user runs: inspect a system, the data, the results; draw figures; compare runs in MLflow."""
 DESCRIPTION = "From a nonlinear model to a reduced LPV model: the commands of lpvkit and of its Snakemake workflow."
 STAGE_TITLE = "workflow stage commands (what the Snakemake rules run; each also runs by hand)"

@@ -1,4 +1,4 @@
-"""``lpvkit evaluate-cell``, ``fly-reference``, ``fly``, ``summarize`` and ``stage-times``: the evaluation stage's commands.
+"""``lpvkit evaluate-cell``, ``fly-reference``, ``fly``, ``touchdown-budget``, ``summarize``, ``stage-times``, ``results-tables``.
 
 Also runnable as ``python -m lpvkit.evaluation.cli COMMAND ...`` (what the Snakemake rules call, so
 they work whether or not this stage is listed in lpvkit.cli.STAGE_MODULES).
@@ -141,6 +141,44 @@ def fly_cell(args: argparse.Namespace) -> int:
     return 0
 
 
+def touchdown_budget(args: argparse.Namespace) -> int:
+    """Print a cell's first-order touchdown budget along each reference, beside its flown touchdown; optionally write JSON."""
+    import json
+
+    from lpvkit.cells import CellKey
+    from lpvkit.evaluation.flight import load_reference
+    from lpvkit.evaluation.touchdown_budget import touchdown_budget as budget
+    from lpvkit.io import write_json
+    from lpvkit.reduction import load_model
+
+    cell = Path(args.cell)
+    key = CellKey.from_folder(cell)
+    model = load_model(cell)
+    system = get_system(model.system_name or args.system)
+    flown_file = cell / "flight.json"
+    flown = {}
+    if flown_file.is_file():
+        flown = {d["source"]: d for d in json.loads(flown_file.read_text()).get("descents", [])}
+    records = []
+    for path in args.reference:
+        reference, inputs = load_reference(path)
+        result = budget(model, system, reference, inputs, args.spacing)
+        outcome = flown.get(inputs.source)
+        if outcome is None:
+            flew = f"not flown ({flown_file} has no {inputs.source})"
+        elif outcome.get("landed") and outcome.get("touchdown_distance_m") is not None:
+            flew = f"flown: {outcome['touchdown_distance_m']:.4g} m"
+        else:
+            flew = f"flown: {outcome.get('status', 'did not land')} at {outcome.get('end_s', float('nan')):.1f} s"
+        print(f"{key.name} {inputs.source}: first-order touchdown shift {result.shift_m:.4g} m; {flew}")
+        print(result.table(args.top), flush=True)
+        records.append({"reference": str(path), "source": inputs.source, "flown": outcome, **result.record()})
+    if args.output:
+        write_json(Path(args.output), {"cell": key.name, "descents": records})
+        print(f"-> {args.output}")
+    return 0
+
+
 def cell_folders(cells: Sequence[str], sweep: str | None) -> list[Path]:
     """The given cell folders, then every {method}/{norm}/n{n} folder under ``sweep``, each once."""
     folders = [Path(c) for c in cells]
@@ -204,7 +242,7 @@ def results_tables(args: argparse.Namespace) -> int:
 
 
 def register(subparsers) -> None:
-    """Add ``evaluate-cell``, ``fly-reference``, ``fly``, ``summarize``, ``stage-times`` and ``results-tables`` to the CLI."""
+    """Add ``evaluate-cell``, ``fly-reference``, ``fly``, ``touchdown-budget``, ``summarize``, ``stage-times``, ``results-tables``."""
     parser = subparsers.add_parser("evaluate-cell", help="error measures e_Pi, e_xdot (paper eqs. 13-14) of one sweep cell")
     parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
     parser.add_argument("--pi-validation", required=True, help="validation Π table (Parquet)")
@@ -230,6 +268,16 @@ def register(subparsers) -> None:
     parser.add_argument("--output-npz", help="decimated trajectory and position error (default: CELL/flight.npz)")
     add_log_option(parser)
     parser.set_defaults(handler=fly_cell)
+
+    parser = subparsers.add_parser("touchdown-budget",
+                                   help="which ẋ rows of a cell's model move its touchdown, in metres (first order, no flight)")
+    parser.add_argument("--system", default="gprv", choices=sorted(REGISTRY), help="used when the model names no system")
+    parser.add_argument("--cell", required=True, help="cell folder results/sweep/{method}/{norm}/n{n}")
+    parser.add_argument("--reference", required=True, nargs="+", help="reference flights from fly-reference (.npz)")
+    parser.add_argument("--spacing", type=float, default=1.0, help="checkpoint spacing along the reference [s]")
+    parser.add_argument("--top", type=int, default=None, help="print only the largest TOP rows (default: all)")
+    parser.add_argument("--output", help="also write the budgets to this JSON file")
+    parser.set_defaults(handler=touchdown_budget)
 
     parser = subparsers.add_parser("summarize", help="summary table (CSV and markdown) of every sweep cell")
     parser.add_argument("--cells", nargs="*", default=[], help="cell folders")

@@ -10,9 +10,9 @@ M networks (cells) train together on the same rows, each with its own weights, i
 shuffling (so its own batches) and its own Adam state. Parameters are stacked along a leading model
 axis and every layer is one batched matrix product (torch.bmm / baddbmm) over the M models; the bottleneck
 is as wide as the group's largest n_θ̂ rounded up to a multiple of 16 (thin products are slow), and each
-cell carries zero columns beyond its own n_θ̂ there (output layer, bypass, bias) and zero decoder rows. Those stay exactly zero: their gradients are zero (they meet zero weights
-on both sides) and the ℓ2 term 2λW of a zero weight is zero, so a padded cell computes the same
-function as the cell trained alone.
+cell carries zero columns beyond its own n_θ̂ there (output layer, bypass, bias) and zero decoder rows.
+Those stay exactly zero: their gradients are zero (they meet zero weights on both sides) and the ℓ2 term
+2λW of a zero weight is zero, so a padded cell computes the same function as the cell trained alone.
 
 The training step's forward and backward passes are written out by hand (no autograd graph): each step
 is about 40 kernels writing into preallocated buffers, which keeps the host overhead small. On CPU the
