@@ -56,8 +56,8 @@ _BOTTLENECK_MULTIPLE = 16
 def _tanh_layer(h: torch.Tensor, W: torch.Tensor, b: torch.Tensor, out: torch.Tensor, minus_one: torch.Tensor) -> torch.Tensor:
     """Write tanh(h W + b) into `out` (batched over the model axis) as 2 σ(2 (h W + b)) - 1.
 
-    tanh(a) = 2 σ(2a) - 1 exactly; in float32 the difference from torch.tanh is at most one rounding near 1
-    (absolute, ~1e-7, what the matmul before it already carries). On CPU torch's tanh costs about 2 ns per
+    tanh(a) = 2 σ(2a) - 1 exactly; in float32 it is within 3e-7 (absolute) of tanh in float64, where torch.tanh
+    is within 1.2e-7: two roundings of values up to 2, below what the float32 matmul before it carries. On CPU torch's tanh costs about 2 ns per
     element against 0.2 ns for sigmoid (torch 2.13, AVX-512), a fifth of the paper protocol's step
     (benchmarks/train_dnn.py). 2s - 1 is one add with alpha = 2 onto a preallocated -1 (`Workspace.minus_one`:
     nothing is allocated per step, so a CUDA graph can capture it).
