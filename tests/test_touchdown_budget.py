@@ -54,7 +54,7 @@ def fly_rows(system, x0: np.ndarray, u: np.ndarray, biases: np.ndarray):
 
 @pytest.fixture(scope="module")
 def glide():
-    """The GPRV from its trim at 400 m in a steady turn (about 85 s): the reference flight and its inputs."""
+    """The GPRV from its trim at 400 m into a steady turn, 110 s to the ground: the reference flight and its inputs."""
     system = gprv.system()
     trim = gprv.trim(system, 400.0)
     u = np.array(BRAKES)
