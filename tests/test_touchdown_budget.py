@@ -27,7 +27,8 @@ class BiasedModel:
 
 
 def fly_rows(system, x0: np.ndarray, u: np.ndarray, biases: np.ndarray):
-    """RK4 of ẋ = f(x, u) + c_j for each row j from x0 to h = 0; each row's touchdown state interpolated linearly."""
+    """RK4 of ẋ = f(x, u) + c_j for each row j from x0 to h = 0: the states (steps, rows, n_x), each row's first step
+    below ground, and its touchdown time [s] and state (interpolated linearly in h over that step)."""
     stops = flight_stops(system)
     rows = biases.shape[0]
     x = np.tile(x0, (rows, 1))
@@ -35,7 +36,7 @@ def fly_rows(system, x0: np.ndarray, u: np.ndarray, biases: np.ndarray):
     f = lambda z: system.f(z, uu) + biases  # noqa: E731
     height = lambda z: np.linalg.norm(z[:, stops.position], axis=1) - stops.radius  # noqa: E731
     path, landed = [x.copy()], np.full(rows, -1)
-    touchdown = np.empty_like(x)
+    touchdown, touchdown_t = np.empty_like(x), np.empty(rows)
     while (landed < 0).any():
         k1 = f(x)
         k2 = f(x + 0.5 * DT * k1)
@@ -45,11 +46,12 @@ def fly_rows(system, x0: np.ndarray, u: np.ndarray, biases: np.ndarray):
         down = (landed < 0) & (height(new) <= 0)
         a, b = height(x[down]), height(new[down])
         touchdown[down] = x[down] + (a / (a - b))[:, None] * (new[down] - x[down])
+        touchdown_t[down] = (len(path) - 1 + a / (a - b)) * DT
         landed[down] = len(path)
         x = new
         path.append(x.copy())
         assert len(path) < 1e5
-    return np.array(path), landed, touchdown
+    return np.array(path), landed, touchdown_t, touchdown
 
 
 @pytest.fixture(scope="module")
@@ -58,11 +60,9 @@ def glide():
     system = gprv.system()
     trim = gprv.trim(system, 400.0)
     u = np.array(BRAKES)
-    path, landed, touchdown = fly_rows(system, trim.x, u, np.zeros((1, system.n_x)))
+    path, landed, touchdown_t, touchdown = fly_rows(system, trim.x, u, np.zeros((1, system.n_x)))
     k = landed[0]  # path[k] is the first state below ground; the reference's last row is the touchdown between
-    stops = flight_stops(system)
-    a, b = (np.linalg.norm(path[j, 0, stops.position]) - stops.radius for j in (k - 1, k))
-    t = np.append(DT * np.arange(k), (k - 1 + a / (a - b)) * DT)
+    t = np.append(DT * np.arange(k), touchdown_t[0])
     reference = Flight(t, np.vstack([path[:k, 0], touchdown[:1]]), "landed", k, 0.0)
     inputs = FlightInputs(trim.x.copy(), np.tile(u, (k + 10, 1)), DT, k, "turn from 400 m")
     return system, reference, inputs
@@ -78,7 +78,7 @@ def test_budget_predicts_the_touchdown_shift_of_a_biased_model(glide, row, size)
     bias = np.zeros(system.n_x)
     bias[i] = size
     budget = touchdown_budget(BiasedModel(system, bias), system, reference, inputs, spacing=0.5)
-    _, _, touchdown = fly_rows(system, inputs.x0, inputs.u[0], np.vstack([np.zeros(system.n_x), bias]))
+    *_, touchdown = fly_rows(system, inputs.x0, inputs.u[0], np.vstack([np.zeros(system.n_x), bias]))
     position = flight_stops(system).position
     flown = touchdown[1, position] - touchdown[0, position]
     assert 0.1 < np.linalg.norm(flown) < 20.0

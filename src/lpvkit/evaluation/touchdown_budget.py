@@ -9,7 +9,8 @@ with J_k = ∂f/∂x of the exact model on the reference at t_k, every `spacing`
 the last one ending at T), the error held over each interval, and e^{J_k Δ_k} and the integral from one
 block exponential exp([[J_k, I], [0, 0]] Δ_k) (Van Loan). At the touchdown a position error δr slides along
 the flight path back to the ground, P = I − ṙ n̂ᵀ / (n̂ᵀṙ) (n̂ the local vertical, ṙ the reference's velocity at
-T; `lpvkit.reduction.touchdown_weighting` derives both), so row i's share of the touchdown shift is
+T). Both pieces are `lpvkit.reduction.touchdown_weighting`'s, whose touchdown weights are the same integral
+held at a trim. Row i's share of the touchdown shift is
 
     d_i = P Σ_k [Φ(T, t_{k+1}) ∫₀^{Δ_k} e^{J_k s} ds]_{r, i} e_i(t_k)   [m, a 3-vector],
 
@@ -29,7 +30,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 __all__ = ["TouchdownBudget", "touchdown_budget"]
 
@@ -93,16 +93,6 @@ class TouchdownBudget:
         return "\n".join(lines)
 
 
-def _interval_maps(J: NDArray[np.float64], durations: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """e^{J_k Δ_k} and ∫₀^{Δ_k} e^{J_k s} ds for each k, from one block exponential per interval (Van Loan)."""
-    K, n, _ = J.shape
-    block = np.zeros((K, 2 * n, 2 * n))
-    block[:, :n, :n] = J
-    block[:, :n, n:] = np.eye(n)
-    exponential = expm(block * durations[:, None, None])
-    return exponential[:, :n, :n], exponential[:, :n, n:]
-
-
 def touchdown_budget(model: Any, system: Any, reference: Any, inputs: Any, spacing: float = 1.0) -> TouchdownBudget:
     """Return the first-order touchdown budget of `model` along a reference descent (module docstring).
 
@@ -132,6 +122,7 @@ def touchdown_budget(model: Any, system: Any, reference: Any, inputs: Any, spaci
     """
     from lpvkit.evaluation.flight import flight_stops
     from lpvkit.evaluation.jacobian import jacobian
+    from lpvkit.reduction.touchdown_weighting import exponential_and_integral, ground_slide
 
     if not reference.landed:
         raise ValueError(f"the reference flight ended {reference.status!r}, not at touchdown: a touchdown budget needs a landing")
@@ -145,7 +136,7 @@ def touchdown_budget(model: Any, system: Any, reference: Any, inputs: Any, spaci
     durations = np.diff(np.append(reference.t[k], touchdown))
     error = np.asarray(model.derivative(X, U), dtype=np.float64) - system.f(X, U)
     J = jacobian(lambda a, b: system.f(a, b), X, U).J
-    steps, integrals = _interval_maps(J, durations)
+    steps, integrals = exponential_and_integral(J, durations)
     n = X.shape[1]
     weights = np.empty((k.size, 3, n))  # [Φ(T, t_{k+1}) ∫ e^{J_k s} ds]_{r, :}, walking back from T
     rows_of_phi = np.eye(n)[position]
@@ -153,9 +144,8 @@ def touchdown_budget(model: Any, system: Any, reference: Any, inputs: Any, spaci
         weights[m] = rows_of_phi @ integrals[m]
         rows_of_phi = rows_of_phi @ steps[m]
     x_end = reference.x[-1]
-    up = x_end[position] / np.linalg.norm(x_end[position])
-    velocity = system.f(x_end[None, :], inputs.u[min(reference.grid_rows - 1, inputs.steps - 1)][None, :])[0][position]
-    slide = np.eye(3) - np.outer(velocity, up) / (up @ velocity)
+    slide = ground_slide(x_end, system.f(x_end[None, :], inputs.u[min(reference.grid_rows - 1, inputs.steps - 1)][None, :])[0],
+                         position)
     shares = np.einsum("pq,kqi,ki->ip", slide, weights, error)
     return TouchdownBudget(tuple(system.state_names), shares, shares.sum(axis=0), np.sqrt(np.mean(error**2, axis=0)),
                            error.mean(axis=0), touchdown, every * inputs.dt)

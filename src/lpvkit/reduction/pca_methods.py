@@ -85,15 +85,15 @@ def _xdot_pca(embedding: Any, system: Any, rows: _Rows, n: int, normalization: s
     from lpvkit.reduction.xdot_weighting import xdot_weights
 
     gamma, x, u = rows
-    xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
-    if touchdown:
+    if touchdown:  # the rows' sizes come from the trim, not from ẋ on the data
         from lpvkit.reduction.touchdown_weighting import trim_touchdown_sensitivity
 
         sensitivity = trim_touchdown_sensitivity(system)
-        weights = xdot_weights(embedding.entries, x, u, xdot, normalization,
+        weights = xdot_weights(embedding.entries, x, u, None, normalization,
                                row_size=1.0 / np.maximum(sensitivity, sensitivity.max() * 1e-12),
                                signal_size="max" if normalization == "minmax" else "rms")
     else:
+        xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
         weights = xdot_weights(embedding.entries, x, u, xdot, normalization)
     weighting = FixedNormalizer(weights, center)
     reducer = PCAReducer(n_components=n, normalization=normalization, normalizer=weighting).fit(gamma, names=embedding.names)

@@ -31,9 +31,66 @@ from scipy.linalg import expm
 
 
 def _vertical(x: NDArray[np.float64], xdot: NDArray[np.float64], position: NDArray[np.int64]) -> tuple[NDArray[np.float64], float]:
-    """n̂ = r*/|r*| (the local vertical) and the vertical speed n̂ᵀṙ* [m/s] of a trim."""
+    """n̂ = r/|r| (the local vertical) and the vertical speed n̂ᵀṙ [m/s] of a state and its derivative."""
     up = x[position] / np.linalg.norm(x[position])
     return up, float(up @ xdot[position])
+
+
+def ground_slide(x: ArrayLike, xdot: ArrayLike, position: ArrayLike) -> NDArray[np.float64]:
+    """Return P = I − ṙ n̂ᵀ / (n̂ᵀṙ): a position error δr at a fixed time moves the touchdown point by P δr.
+
+    The slide along the flight path ṙ that takes the altitude error n̂ᵀδr back to 0 (module docstring).
+
+    Parameters
+    ----------
+    x : array_like, shape (n_x,)
+        The state; its ``position`` entries are r [m], from the planet's centre.
+    xdot : array_like, shape (n_x,)
+        Its derivative; its ``position`` entries are ṙ [m/s].
+    position : array_like of int, shape (3,)
+        The indices of the position states r.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        P (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        If the state does not descend (n̂ᵀṙ ≥ 0: no touchdown ahead).
+    """
+    x, xdot = np.asarray(x, dtype=np.float64), np.asarray(xdot, dtype=np.float64)
+    position = np.asarray(position, dtype=np.int64)
+    up, climb = _vertical(x, xdot, position)
+    if not climb < 0:
+        raise ValueError(f"the state does not descend (vertical speed {climb:+.3g} m/s): it has no touchdown to slide to")
+    return np.eye(3) - np.outer(xdot[position], up) / climb
+
+
+def exponential_and_integral(J: ArrayLike, duration: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return e^{J T} and ∫₀ᵀ e^{J s} ds from one block exponential exp([[J, I], [0, 0]] T) (Van Loan).
+
+    Parameters
+    ----------
+    J : array_like, shape (..., n, n)
+        Jacobians [1/s], one per leading index.
+    duration : array_like, shape (...)
+        T [s] of each.
+
+    Returns
+    -------
+    exponential : ndarray, shape (..., n, n)
+        e^{J T}.
+    integral : ndarray, shape (..., n, n)
+        ∫₀ᵀ e^{J s} ds [s].
+    """
+    J = np.asarray(J, dtype=np.float64)
+    n = J.shape[-1]
+    block = np.zeros((*J.shape[:-2], 2 * n, 2 * n))
+    block[..., :n, :n], block[..., :n, n:] = J, np.eye(n)
+    exponential = expm(block * np.asarray(duration, dtype=np.float64)[..., None, None])
+    return exponential[..., :n, :n], exponential[..., :n, n:]
 
 
 def touchdown_sensitivity(J: ArrayLike, x: ArrayLike, xdot: ArrayLike, position: ArrayLike, horizon: float) -> NDArray[np.float64]:
@@ -71,13 +128,8 @@ def touchdown_sensitivity(J: ArrayLike, x: ArrayLike, xdot: ArrayLike, position:
                          f"{xdot.shape}, {position.shape}")
     if not horizon > 0:
         raise ValueError(f"the horizon must be > 0 s, got {horizon}")
-    up, climb = _vertical(x, xdot, position)
-    if not climb < 0:
-        raise ValueError(f"the trim does not descend (vertical speed {climb:+.3g} m/s): it has no touchdown to weight for")
-    van_loan = np.zeros((2 * n, 2 * n))
-    van_loan[:n, :n], van_loan[:n, n:] = J, np.eye(n)
-    integral = expm(van_loan * horizon)[:n, n:]  # ∫₀ᵀ e^{J s} ds
-    slide = np.eye(3) - np.outer(xdot[position], up) / climb
+    slide = ground_slide(x, xdot, position)
+    _, integral = exponential_and_integral(J, horizon)
     return np.linalg.norm(slide @ integral[position], axis=0)
 
 

@@ -56,7 +56,7 @@ def row_scales(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
     return np.where(np.isfinite(size) & (size > 0), size, 1.0)
 
 
-def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: ArrayLike, kind: str,
+def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: ArrayLike | None, kind: str,
                  row_size: ArrayLike | None = None, signal_size: str = "rms") -> NDArray[np.float64]:
     """Return w_j = RMS(s_{c_j}) / d_{i_j} for every Γ entry (the module docstring's weights).
 
@@ -68,8 +68,8 @@ def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: Array
         States of the data rows.
     u : array_like, shape (N, n_u)
         Inputs of the data rows.
-    xdot : array_like, shape (N, n_x)
-        ẋ on the same rows.
+    xdot : array_like, shape (N, n_x), or None
+        ẋ on the same rows (what `row_scales` sizes the rows by); None with ``row_size``.
     kind : {"std", "minmax", "none"}
         The normalization that sets the row sizes d_i (`row_scales`).
     row_size : array_like, shape (n_x,), optional
@@ -95,6 +95,8 @@ def xdot_weights(entries: Sequence[Any], x: ArrayLike, u: ArrayLike, xdot: Array
         raise ValueError(f"unknown signal_size {signal_size!r}: allowed values are {', '.join(map(repr, SIGNAL_SIZES))}")
     size = (np.sqrt(np.mean(signals**2, axis=0)) if signal_size == "rms" else np.abs(signals).max(axis=0))[layout.cols]
     if row_size is None:
+        if xdot is None:
+            raise ValueError("xdot_weights needs xdot (the rows' sizes) or row_size")
         row_size = row_scales(xdot, kind)
     else:
         check_kind(kind, "kind")
