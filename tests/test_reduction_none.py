@@ -128,7 +128,7 @@ def test_every_pca_method_fits_with_none(arm, method: str) -> None:
     system, embedding, train, _ = arm
     if method == "pca-xdot-trim" and system.trim_points is None:
         pytest.skip("the arm declares no trim point")
-    if method in ("pca-td", "pca-td-ls"):
+    if method.startswith("pca-td"):
         pytest.skip("touchdown weights are for descents (the arm raises: test_touchdown_weighting)")
     model, reducer = fit_cell(method, system, train, 2, "none", embedding=embedding)
     assert model.method == method and reducer.n_components_ == 2

@@ -8,8 +8,8 @@ from scipy.integrate import solve_ivp
 
 from lpvkit.cells import map_name
 from lpvkit.reduction.lpv_model import derivative_from_gamma
-from lpvkit.reduction.pca_methods import fit_cell
-from lpvkit.reduction.touchdown_weighting import touchdown_sensitivity, trim_touchdown_sensitivity
+from lpvkit.reduction.pca_methods import fit_cell, fit_pca_tdk_ls
+from lpvkit.reduction.touchdown_weighting import POSITION_EMPHASIS, touchdown_row_sizes, touchdown_sensitivity, trim_touchdown_sensitivity
 from lpvkit.reduction.xdot_weighting import xdot_weights
 from lpvkit.systems import get_system
 
@@ -124,3 +124,38 @@ def test_pca_td_ls_keeps_the_pca_td_map_and_does_not_raise_its_training_xdot_err
     assert np.all(err(refit) <= err(base) * (1 + 1e-9) + 1e-18)
     minmax, _ = fit_cell("pca-td", system, table, 3, "minmax")
     assert not np.allclose(minmax.schedule(x, u), base.schedule(x, u))  # the signals' sizes follow the norm
+
+
+def test_the_position_emphasis_scales_only_the_position_rows() -> None:
+    """touchdown_row_sizes: 1/s_i at emphasis 1; the position rows' sizes divided by k, every other row's the same."""
+    system = get_system("gprv")
+    s = trim_touchdown_sensitivity(system)
+    base = touchdown_row_sizes(system)
+    np.testing.assert_array_equal(base, 1.0 / np.maximum(s, s.max() * 1e-12))
+    emphasised = touchdown_row_sizes(system, 7.0)
+    np.testing.assert_allclose(emphasised[:3], base[:3] / 7.0, rtol=1e-15)
+    np.testing.assert_array_equal(emphasised[3:], base[3:])
+    for bad in (0.0, -1.0, np.inf, np.nan):
+        with pytest.raises(ValueError, match="position_emphasis must be a finite number > 0"):
+            touchdown_row_sizes(system, bad)
+
+
+def test_pca_tdk_ls_is_pca_td_ls_with_the_position_entries_weighted_k_times(gprv_table) -> None:
+    """At emphasis 1 pca-tdk-ls is pca-td-ls exactly; at POSITION_EMPHASIS the ṙ entries' weights are k times
+    pca-td's, the others equal, the map its own (and boxes: map_name), and the LS re-fit keeps every row's
+    training ẋ error at or below its map's decoder."""
+    system, embedding, table = gprv_table
+    x, u = table.signals(system)
+    td_ls, td_reducer = fit_cell("pca-td-ls", system, table, 3, "std")
+    same, _ = fit_pca_tdk_ls(embedding, system, table, 3, "std", position_emphasis=1.0)
+    np.testing.assert_array_equal(same.M, td_ls.M)
+    np.testing.assert_array_equal(same.schedule(x, u), td_ls.schedule(x, u))
+
+    model, reducer = fit_cell("pca-tdk-ls", system, table, 3, "std")
+    assert model.method == "pca-tdk-ls" and map_name("pca-tdk-ls") == "pca-tdk-ls" and POSITION_EMPHASIS > 1
+    position_rows = np.array([entry.row in (0, 1, 2) for entry in embedding.entries])  # ṙ = R(η)v: 9 entries
+    assert position_rows.any() and not position_rows.all()
+    ratio = np.asarray(reducer.normalizer_.scale_) / np.asarray(td_reducer.normalizer_.scale_)
+    np.testing.assert_allclose(ratio[position_rows], POSITION_EMPHASIS, rtol=1e-13)
+    np.testing.assert_allclose(ratio[~position_rows], 1.0, rtol=1e-13)
+    assert not np.allclose(model.schedule(x, u), td_ls.schedule(x, u))

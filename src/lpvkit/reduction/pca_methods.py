@@ -71,11 +71,12 @@ def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalizatio
 
 
 def _xdot_pca(embedding: Any, system: Any, rows: _Rows, n: int, normalization: str, center: Any = None,
-              touchdown: bool = False) -> Fit:
+              touchdown: bool = False, position_emphasis: float = 1.0) -> Fit:
     """PCA of (Γ − Π_c)·w with the ẋ weights w of `lpvkit.reduction.xdot_weighting`, and the model of its decoder.
 
     ``touchdown``: the rows sized by their touchdown sensitivity (`lpvkit.reduction.touchdown_weighting`), each
-    signal by its RMS ("std", "none") or its largest |value| ("minmax"), instead of the ẋ rows' spread.
+    signal by its RMS ("std", "none") or its largest |value| ("minmax"), instead of the ẋ rows' spread; the
+    position rows ṙ weighted ``position_emphasis`` times their sensitivity (`touchdown_row_sizes`).
     """
     import numpy as np
 
@@ -86,11 +87,10 @@ def _xdot_pca(embedding: Any, system: Any, rows: _Rows, n: int, normalization: s
 
     gamma, x, u = rows
     if touchdown:  # the rows' sizes come from the trim, not from ẋ on the data
-        from lpvkit.reduction.touchdown_weighting import trim_touchdown_sensitivity
+        from lpvkit.reduction.touchdown_weighting import touchdown_row_sizes
 
-        sensitivity = trim_touchdown_sensitivity(system)
         weights = xdot_weights(embedding.entries, x, u, None, normalization,
-                               row_size=1.0 / np.maximum(sensitivity, sensitivity.max() * 1e-12),
+                               row_size=touchdown_row_sizes(system, position_emphasis),
                                signal_size="max" if normalization == "minmax" else "rms")
     else:
         xdot = derivative_from_gamma(embedding.entries, gamma, x, u, np.hstack(embedding.constant_part()[:2]))
@@ -135,6 +135,22 @@ def fit_pca_td_ls(embedding: Any, system: Any, train: PiTable, n: int, normaliza
     return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization, touchdown=True), rows)
 
 
+def fit_pca_tdk_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str,
+                   position_emphasis: float | None = None) -> Fit:
+    """pca-td-ls with the position rows ṙ weighted more than their touchdown sensitivity in the map (ours).
+
+    The position rows' errors (the heading-dependent R(η)v) swing through every turn, so a constant error
+    understates what the map must resolve there (`lpvkit.reduction.touchdown_weighting`). ``position_emphasis``:
+    the factor, None for `POSITION_EMPHASIS` (chosen on training descents: docs/reduction.md,
+    scripts/scan_position_emphasis.py).
+    """
+    from lpvkit.reduction.touchdown_weighting import POSITION_EMPHASIS
+
+    rows = _rows(system, train)
+    emphasis = POSITION_EMPHASIS if position_emphasis is None else position_emphasis
+    return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization, touchdown=True, position_emphasis=emphasis), rows)
+
+
 @dataclass(frozen=True)
 class PCAMethod:
     """A reduction method fitted by reduce-pca: its fit, the method whose map it keeps (if any), its embedding route.
@@ -158,6 +174,7 @@ PCA_REGISTRY: dict[str, PCAMethod] = {
     # Weighted by each entry's effect on the touchdown point (a descent system with a trim: the GPRV).
     "pca-td": PCAMethod(fit_pca_td),
     "pca-td-ls": PCAMethod(fit_pca_td_ls, shares_map_of="pca-td"),
+    "pca-tdk-ls": PCAMethod(fit_pca_tdk_ls),  # its own map: the position rows emphasised
     # The same reductions of the GPRV's "gravity-attitude" factorization (gravity through the attitude, not r).
     "pca-ga": PCAMethod(fit_pca, route=GRAVITY_ATTITUDE),
     "pca-ls-ga": PCAMethod(fit_pca_ls, shares_map_of="pca-ga", route=GRAVITY_ATTITUDE),

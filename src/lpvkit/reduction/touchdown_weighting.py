@@ -19,6 +19,13 @@ over the trim's time to the ground, T = h* / (−n̂ᵀṙ*) (altitude over sink
 1,152 s, the descents 1,320–1,340 s). `lpvkit.reduction.xdot_weighting.xdot_weights` takes 1/s_i as the
 size of row i, so the weighted Γ loss of the touchdown-weighted PCA (``pca-td``) counts every entry's error
 in metres of touchdown.
+
+A constant error is what s_i prices, and the position rows' errors are not constant: the kinematics ṙ = R(η)v
+err with the heading, so their error swings through every turn (on the GPRV's validation descents, pca-td-ls
+at n = 10: RMS 0.17 m/s in ṙ_x against a mean of 5·10⁻³ m/s) and the map must resolve R(η) along the whole
+circle for the mean that moves the touchdown to vanish. ``pca-tdk-ls`` weights the position rows
+`POSITION_EMPHASIS` times their s_i (`touchdown_row_sizes`); the factor is a hyperparameter, chosen on training
+descents (docs/reduction.md, ``scripts/scan_position_emphasis.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +35,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
+
+POSITION_EMPHASIS = 7.0
+"""The factor on the position rows' touchdown sensitivity in ``pca-tdk-ls``'s map (module docstring): the value
+with the smallest worst touchdown over both norms on 8 training descents at n_θ̂ = 10 (docs/reduction.md)."""
 
 
 def _vertical(x: NDArray[np.float64], xdot: NDArray[np.float64], position: NDArray[np.int64]) -> tuple[NDArray[np.float64], float]:
@@ -168,3 +179,36 @@ def trim_touchdown_sensitivity(system: Any) -> NDArray[np.float64]:
     horizon = (np.linalg.norm(x[stops.position]) - stops.radius) / -climb
     J = jacobian(lambda a, b: system.f(a, b), x[None, :], u[None, :]).J[0]
     return touchdown_sensitivity(J, x, xdot, stops.position, horizon)
+
+
+def touchdown_row_sizes(system: Any, position_emphasis: float = 1.0) -> NDArray[np.float64]:
+    """The row sizes d_i = 1/s_i of the touchdown-weighted PCA, the position rows' s_i times ``position_emphasis``.
+
+    s_i from `trim_touchdown_sensitivity`; a row whose s_i is 0 (it moves no touchdown) gets s_i = 10⁻¹² of the
+    largest, so every entry keeps a weight > 0.
+
+    Parameters
+    ----------
+    system : System
+        A descent system with trim points (as `trim_touchdown_sensitivity`).
+    position_emphasis : float
+        The factor on the position rows' s_i (1: the sensitivities as they are; `POSITION_EMPHASIS` in ``pca-tdk-ls``).
+
+    Returns
+    -------
+    ndarray, shape (n_x,)
+        d_i [units of ẋ_i per m of touchdown].
+
+    Raises
+    ------
+    ValueError
+        If the emphasis is not a finite number > 0, or as `trim_touchdown_sensitivity`.
+    """
+    from lpvkit.evaluation.flight import flight_stops
+
+    if not (np.isfinite(position_emphasis) and position_emphasis > 0):
+        raise ValueError(f"position_emphasis must be a finite number > 0, got {position_emphasis}")
+    sensitivity = trim_touchdown_sensitivity(system)
+    sensitivity = np.maximum(sensitivity, sensitivity.max() * 1e-12)
+    sensitivity[flight_stops(system).position] *= position_emphasis
+    return 1.0 / sensitivity
