@@ -8,7 +8,6 @@ import math
 import sys
 
 import pytest
-
 from conftest import ROOT
 
 pytestmark = pytest.mark.workflow

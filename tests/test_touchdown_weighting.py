@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lpvkit.cells import map_name
+from lpvkit.evaluation.flight import flight_stops
 from lpvkit.reduction.lpv_model import derivative_from_gamma
 from lpvkit.reduction.pca_methods import fit_cell, fit_pca_tdk_ls
 from lpvkit.reduction.touchdown_weighting import POSITION_EMPHASIS, touchdown_row_sizes, touchdown_sensitivity, trim_touchdown_sensitivity
@@ -133,8 +134,10 @@ def test_the_position_emphasis_scales_only_the_position_rows() -> None:
     base = touchdown_row_sizes(system)
     np.testing.assert_array_equal(base, 1.0 / np.maximum(s, s.max() * 1e-12))
     emphasised = touchdown_row_sizes(system, 7.0)
-    np.testing.assert_allclose(emphasised[:3], base[:3] / 7.0, rtol=1e-15)
-    np.testing.assert_array_equal(emphasised[3:], base[3:])
+    position = np.isin(np.arange(system.n_x), flight_stops(system).position)
+    assert position.sum() == 3
+    np.testing.assert_allclose(emphasised[position], base[position] / 7.0, rtol=1e-15)
+    np.testing.assert_array_equal(emphasised[~position], base[~position])
     for bad in (0.0, -1.0, np.inf, np.nan):
         with pytest.raises(ValueError, match="position_emphasis must be a finite number > 0"):
             touchdown_row_sizes(system, bad)
@@ -142,8 +145,7 @@ def test_the_position_emphasis_scales_only_the_position_rows() -> None:
 
 def test_pca_tdk_ls_is_pca_td_ls_with_the_position_entries_weighted_k_times(gprv_table) -> None:
     """At emphasis 1 pca-tdk-ls is pca-td-ls exactly; at POSITION_EMPHASIS the ṙ entries' weights are k times
-    pca-td's, the others equal, the map its own (and boxes: map_name), and the LS re-fit keeps every row's
-    training ẋ error at or below its map's decoder."""
+    pca-td's, the others equal, and the map is its own (and so are its boxes: map_name)."""
     system, embedding, table = gprv_table
     x, u = table.signals(system)
     td_ls, td_reducer = fit_cell("pca-td-ls", system, table, 3, "std")
@@ -153,7 +155,7 @@ def test_pca_tdk_ls_is_pca_td_ls_with_the_position_entries_weighted_k_times(gprv
 
     model, reducer = fit_cell("pca-tdk-ls", system, table, 3, "std")
     assert model.method == "pca-tdk-ls" and map_name("pca-tdk-ls") == "pca-tdk-ls" and POSITION_EMPHASIS > 1
-    position_rows = np.array([entry.row in (0, 1, 2) for entry in embedding.entries])  # ṙ = R(η)v: 9 entries
+    position_rows = np.isin([entry.row for entry in embedding.entries], flight_stops(system).position)  # ṙ = R(η)v
     assert position_rows.any() and not position_rows.all()
     ratio = np.asarray(reducer.normalizer_.scale_) / np.asarray(td_reducer.normalizer_.scale_)
     np.testing.assert_allclose(ratio[position_rows], POSITION_EMPHASIS, rtol=1e-13)
