@@ -555,3 +555,22 @@ def test_a_table_logged_again_is_replaced_not_appended(tmp_path):
     assert loaded.to_dict("list") == frame.to_dict("list")
     tags = mlflow_client.get_run(store.sweep_run_id).data.tags
     assert json.loads(tags[LOGGED_ARTIFACTS_TAG]) == [{"path": "summary/summary_table.json", "type": "table"}]
+
+
+def test_every_method_is_described_from_its_one_source():
+    """A cell run's description names what its method is: a PCA-family method's fit docstring (and route), a DNN
+    preset's loss; no method falls back to the bare name."""
+    from lpvkit.cells import methods
+    from lpvkit.reduction.pca_methods import PCA_REGISTRY
+    from lpvkit.tracking.review import cell_note, method_description
+
+    for method in methods():
+        text = method_description(method)
+        assert "docs/reduction.md" not in text and not text.endswith("."), (method, text)
+        if method in PCA_REGISTRY:
+            first = PCA_REGISTRY[method].fit.__doc__.split()[1:4]  # the docstring's words after the first
+            assert " ".join(first) in text and (("gravity-attitude" in text) == method.endswith("-ga")), (method, text)
+    assert "ẋ loss" in method_description("dnn-fast-xdot") and "ẋ loss" not in method_description("dnn-fast")
+    assert method_description("pca-td").startswith("touchdown-weighted PCA")
+    note = cell_note("pca-tdk-ls/std/n10", "pca-tdk-ls", {"key/rms_e_xdot": 16.5}, {})
+    assert note.startswith(f"**pca-tdk-ls/std/n10**: {method_description('pca-tdk-ls')}, std normalization, n_θ̂ = 10.")

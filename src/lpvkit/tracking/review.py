@@ -36,12 +36,31 @@ KEY_COLUMNS = ("key/max_e_xdot", "key/rms_e_xdot", "key/max_e_pi", "key/rms_e_pi
                "key/flight_survival_s", "key/trim_residual_m_s2", "key/eig_excess_max")
 """The metrics the review view shows as columns, in this order (`record.KEY_METRICS` says what each is)."""
 CELL_FILTER = "tags.`lpvkit.kind` = 'cell'"
-METHODS = {
-    "pca": "the paper's PCA of the normalized scheduling entries Γ",
-    "pca-ls": "PCA's scheduling map, M̂ re-fitted by least squares on ẋ",
-    "dnn": "the paper's DNN auto-encoder of Γ",
-    "dnn-xdot": "the DNN trained on the ẋ loss",
-}
+def method_description(method: str) -> str:
+    """What a method is, for a cell run's description.
+
+    A PCA-family method: the first sentence of its fit's docstring (one source:
+    `lpvkit.reduction.pca_methods.PCA_REGISTRY`) and its route when it has one; a DNN: its loss and protocol
+    preset (`lpvkit.reduction.dnn.protocol.PROTOCOLS`).
+    """
+    from lpvkit.cells import DNN_METHOD, is_dnn
+    from lpvkit.reduction.pca_methods import PCA_REGISTRY
+
+    entry = PCA_REGISTRY.get(method)
+    if entry is not None and entry.fit.__doc__:
+        text = " ".join(entry.fit.__doc__.split("\n\n")[0].split()).rstrip(".")
+        text = text[0].lower() + text[1:] if text[1:2].islower() else text  # "Touchdown-weighted" but "PCA's"
+        return text + (f", on the `{entry.route}` factorization" if entry.route else "")
+    if method == DNN_METHOD:
+        return "the paper's DNN auto-encoder of Γ (protocol: config dnn.protocol)"
+    if is_dnn(method):
+        from lpvkit.reduction.dnn.protocol import PROTOCOLS
+
+        preset = method.removeprefix(f"{DNN_METHOD}-")
+        loss = PROTOCOLS[preset].loss if preset in PROTOCOLS else "gamma"
+        what = "the DNN trained on the ẋ loss" if loss == "xdot" else "the paper's DNN auto-encoder of Γ"
+        return f"{what}, protocol preset `{preset}`"
+    return f"method `{method}` (docs/reduction.md)"
 
 
 def model_name(cell: str) -> str:
@@ -119,7 +138,7 @@ def _number(value: Any) -> str:
 
 def cell_note(cell: str, method: str, metrics: Mapping[str, float], tags: Mapping[str, str]) -> str:
     """A cell run's description: what the cell is, its key numbers, where its files and model are."""
-    method_text = METHODS.get(method, f"method `{method}` (docs/reduction.md)")
+    method_text = method_description(method)
     _, norm, n = cell.split("/")
     status = tags.get("flight_status")
     rows = [("max e_ẋ / RMS e_ẋ", f"{_number(metrics.get('key/max_e_xdot'))} / {_number(metrics.get('key/rms_e_xdot'))}"),
