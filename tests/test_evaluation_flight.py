@@ -135,6 +135,33 @@ def test_a_diverging_model_is_recorded_by_the_cli(smoke_run, system, tmp_path):
         assert np.all(np.isfinite(data["x"]))
 
 
+def test_a_landed_flight_records_its_first_order_touchdown_budget(smoke_run, system, full_rank_cell, tmp_path):
+    """`lpvkit fly` adds to every landed descent its budget (`touchdown_budget(...).outcome()`, every state row) and
+    to flight.json the worst prediction and each row's largest share."""
+    from lpvkit.evaluation.flight import load_reference
+    from lpvkit.evaluation.touchdown_budget import touchdown_budget
+    from lpvkit.reduction import load_model
+
+    results, _ = smoke_run
+    path = results / "flights" / "validation-0000" / "reference.npz"
+    out = tmp_path / "flight.json"
+    assert evaluation_main(["fly", "--cell", str(full_rank_cell), "--reference", str(path), "--output-json", str(out),
+                            "--output-npz", str(tmp_path / "flight.npz")]) == 0
+    record = json.loads(out.read_text())
+    (descent,) = record["descents"]
+    assert descent["landed"] and set(descent["touchdown_budget_m"]) == set(system.state_names)
+    reference, inputs = load_reference(path)
+    expected = touchdown_budget(load_model(full_rank_cell), system, reference, inputs).outcome()
+    assert descent["touchdown_first_order_m"] == pytest.approx(expected["touchdown_first_order_m"], rel=1e-12, abs=1e-12)
+    assert descent["touchdown_budget_m"] == pytest.approx(expected["touchdown_budget_m"], rel=1e-12, abs=1e-12)
+    assert record["touchdown_first_order_max_m"] == descent["touchdown_first_order_m"]
+    assert record["touchdown_budget_m"] == descent["touchdown_budget_m"]
+    outcome = lambda shift, r_x: {"end_s": 1.0, "landed": True, "diverged": False, "touchdown_distance_m": 1.0,  # noqa: E731
+                                  "touchdown_first_order_m": shift, "touchdown_budget_m": {"r_x": r_x, "u": 1.0}}
+    both = descents_record([outcome(2.0, 5.0), outcome(3.0, 0.5)])
+    assert both["touchdown_first_order_max_m"] == 3.0 and both["touchdown_budget_m"] == {"r_x": 5.0, "u": 1.0}
+
+
 def test_descents_record_aggregates_every_descent() -> None:
     """Counts, the shortest flight, the worst errors; the worst touchdown only when every descent landed."""
     outcome = lambda end, landed, touchdown, error: {"end_s": end, "landed": landed, "diverged": not landed,  # noqa: E731

@@ -92,7 +92,8 @@ def fly_cell(args: argparse.Namespace) -> int:
     """Fly a cell's reduced model self-scheduled with each reference's inputs; write flight.json and flight.npz.
 
     flight.json holds the first reference's comparison at its top level (the flight Fig. 4 and the summary
-    show), "descents" with every reference's outcome, and the aggregates over them (`descents_record`).
+    show), "descents" with every reference's outcome, and the aggregates over them (`descents_record`); a
+    landed descent also gets its first-order touchdown budget (`lpvkit.evaluation.touchdown_budget`).
     flight.npz holds the first reference's trajectory and position error.
     """
     from lpvkit.cells import CellKey
@@ -100,6 +101,7 @@ def fly_cell(args: argparse.Namespace) -> int:
     from lpvkit.evaluation.compiled import check_against, compile_model
     from lpvkit.evaluation.flight import flight_stops, fly, load_reference
     from lpvkit.evaluation.flight_metrics import compare_flights, descent_outcome, descents_record, flight_summary, position_unit
+    from lpvkit.evaluation.touchdown_budget import touchdown_budget
     from lpvkit.io import write_json
     from lpvkit.progress import Progress
 
@@ -118,6 +120,8 @@ def fly_cell(args: argparse.Namespace) -> int:
         flight = fly(compiled, inputs, stops, f"{key.name} {inputs.source}", log=lambda s: print(s, flush=True))
         comparison = compare_flights(reference, flight, system, stops.radius)
         outcomes.append(descent_outcome(inputs.source, comparison))
+        if system.flight.touchdown and flight.landed and reference.landed:  # where its touchdown error comes from
+            outcomes[-1].update(touchdown_budget(model, system, reference, inputs).outcome())
         if not record:  # the first reference: the top level of flight.json, and flight.npz
             record = {"cell": key.name, "method": key.method, "normalization": key.normalization, "n": key.n,
                       "source": inputs.source, "reference": str(path), "dt": inputs.dt,
@@ -125,10 +129,13 @@ def fly_cell(args: argparse.Namespace) -> int:
                       "flight": flight_summary(flight, system, stops.radius), "nonlinear": flight_summary(reference, system, stops.radius)}
             write_track(Path(args.output_npz) if args.output_npz else cell / "flight.npz", reference, flight, inputs, system,
                         args.record_hz)
-        touchdown = comparison.get("touchdown_distance_m")
+        touchdown, shares = comparison.get("touchdown_distance_m"), outcomes[-1].get("touchdown_budget_m")
+        largest = max(shares, key=shares.get) if shares else None
         print(f"{key.name} {inputs.source}: {flight.status} at t = {flight.t[-1]:.2f} s; max position error "
               f"{comparison[f'position_error_max_{unit}']:.4g} {unit} over {comparison['compared_until_s']:.1f} s"
               + (f", touchdown {touchdown:.4g} m apart" if touchdown is not None else "")
+              + (f" (first order {outcomes[-1]['touchdown_first_order_m']:.4g} m, most from row {largest}: "
+                 f"{shares[largest]:.3g} m)" if shares else "")
               + f"; {flight.steps:,} steps at {flight.steps_per_s:,.0f} steps/s", flush=True)
         progress.update(len(outcomes), f"{inputs.source}: {flight.status}")
     record.update(descents_record(outcomes))

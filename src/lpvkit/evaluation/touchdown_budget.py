@@ -83,6 +83,11 @@ class TouchdownBudget:
                          for name, share, d, rms, mean in zip(self.rows, self.share_m, self.shares, self.error_rms,
                                                               self.error_mean)}}
 
+    def outcome(self) -> dict[str, Any]:
+        """What a flown descent keeps of its budget in flight.json: the prediction and every row's share [m]."""
+        return {"touchdown_first_order_m": self.shift_m,
+                "touchdown_budget_m": {name: float(share) for name, share in zip(self.rows, self.share_m)}}
+
     def table(self, top: int | None = None) -> str:
         """A plain-text table of the rows by share, largest first (the first `top` of them; None: all)."""
         order = np.argsort(-self.share_m)[:top]
