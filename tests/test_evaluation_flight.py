@@ -160,6 +160,8 @@ def test_a_landed_flight_records_its_first_order_touchdown_budget(smoke_run, sys
                                   "touchdown_first_order_m": shift, "touchdown_budget_m": {"r_x": r_x, "u": 1.0}}
     both = descents_record([outcome(2.0, 5.0), outcome(3.0, 0.5)])
     assert both["touchdown_first_order_max_m"] == 3.0 and both["touchdown_budget_m"] == {"r_x": 5.0, "u": 1.0}
+    unlanded = {"end_s": 40.0, "landed": False, "diverged": True, "touchdown_distance_m": None}
+    assert "touchdown_budget_m" not in descents_record([outcome(2.0, 5.0), unlanded])  # as touchdown_distance_max_m
 
 
 def test_descents_record_aggregates_every_descent() -> None:

@@ -121,8 +121,8 @@ def descents_record(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
         "descents" (the outcomes), "descents_flown", "descents_diverged", "survival_min_s" (the shortest
         reduced-model flight [s]) and "position_error_max_all_<unit>"; for a descent system also
         "descents_landed", "all_landed" and "touchdown_distance_max_m" [m] (None unless every descent landed);
-        where descents carry their first-order budget (`TouchdownBudget.outcome`, the landed ones of `lpvkit
-        fly`), "touchdown_first_order_max_m" [m] and "touchdown_budget_m" (each row's largest share [m]).
+        when every descent carries its first-order budget (`TouchdownBudget.outcome`: `lpvkit fly` adds it to
+        each landed one), "touchdown_first_order_max_m" [m] and "touchdown_budget_m" (each row's largest share [m]).
     """
     record: dict[str, Any] = {
         "descents": outcomes,
@@ -138,7 +138,7 @@ def descents_record(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
         record.update(descents_landed=len(landed), all_landed=every,
                       touchdown_distance_max_m=max(o["touchdown_distance_m"] for o in landed) if every else None)
     budgets = [o for o in outcomes if "touchdown_budget_m" in o]
-    if budgets:  # the first-order budgets of the landed flights (`TouchdownBudget.outcome`): the worst per row
+    if budgets and len(budgets) == len(outcomes):  # every flight landed with its budget (as touchdown_distance_max_m)
         record["touchdown_first_order_max_m"] = max(o["touchdown_first_order_m"] for o in budgets)
         record["touchdown_budget_m"] = {row: max(o["touchdown_budget_m"][row] for o in budgets) for row in budgets[0]["touchdown_budget_m"]}
     return record
