@@ -9,8 +9,8 @@ from scipy.integrate import solve_ivp
 from lpvkit.cells import map_name
 from lpvkit.evaluation.flight import flight_stops
 from lpvkit.reduction.lpv_model import derivative_from_gamma
-from lpvkit.reduction.pca_methods import fit_cell, fit_pca_tdk_ls
-from lpvkit.reduction.touchdown_weighting import POSITION_EMPHASIS, touchdown_row_sizes, touchdown_sensitivity, trim_touchdown_sensitivity
+from lpvkit.reduction.pca_methods import POSITION_EMPHASIS, fit_cell, fit_pca_tdk_ls
+from lpvkit.reduction.touchdown_weighting import touchdown_row_sizes, touchdown_sensitivity, trim_touchdown_sensitivity
 from lpvkit.reduction.xdot_weighting import xdot_weights
 from lpvkit.systems import get_system
 

@@ -148,14 +148,12 @@ def fly_cell(args: argparse.Namespace) -> int:
     return 0
 
 
-def touchdown_budget(args: argparse.Namespace) -> int:
+def budget_cell(args: argparse.Namespace) -> int:
     """Print a cell's first-order touchdown budget along each reference, beside its flown touchdown; optionally write JSON."""
-    import json
-
     from lpvkit.cells import CellKey
     from lpvkit.evaluation.flight import load_reference
-    from lpvkit.evaluation.touchdown_budget import touchdown_budget as budget
-    from lpvkit.io import write_json
+    from lpvkit.evaluation.touchdown_budget import touchdown_budget
+    from lpvkit.io import read_optional_json, write_json
     from lpvkit.reduction import load_model
 
     cell = Path(args.cell)
@@ -163,13 +161,11 @@ def touchdown_budget(args: argparse.Namespace) -> int:
     model = load_model(cell)
     system = get_system(model.system_name or args.system)
     flown_file = cell / "flight.json"
-    flown = {}
-    if flown_file.is_file():
-        flown = {d["source"]: d for d in json.loads(flown_file.read_text()).get("descents", [])}
+    flown = {d["source"]: d for d in read_optional_json(flown_file).get("descents", [])}
     records = []
     for path in args.reference:
         reference, inputs = load_reference(path)
-        result = budget(model, system, reference, inputs, args.spacing)
+        result = touchdown_budget(model, system, reference, inputs, args.spacing)
         outcome = flown.get(inputs.source)
         if outcome is None:
             flew = f"not flown ({flown_file} has no {inputs.source})"
@@ -284,7 +280,7 @@ def register(subparsers) -> None:
     parser.add_argument("--spacing", type=float, default=1.0, help="checkpoint spacing along the reference [s]")
     parser.add_argument("--top", type=int, default=None, help="print only the largest TOP rows (default: all)")
     parser.add_argument("--output", help="also write the budgets to this JSON file")
-    parser.set_defaults(handler=touchdown_budget)
+    parser.set_defaults(handler=budget_cell)
 
     parser = subparsers.add_parser("summarize", help="summary table (CSV and markdown) of every sweep cell")
     parser.add_argument("--cells", nargs="*", default=[], help="cell folders")

@@ -135,20 +135,22 @@ def fit_pca_td_ls(embedding: Any, system: Any, train: PiTable, n: int, normaliza
     return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization, touchdown=True), rows)
 
 
+POSITION_EMPHASIS = 7.0
+"""The factor on the position rows' touchdown sensitivity in ``pca-tdk-ls``'s map: the value with the smallest worst
+touchdown over both norms on 8 training descents at n_θ̂ = 10 (docs/reduction.md, scripts/scan_position_emphasis.py)."""
+
+
 def fit_pca_tdk_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str,
-                   position_emphasis: float | None = None) -> Fit:
+                   position_emphasis: float = POSITION_EMPHASIS) -> Fit:
     """pca-td-ls with the position rows ṙ weighted more than their touchdown sensitivity in the map (ours).
 
     The position rows' errors (the heading-dependent R(η)v) swing through every turn, so a constant error
     understates what the map must resolve there (`lpvkit.reduction.touchdown_weighting`). ``position_emphasis``:
-    the factor, None for `POSITION_EMPHASIS` (chosen on training descents: docs/reduction.md,
-    scripts/scan_position_emphasis.py).
+    the factor.
     """
-    from lpvkit.reduction.touchdown_weighting import POSITION_EMPHASIS
-
     rows = _rows(system, train)
-    emphasis = POSITION_EMPHASIS if position_emphasis is None else position_emphasis
-    return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization, touchdown=True, position_emphasis=emphasis), rows)
+    return _refit_on_xdot(_xdot_pca(embedding, system, rows, n, normalization, touchdown=True,
+                                    position_emphasis=position_emphasis), rows)
 
 
 @dataclass(frozen=True)

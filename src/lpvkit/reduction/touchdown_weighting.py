@@ -24,8 +24,8 @@ A constant error is what s_i prices, and the position rows' errors are not const
 err with the heading, so their error swings through every turn (on the GPRV's validation descents, pca-td-ls
 at n = 10: RMS 0.17 m/s in ṙ_x against a mean of 5·10⁻³ m/s) and the map must resolve R(η) along the whole
 circle for the mean that moves the touchdown to vanish. ``pca-tdk-ls`` weights the position rows
-`POSITION_EMPHASIS` times their s_i (`touchdown_row_sizes`); the factor is a hyperparameter, chosen on training
-descents (docs/reduction.md, ``scripts/scan_position_emphasis.py``).
+`lpvkit.reduction.pca_methods.POSITION_EMPHASIS` times their s_i (`touchdown_row_sizes`); the factor is a
+hyperparameter, chosen on training descents (docs/reduction.md, ``scripts/scan_position_emphasis.py``).
 """
 
 from __future__ import annotations
@@ -35,10 +35,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
-
-POSITION_EMPHASIS = 7.0
-"""The factor on the position rows' touchdown sensitivity in ``pca-tdk-ls``'s map (module docstring): the value
-with the smallest worst touchdown over both norms on 8 training descents at n_θ̂ = 10 (docs/reduction.md)."""
 
 
 def _vertical(x: NDArray[np.float64], xdot: NDArray[np.float64], position: NDArray[np.int64]) -> tuple[NDArray[np.float64], float]:
@@ -192,7 +188,8 @@ def touchdown_row_sizes(system: Any, position_emphasis: float = 1.0) -> NDArray[
     system : System
         A descent system with trim points (as `trim_touchdown_sensitivity`).
     position_emphasis : float
-        The factor on the position rows' s_i (1: the sensitivities as they are; `POSITION_EMPHASIS` in ``pca-tdk-ls``).
+        The factor on the position rows' s_i (1: the sensitivities as they are; ``pca-tdk-ls``:
+        `lpvkit.reduction.pca_methods.POSITION_EMPHASIS`).
 
     Returns
     -------

@@ -36,12 +36,14 @@ KEY_COLUMNS = ("key/max_e_xdot", "key/rms_e_xdot", "key/max_e_pi", "key/rms_e_pi
                "key/flight_survival_s", "key/trim_residual_m_s2", "key/eig_excess_max")
 """The metrics the review view shows as columns, in this order (`record.KEY_METRICS` says what each is)."""
 CELL_FILTER = "tags.`lpvkit.kind` = 'cell'"
+
+
 def method_description(method: str) -> str:
     """What a method is, for a cell run's description.
 
     A PCA-family method: the first sentence of its fit's docstring (one source:
     `lpvkit.reduction.pca_methods.PCA_REGISTRY`) and its route when it has one; a DNN: its loss and protocol
-    preset (`lpvkit.reduction.dnn.protocol.PROTOCOLS`).
+    preset (`lpvkit.reduction.dnn.protocol.method_protocol`).
     """
     from lpvkit.cells import DNN_METHOD, is_dnn
     from lpvkit.reduction.pca_methods import PCA_REGISTRY
@@ -54,12 +56,10 @@ def method_description(method: str) -> str:
     if method == DNN_METHOD:
         return "the paper's DNN auto-encoder of Γ (protocol: config dnn.protocol)"
     if is_dnn(method):
-        from lpvkit.reduction.dnn.protocol import PROTOCOLS
+        from lpvkit.reduction.dnn.protocol import method_protocol
 
-        preset = method.removeprefix(f"{DNN_METHOD}-")
-        loss = PROTOCOLS[preset].loss if preset in PROTOCOLS else "gamma"
-        what = "the DNN trained on the ẋ loss" if loss == "xdot" else "the paper's DNN auto-encoder of Γ"
-        return f"{what}, protocol preset `{preset}`"
+        what = "the DNN trained on the ẋ loss" if method_protocol(method).loss == "xdot" else "the paper's DNN auto-encoder of Γ"
+        return f"{what}, protocol preset `{method.removeprefix(f'{DNN_METHOD}-')}`"
     return f"method `{method}` (docs/reduction.md)"
 
 
