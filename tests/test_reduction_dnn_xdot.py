@@ -22,9 +22,11 @@ from lpvkit.reduction import load_model
 from lpvkit.reduction.dnn.engine import StackedNetwork, Workspace, train_stack, train_step
 from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many, from_dnn
 from lpvkit.reduction.dnn.protocol import PROTOCOLS, DNNProtocol, resolve_protocol
-from lpvkit.reduction.dnn.training_data import XdotLayout, add_xdot_weights, prepare, state_scale
+from lpvkit.reduction.dnn.training_data import XdotLayout, add_xdot_weights, loss_layout, prepare, state_scale
 from lpvkit.reduction.dnn.weights import ModelSpec, TrainedWeights, initial_weights
 from lpvkit.reduction.lpv_model import entry_positions
+from lpvkit.reduction.pca_methods import POSITION_EMPHASIS
+from lpvkit.reduction.touchdown_weighting import touchdown_row_sizes
 from lpvkit.systems import gprv
 from test_reduction_dnn import gprv_like, run_cli, write_pi
 
@@ -43,7 +45,9 @@ def test_loss_setting_presets_and_methods() -> None:
     """Loss "gamma" is the default of every old preset; the xdot presets are paper-pca (at lr 3e-4) and fast-pca
     with loss "xdot"; dnn-xdot and dnn-fast-xdot are sweep methods; a bad loss is a one-line ValueError."""
     assert DNNProtocol().loss == "gamma"
-    assert all(p.loss == "gamma" for name, p in PROTOCOLS.items() if "xdot" not in name)
+    assert all(p.loss == "gamma" for name, p in PROTOCOLS.items() if "xdot" not in name and name != "tdk")
+    assert PROTOCOLS["tdk"] == PROTOCOLS["xdot"].replace(name="tdk", epochs=20, xdot_scale="touchdown")
+    assert all(p.xdot_scale == "spread" for name, p in PROTOCOLS.items() if name != "tdk")
     assert PROTOCOLS["xdot"] == PROTOCOLS["paper-pca"].replace(name="xdot", loss="xdot", lr=3e-4)
     assert PROTOCOLS["fast-xdot"] == PROTOCOLS["fast-pca"].replace(name="fast-xdot", loss="xdot")
     assert {"dnn-xdot", "dnn-fast-xdot"} <= set(methods())
@@ -228,6 +232,56 @@ def test_fit_needs_the_layout_for_xdot() -> None:
         reducer.fit(X, G)
     with pytest.raises(ValueError, match="ẋ layout has"):
         reducer.fit(X, G[:, :2], layout=XdotLayout.from_embedding(embedding))
+
+
+# --- the ẋ loss in metres of touchdown (xdot_scale "touchdown", method dnn-tdk) ----------------------------
+
+
+def test_the_touchdown_scale_is_pca_tdk_ls_row_sizes(gprv_system, gprv_embedding) -> None:
+    """loss_layout: the touchdown preset's s_i are touchdown_row_sizes at POSITION_EMPHASIS (pca-tdk-ls's, bit for bit),
+    the spread presets have none (s_i from the data), the Γ loss no layout; a bad fixed scale is a one-line error."""
+    assert PROTOCOLS["tdk"].xdot_scale == "touchdown" and "dnn-tdk" in methods()
+    layout = loss_layout(gprv_embedding, gprv_system, PROTOCOLS["tdk"])
+    np.testing.assert_array_equal(layout.row_size, touchdown_row_sizes(gprv_system, POSITION_EMPHASIS))
+    plain = loss_layout(gprv_embedding, gprv_system, PROTOCOLS["xdot"])
+    assert plain.row_size is None
+    np.testing.assert_array_equal(plain.entry_rows, layout.entry_rows)
+    assert loss_layout(gprv_embedding, gprv_system, PROTOCOLS["paper"]) is None
+    with pytest.raises(ValueError, match="unknown xdot_scale 'metres'"):
+        DNNProtocol(xdot_scale="metres")
+    with pytest.raises(ValueError, match="row_size must be 12 finite numbers > 0"):
+        XdotLayout.from_embedding(gprv_embedding, np.zeros(12))
+
+
+def test_touchdown_scaled_cells_train_on_the_fixed_scale(gprv_system, gprv_embedding, small_pi) -> None:
+    """A std and a minmax cell of the touchdown preset, stacked: both train on the same s_i (the layout's, not the
+    data's spread), and DNNReducer.loss = mean Σ_i ((ẋ̂ - ẋ)_i / s_i)² of the exported model (NumPy, rtol 1e-9)."""
+    X, G, _ = small_pi
+    layout = loss_layout(gprv_embedding, gprv_system, PROTOCOLS["tdk"])
+    protocol = resolve_protocol("tdk", epochs=1, hidden=(8,), batch_size=64)
+    reducers = [DNNReducer(2, norm, protocol, random_state=3, threads=1, device="cpu") for norm in ("std", "minmax")]
+    fit_many(reducers, X, G, names=gprv_embedding.names, layout=layout)
+    xdot = independent_xdot(layout, X, G)
+    for reducer in reducers:
+        np.testing.assert_array_equal(reducer.state_scale_, layout.row_size)
+        model = from_dnn(gprv_embedding, reducer, method="dnn-tdk")
+        want = np.mean(np.sum(((model.derivative(X[:, :12], X[:, 12:]) - xdot) / layout.row_size) ** 2, axis=1))
+        assert reducer.loss(X, G) == pytest.approx(want, rel=1e-9)
+
+
+def test_a_fixed_row_scale_steers_the_fit_to_the_rows_it_prices() -> None:
+    """n_θ̂ = 1 on the two-state problem, where one component cannot serve both rows: pricing row 0 a thousand times
+    row 1 gives ẋ_0 under a fifth of its error when row 1 is priced so (and the other way round for ẋ_1)."""
+    X, G, embedding = two_state_problem(2000, 0)
+    protocol = resolve_protocol("fast", loss="xdot", epochs=15, batch_size=64, lr=3e-3, hidden=(16, 16), freeze_decoder_epochs=0)
+    errors = {}
+    for priced, size in (("row 0", [1e-3, 1.0]), ("row 1", [1.0, 1e-3])):
+        layout = XdotLayout.from_embedding(embedding, size)
+        reducer = DNNReducer(1, "minmax", protocol, random_state=4, angle_columns=(), threads=1, device="cpu").fit(X, G, layout=layout)
+        model = from_dnn(embedding, reducer, method="dnn-x")
+        errors[priced] = np.sqrt(np.mean((model.derivative(X[:, :2], X[:, 2:]) - layout.derivative(X, G)) ** 2, axis=0))
+    assert errors["row 0"][0] < 0.2 * errors["row 1"][0]
+    assert errors["row 1"][1] < 0.2 * errors["row 0"][1]
 
 
 # --- the command line --------------------------------------------------------------------------

@@ -404,7 +404,7 @@ def fit_dnn_formulation(data: StudyData, formulation: str, method: str, normaliz
     from lpvkit.reduction.dnn.cli import angle_columns, epoch_reporter, subsample
     from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many, from_dnn
     from lpvkit.reduction.dnn.protocol import cell_seed, method_protocol
-    from lpvkit.reduction.dnn.training_data import XdotLayout
+    from lpvkit.reduction.dnn.training_data import loss_layout
 
     fitted_on = fitted_on or training(data, formulation, method)
     protocol = method_protocol(method, settings.protocol, **settings.overrides)
@@ -416,7 +416,7 @@ def fit_dnn_formulation(data: StudyData, formulation: str, method: str, normaliz
     X, gamma, groups = X[rows], gamma[rows], None if groups is None else np.asarray(groups)[rows]
     reducers = [DNNReducer(n, normalization, protocol, cell_seed(settings.seed, normalization, n), settings.seed, angle_columns(system),
                            settings.threads, settings.device) for n in ns]
-    layout = XdotLayout.from_embedding(embedding) if protocol.loss == "xdot" else None
+    layout = loss_layout(embedding, system, protocol)
     print(f"{formulation} {method}/{normalization}: {len(ns)} network(s), protocol {protocol.name!r}, on {X.shape[0]} rows", flush=True)
     fit_many(reducers, X, gamma, groups=groups, names=tuple(embedding.names), layout=layout,
              progress=epoch_reporter(protocol.epochs, X.shape[0], len(ns)), workers=settings.workers)

@@ -58,7 +58,11 @@ def method_description(method: str) -> str:
     if is_dnn(method):
         from lpvkit.reduction.dnn.protocol import method_protocol
 
-        what = "the DNN trained on the ẋ loss" if method_protocol(method).loss == "xdot" else "the paper's DNN auto-encoder of Γ"
+        protocol = method_protocol(method)
+        what = "the paper's DNN auto-encoder of Γ"
+        if protocol.loss == "xdot":
+            what = "the DNN trained on the ẋ loss" + (" in metres of touchdown (pca-tdk-ls's row sizes)"
+                                                     if protocol.xdot_scale == "touchdown" else "")
         return f"{what}, protocol preset `{method.removeprefix(f'{DNN_METHOD}-')}`"
     return f"method `{method}` (docs/reduction.md)"
 

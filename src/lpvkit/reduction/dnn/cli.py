@@ -54,8 +54,8 @@ PROGRESS_SECONDS = 30.0  # between progress lines of a long training
 LOSS_TEXT = {
     "gamma": "eq. 11 on normalized Γ (raw Γ, centred, for none cells): mean over rows of the squared 2-norm over the entries",
     "xdot": "ẋ loss: mean over rows of sum over states i of ((ẋ̂_i - ẋ_i) / s_i)², ẋ = A(θ)x + B_u(θ)u, "
-    "s_i = std of ẋ_i (std cells) or max |ẋ_i| (minmax cells) on the fit rows, 1 where that is 0, 1 for none cells "
-    "(training.state_scale)",
+    "s_i = std of ẋ_i (std cells) or max |ẋ_i| (minmax cells) on the fit rows, 1 where that is 0, 1 for none cells; "
+    "with protocol xdot_scale touchdown, s_i = the touchdown row sizes of pca-tdk-ls for every cell (training.state_scale)",
 }
 DEFAULT_CELLS = tuple(key.name for key in sweep_keys(["dnn"], PAPER_NORMALIZATIONS, range(1, 11)))
 
@@ -417,7 +417,7 @@ def train_cells(
     """
     from ..model_io import save_model
     from .estimator import DNNReducer, fit_many, from_dnn
-    from .training_data import XdotLayout
+    from .training_data import loss_layout
 
     names = tuple(embedding.names)
     need_descent = any(protocols[c].early_stopping for c in cells)
@@ -446,7 +446,7 @@ def train_cells(
         ]
         print(f"train-dnn: {len(group)} cell(s) with protocol {protocol.name!r} on {X.shape[0]} rows: {' '.join(group)}", flush=True)
         report = epoch_reporter(protocol.epochs, X.shape[0], len(group), args.verbose)
-        layout = XdotLayout.from_embedding(embedding) if protocol.loss == "xdot" else None
+        layout = loss_layout(embedding, system, protocol)
         fit_many(
             reducers, X, Gamma, groups=descent, names=names, X_val=X_val, Gamma_val=Gamma_val, progress=report, workers=args.workers,
             layout=layout,

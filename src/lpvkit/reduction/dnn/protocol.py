@@ -3,7 +3,7 @@
 The defaults of `DNNProtocol` are the paper protocol (§4.2.2): 4 × 128 tanh, Adam lr 1e-5, batch 128,
 200 epochs, ℓ2 1e-4, trained on the Γ loss of eq. 11. `PROTOCOLS` holds that preset and the variants
 measured against it, among them the ẋ-loss presets "xdot" and "fast-xdot" (loss "xdot", see
-`training_data.XdotLayout`).
+`training_data.XdotLayout`) and "tdk", the ẋ loss with its rows priced in metres of touchdown.
 """
 
 from __future__ import annotations
@@ -19,9 +19,11 @@ import numpy as np
 Schedule = Literal["constant", "onecycle", "cosine"]
 Init = Literal["random", "pca"]
 Loss = Literal["gamma", "xdot"]
+XdotScale = Literal["spread", "touchdown"]
 SCHEDULES: tuple[str, ...] = ("constant", "onecycle", "cosine")
 INITS: tuple[str, ...] = ("random", "pca")
 LOSSES: tuple[str, ...] = ("gamma", "xdot")
+XDOT_SCALES: tuple[str, ...] = ("spread", "touchdown")
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,13 @@ class DNNProtocol:
     loss : {"gamma", "xdot"}, default "gamma"
         Data term trained on (and monitored): "gamma" is eq. 11, mean over rows of ‖Γ̄̂ - Γ̄‖² on the
         normalized entries (the paper); "xdot" is the ẋ loss mean over rows of Σ_i ((ẋ̂_i - ẋ_i) / s_i)²,
-        ẋ = A(θ)x + B_u(θ)u, with the per-state scale s_i of `training_data.state_scale` (dimensionless).
+        ẋ = A(θ)x + B_u(θ)u, with the per-state scale s_i of ``xdot_scale`` (dimensionless).
+    xdot_scale : {"spread", "touchdown"}, default "spread"
+        The ẋ loss's s_i: "spread", the fit rows' std or max |ẋ_i| per the cell's normalization
+        (`training_data.state_scale`); "touchdown", the row sizes of ``pca-tdk-ls``
+        (`lpvkit.reduction.touchdown_weighting.touchdown_row_sizes`, the position rows'
+        sensitivity × `lpvkit.reduction.pca_methods.POSITION_EMPHASIS`), so that the loss prices each state's
+        error in metres of touchdown (needs a descent system with trim points; `training_data.loss_layout`).
     """
 
     name: str = "paper"
@@ -104,6 +112,7 @@ class DNNProtocol:
     monitor_samples: int = 16384
     eval_batch: int = 8192
     loss: Loss = "gamma"
+    xdot_scale: XdotScale = "spread"
 
     def __post_init__(self) -> None:
         """Validate the settings so a typo in a config fails before any training."""
@@ -113,6 +122,8 @@ class DNNProtocol:
             raise ValueError(f"unknown init {self.init!r}: allowed values are {', '.join(map(repr, INITS))}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}: allowed values are {', '.join(map(repr, LOSSES))}")
+        if self.xdot_scale not in XDOT_SCALES:
+            raise ValueError(f"unknown xdot_scale {self.xdot_scale!r}: allowed values are {', '.join(map(repr, XDOT_SCALES))}")
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.l2 < 0:
             raise ValueError("epochs and batch_size must be >= 1, lr > 0 and l2 >= 0")
         if not 0.0 <= self.warmup_fraction < 1.0 or not 0.0 < self.holdout_fraction < 1.0:
@@ -194,6 +205,10 @@ PROTOCOLS: dict[str, DNNProtocol] = {
         name="fast-xdot", epochs=20, batch_size=512, lr=2e-3, schedule="onecycle", warmup_fraction=0.1, init="pca",
         freeze_decoder_epochs=1, loss="xdot",
     ),
+    # "xdot" with each state's error priced in metres of touchdown (pca-tdk-ls's row sizes), for 20 epochs: on 8
+    # training descents its minmax n_θ̂ = 5 cell landed all 8 (worst 185 m) after 20 epochs, where "xdot" landed
+    # none; 60 epochs (cosine from 1e-3) lowered the loss by a quarter and not the worst touchdown (219 m).
+    "tdk": DNNProtocol(name="tdk", epochs=20, lr=3e-4, init="pca", loss="xdot", xdot_scale="touchdown"),
 }
 
 

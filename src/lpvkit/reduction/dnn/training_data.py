@@ -24,8 +24,8 @@ from ..normalization import Normalizer, as_samples
 from .forward import features, normalize
 
 __all__ = [
-    "PreparedData", "XdotLayout", "add_xdot_weights", "fit_input_normalizer", "holdout_split", "monitor_rows", "monitor_sets",
-    "prepare", "state_scale",
+    "PreparedData", "XdotLayout", "add_xdot_weights", "fit_input_normalizer", "holdout_split", "loss_layout", "monitor_rows",
+    "monitor_sets", "prepare", "state_scale",
 ]
 
 INPUT_KIND = {"none": "std"}  # the input normalization of a cell kind where it is not the kind itself
@@ -46,11 +46,15 @@ class XdotLayout:
         Column of each Γ entry in M (B_u columns offset by n_x): the signal of xu it multiplies.
     constant : ndarray, shape (n_x, n_x + n_u)
         The constant part M_0 = [A_0 B_0] (zeros where an entry varies), in the system's units.
+    row_size : ndarray, shape (n_x,), optional
+        A fixed per-state scale s_i of the ẋ loss (units of ẋ_i), the same for every cell kind (protocol
+        ``xdot_scale`` "touchdown", `loss_layout`); None: s_i from the fit rows per kind (`state_scale`).
     """
 
     entry_rows: NDArray[np.intp]
     entry_cols: NDArray[np.intp]
     constant: NDArray[np.float64]
+    row_size: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         """Check the shapes: one row and column per entry, inside M_0."""
@@ -63,15 +67,22 @@ class XdotLayout:
         object.__setattr__(self, "entry_rows", rows)
         object.__setattr__(self, "entry_cols", cols)
         object.__setattr__(self, "constant", constant)
+        if self.row_size is not None:
+            size = np.asarray(self.row_size, dtype=np.float64)
+            if size.shape != (constant.shape[0],) or not np.all(np.isfinite(size) & (size > 0)):
+                raise ValueError(f"row_size must be {constant.shape[0]} finite numbers > 0 (one per state), got {size}")
+            object.__setattr__(self, "row_size", size)
 
     @classmethod
-    def from_embedding(cls, embedding: Any) -> XdotLayout:
+    def from_embedding(cls, embedding: Any, row_size: ArrayLike | None = None) -> XdotLayout:
         """Return the layout of an embedding (its entries' positions and [A_0 B_0]).
 
         Parameters
         ----------
         embedding : Embedding
             The embedding whose Γ is reduced.
+        row_size : array_like, shape (n_x,), optional
+            A fixed per-state scale s_i of the ẋ loss (see the class); None: from the fit rows.
 
         Returns
         -------
@@ -87,7 +98,7 @@ class XdotLayout:
                 f"the DNN ẋ loss needs one position per Γ entry, but {getattr(embedding.system, 'name', 'this system')}'s "
                 "factorization shares entries (Factorization.shared): reduce it with the Γ loss (method dnn) or a PCA ẋ method"
             )
-        return cls(layout.rows, layout.cols, np.hstack([A0, B0]))
+        return cls(layout.rows, layout.cols, np.hstack([A0, B0]), None if row_size is None else np.asarray(row_size, dtype=np.float64))
 
     @property
     def n_x(self) -> int:
@@ -129,6 +140,44 @@ class XdotLayout:
         from ..lpv_model import assemble_derivative
 
         return assemble_derivative(self.entry_rows, self.entry_cols, as_samples(Gamma, "Gamma"), as_samples(X, "X"), self.constant)
+
+
+def loss_layout(embedding: Any, system: Any, protocol: Any) -> XdotLayout | None:
+    """Return what `estimator.fit_many` needs of the embedding for a protocol's loss: None for the Γ loss.
+
+    For the ẋ loss, the embedding's `XdotLayout`; with ``protocol.xdot_scale`` "touchdown" its ``row_size`` is
+    the touchdown row sizes of ``pca-tdk-ls`` (`lpvkit.reduction.touchdown_weighting.touchdown_row_sizes` with
+    `lpvkit.reduction.pca_methods.POSITION_EMPHASIS`): s_i in units of ẋ_i per metre of touchdown.
+
+    Parameters
+    ----------
+    embedding : Embedding
+        The embedding whose Γ is reduced.
+    system : System
+        Its system (the trim points of the touchdown sizes).
+    protocol : DNNProtocol
+        The training protocol.
+
+    Returns
+    -------
+    XdotLayout or None
+        The layout, or None for loss "gamma".
+
+    Raises
+    ------
+    ValueError
+        As `touchdown_row_sizes` for a system without trim points (scale "touchdown"), or as
+        `XdotLayout.from_embedding`.
+    """
+    if protocol.loss != "xdot":
+        return None
+    row_size = None
+    if protocol.xdot_scale == "touchdown":
+        from ..pca_methods import POSITION_EMPHASIS
+        from ..touchdown_weighting import touchdown_row_sizes
+
+        row_size = touchdown_row_sizes(system, POSITION_EMPHASIS)
+    return XdotLayout.from_embedding(embedding, row_size)
 
 
 def state_scale(xdot: ArrayLike, kind: str) -> NDArray[np.float64]:
@@ -206,15 +255,19 @@ def add_xdot_weights(
     Returns
     -------
     PreparedData
-        The same normalizers with 3-tuple tables and `state_scales` set.
+        The same normalizers with 3-tuple tables and `state_scales` set (the layout's ``row_size`` for every kind
+        where it has one).
     """
     if layout.n_inputs != X.shape[1] or layout.entry_rows.size != Gamma.shape[1]:
         raise ValueError(
             f"the ẋ layout has {layout.n_inputs} inputs and {layout.entry_rows.size} entries, "
             f"the data {X.shape[1]} columns and {Gamma.shape[1]} entries"
         )
-    xdot = layout.derivative(X[fit_rows], Gamma[fit_rows])
-    scales = {kind: state_scale(xdot, kind) for kind in data.kinds}
+    if layout.row_size is not None:
+        scales = {kind: layout.row_size.copy() for kind in data.kinds}
+    else:
+        xdot = layout.derivative(X[fit_rows], Gamma[fit_rows])
+        scales = {kind: state_scale(xdot, kind) for kind in data.kinds}
     weight = lambda rows, kind: xdot_weights(rows, layout, data.normalizers[kind].scale_, scales[kind])  # noqa: E731
     tables = [(*t[:2], weight(X, kind)) for t, kind in zip(data.tables, data.kinds)]
     val = None if data.val is None else [(*t[:2], weight(X_val, kind)) for t, kind in zip(data.val, data.kinds)]
