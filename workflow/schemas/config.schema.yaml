@@ -198,8 +198,8 @@ properties:
         items: {type: string}
         minItems: 1
         uniqueItems: true
-        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), the dynamics-aware pca-xdot (ẋ-weighted PCA), pca-xdot-ls (its map, M̂ re-fitted on ẋ), pca-xdot-trim (ẋ-weighted, centred at the trim), pca-td (touchdown-weighted: each entry by how far its error moves the touchdown point; descent systems), pca-td-ls (its map, M̂ re-fitted on ẋ), pca-tdk-ls (pca-td-ls with the position rows weighted more: its own map), the same on the gravity-attitude route (*-ga), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it, e.g. dnn-xdot: the ẋ loss, dnn-tdk: the ẋ loss in metres of touchdown); names checked against lpvkit.cells.methods(); docs/reduction.md"
-        default: ["pca", "pca-ls", "dnn", "pca-xdot", "pca-xdot-ls", "pca-xdot-trim", "pca-td", "pca-td-ls", "pca-tdk-ls", "pca-ga", "pca-ls-ga", "pca-xdot-ga", "pca-xdot-ls-ga", "dnn-xdot", "dnn-tdk"]
+        description: "reduction methods: pca (paper §3.1), pca-ls (PCA map, least-squares re-fit of M̂ on ẋ), the dynamics-aware pca-xdot (ẋ-weighted PCA), pca-xdot-ls (its map, M̂ re-fitted on ẋ), pca-xdot-trim (ẋ-weighted, centred at the trim), pca-td (touchdown-weighted: each entry by how far its error moves the touchdown point; descent systems), pca-td-ls (its map, M̂ re-fitted on ẋ), pca-tdk-ls (pca-td-ls with the position rows weighted more: its own map), the same on the gravity-attitude route (*-ga), pca-tdkb-ls-ga (pca-tdk-ls's weights, each component confined to the kinematic or the dynamic rows: block PCA, on the gravity-attitude route), dnn (§3.2, dnn.protocol), dnn-{preset} (a protocol preset beside it, e.g. dnn-xdot: the ẋ loss, dnn-tdk: the ẋ loss in metres of touchdown); names checked against lpvkit.cells.methods(); docs/reduction.md"
+        default: ["pca", "pca-ls", "dnn", "pca-xdot", "pca-xdot-ls", "pca-xdot-trim", "pca-td", "pca-td-ls", "pca-tdk-ls", "pca-ga", "pca-ls-ga", "pca-xdot-ga", "pca-xdot-ls-ga", "pca-tdkb-ls-ga", "dnn-xdot", "dnn-tdk"]
       normalizations:
         type: array
         items: {type: string}

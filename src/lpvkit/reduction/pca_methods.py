@@ -153,6 +153,22 @@ def fit_pca_tdk_ls(embedding: Any, system: Any, train: PiTable, n: int, normaliz
                                     position_emphasis=position_emphasis), rows)
 
 
+def fit_pca_tdkb_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str,
+                    position_emphasis: float = POSITION_EMPHASIS) -> Fit:
+    """pca-tdk-ls's weights, each component confined to the kinematic or the dynamic rows, then M̂ re-fitted on ẋ (ours).
+
+    Block PCA (`lpvkit.reduction.block_pca`): a heading change then moves only the kinematics' θ̂, as in the
+    exact model, instead of every row's.
+    """
+    from lpvkit.reduction.block_pca import block_pca, entry_blocks
+    from lpvkit.reduction.lpv_model import from_pca
+
+    rows = _rows(system, train)
+    reducer = _xdot_pca(embedding, system, rows, n, normalization, touchdown=True, position_emphasis=position_emphasis).reducer
+    reducer.components_, _ = block_pca(reducer.normalizer_.transform(rows.gamma), entry_blocks(embedding, system), n)
+    return _refit_on_xdot(Fit(from_pca(embedding, reducer), reducer), rows)
+
+
 @dataclass(frozen=True)
 class PCAMethod:
     """A reduction method fitted by reduce-pca: its fit, the method whose map it keeps (if any), its embedding route.
@@ -182,6 +198,7 @@ PCA_REGISTRY: dict[str, PCAMethod] = {
     "pca-ls-ga": PCAMethod(fit_pca_ls, shares_map_of="pca-ga", route=GRAVITY_ATTITUDE),
     "pca-xdot-ga": PCAMethod(fit_pca_xdot, route=GRAVITY_ATTITUDE),
     "pca-xdot-ls-ga": PCAMethod(fit_pca_xdot_ls, shares_map_of="pca-xdot-ga", route=GRAVITY_ATTITUDE),
+    "pca-tdkb-ls-ga": PCAMethod(fit_pca_tdkb_ls, route=GRAVITY_ATTITUDE),  # block PCA of pca-tdk-ls's weights
 }
 PCA_METHODS: tuple[str, ...] = tuple(PCA_REGISTRY)
 
