@@ -12,7 +12,7 @@ of largest eigenvalue over both blocks are the best block-confined subspace of d
 
 `allocation` then keeps at least `DYNAMIC_MINIMUM` components for the dynamics and one for the kinematics
 where n allows: on 8 training descents of the GPRV the merged order gives the kinematics so many of n = 5 and 6
-that two are left for the dynamics, and those cells have a spurious mode and stop within 4 s, while three left
+that two are left for the dynamics, and those cells have a spurious mode and stop within 5 s, while three left
 for the dynamics fly every descent (docs/reduction.md, "Block PCA").
 """
 
