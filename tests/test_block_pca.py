@@ -39,10 +39,10 @@ def test_the_merged_order_is_the_best_block_confined_subspace(seed) -> None:
     """For every n, the merged counts' components reconstruct Z at least as well as every other allocation's (brute
     force, least-squares projection; 1e-9 relative), and the error equals the sum of the blocks' left-out eigenvalues."""
     Z, blocks = correlated(seed)
-    spectra = block_spectra(Z, blocks)
+    spectra = block_spectra(Z.T @ Z, blocks)
     for n in range(1, Z.shape[1] + 1):
         best = merged_counts(spectra, n)
-        U, counts = block_pca(Z, blocks, n, dynamic_minimum=0)
+        U, counts = block_pca(Z.T @ Z, blocks, n, dynamic_minimum=0)
         assert counts == best and U.shape == (Z.shape[1], n)
         np.testing.assert_allclose(U.T @ U, np.eye(n), atol=1e-12)
         error = reconstruction_error(Z, U)
@@ -60,7 +60,7 @@ def test_the_merged_order_is_the_best_block_confined_subspace(seed) -> None:
 def test_each_component_lies_in_one_block_in_eigenvalue_order() -> None:
     """Every column of U is zero on one block, and the columns' weighted variances ‖Z u‖² fall."""
     Z, blocks = correlated(3)
-    U, counts = block_pca(Z, blocks, 6)
+    U, counts = block_pca(Z.T @ Z, blocks, 6)
     in_kinematic = np.abs(U[blocks[1]]).max(axis=0) == 0
     in_dynamic = np.abs(U[blocks[0]]).max(axis=0) == 0
     assert np.all(in_kinematic ^ in_dynamic)

@@ -50,13 +50,14 @@ def entry_blocks(embedding: Any, system: Any) -> tuple[NDArray[np.intp], NDArray
     return np.flatnonzero(is_kinematic), np.flatnonzero(~is_kinematic)
 
 
-def block_spectra(Z: ArrayLike, blocks: tuple[NDArray[np.intp], ...]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+def block_spectra(G: ArrayLike, blocks: tuple[NDArray[np.intp], ...]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """Return each block's eigenvalues (descending) and eigenvectors of its Gram matrix Z_bᵀ Z_b.
 
     Parameters
     ----------
-    Z : array_like, shape (N, n_Π)
-        The normalized (weighted, centred) Γ of the fit rows.
+    G : array_like, shape (n_Π, n_Π)
+        The Gram matrix ZᵀZ of the normalized (weighted, centred) Γ of the fit rows (`lpvkit.reduction.pca.gram`);
+        block b's own is its sub-matrix G[b, b].
     blocks : tuple of ndarray of int
         Disjoint entry index sets.
 
@@ -64,15 +65,15 @@ def block_spectra(Z: ArrayLike, blocks: tuple[NDArray[np.intp], ...]) -> list[tu
     -------
     list of (ndarray, ndarray)
         Per block: eigenvalues (n_b,) descending, eigenvectors (n_b, n_b) as columns, each with the sign
-        that makes its largest-magnitude entry positive.
+        that makes its largest-magnitude entry positive (`lpvkit.reduction.pca.fix_signs`, as PCA's).
     """
-    Z = np.asarray(Z, dtype=np.float64)
+    from lpvkit.reduction.pca import fix_signs
+
+    G = np.asarray(G, dtype=np.float64)
     out = []
     for block in blocks:
-        values, vectors = np.linalg.eigh(Z[:, block].T @ Z[:, block])
-        values, vectors = values[::-1], vectors[:, ::-1]
-        vectors = vectors * np.where(vectors[np.argmax(np.abs(vectors), axis=0), np.arange(vectors.shape[1])] < 0, -1.0, 1.0)
-        out.append((np.maximum(values, 0.0), vectors))
+        values, vectors = np.linalg.eigh(G[np.ix_(block, block)])
+        out.append((np.maximum(values[::-1], 0.0), fix_signs(vectors[:, ::-1])))
     return out
 
 
@@ -132,7 +133,7 @@ def allocation(merged: tuple[int, int], n: int, sizes: tuple[int, int], dynamic_
     return kinematic, n - kinematic
 
 
-def block_pca(Z: ArrayLike, blocks: tuple[NDArray[np.intp], NDArray[np.intp]], n: int,
+def block_pca(G: ArrayLike, blocks: tuple[NDArray[np.intp], NDArray[np.intp]], n: int,
               dynamic_minimum: int = DYNAMIC_MINIMUM) -> tuple[NDArray[np.float64], tuple[int, int]]:
     """Return the block-confined components U (n_Π, n) and how many each block holds (`allocation`).
 
@@ -141,8 +142,8 @@ def block_pca(Z: ArrayLike, blocks: tuple[NDArray[np.intp], NDArray[np.intp]], n
 
     Parameters
     ----------
-    Z : array_like, shape (N, n_Π)
-        The normalized (weighted, centred) Γ of the fit rows.
+    G : array_like, shape (n_Π, n_Π)
+        The Gram matrix ZᵀZ of the normalized (weighted, centred) Γ of the fit rows (as `block_spectra`).
     blocks : (ndarray, ndarray)
         The kinematic and the dynamic entry indices (`entry_blocks`).
     n : int
@@ -157,13 +158,13 @@ def block_pca(Z: ArrayLike, blocks: tuple[NDArray[np.intp], NDArray[np.intp]], n
     counts : (int, int)
         Components of the kinematic and of the dynamic block.
     """
-    Z = np.asarray(Z, dtype=np.float64)
-    spectra = block_spectra(Z, blocks)
+    spectra = block_spectra(G, blocks)
     counts = allocation(merged_counts(spectra, n), n, (blocks[0].size, blocks[1].size), dynamic_minimum)
+    n_entries = sum(block.size for block in blocks)
     columns, values = [], []
     for (value, vectors), block, count in zip(spectra, blocks, counts):
         for k in range(count):
-            column = np.zeros(Z.shape[1])
+            column = np.zeros(n_entries)
             column[block] = vectors[:, k]
             columns.append(column)
             values.append(value[k])

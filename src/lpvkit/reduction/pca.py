@@ -44,7 +44,7 @@ SOLVERS: tuple[str, ...] = ("qr", "svd", "gram")
 BLOCK_ROWS = 8192
 
 
-def _normalized_blocks(Pi: NDArray[np.float64], normalizer: Normalizer, rows: int):
+def normalized_blocks(Pi: NDArray[np.float64], normalizer: Normalizer, rows: int):
     """Yield N(Π) in row blocks, so the QR and Gram routes never hold a normalized copy of Π."""
     for start in range(0, Pi.shape[0], rows):
         yield (Pi[start : start + rows] - normalizer.center_) * normalizer.scale_
@@ -77,7 +77,7 @@ def gram(blocks, n: int) -> NDArray[np.float64]:
     return np.triu(G) + np.triu(G, 1).T
 
 
-def _fix_signs(components: NDArray[np.float64]) -> NDArray[np.float64]:
+def fix_signs(components: NDArray[np.float64]) -> NDArray[np.float64]:
     """Flip each column so its largest-magnitude entry is positive (deterministic across solvers)."""
     pivot = components[np.argmax(np.abs(components), axis=0), np.arange(components.shape[1])]
     return components * np.where(pivot < 0, -1.0, 1.0)
@@ -95,7 +95,7 @@ def spectrum(Z_blocks, n: int, n_samples: int, solver: str, Z_full=None) -> tupl
     else:
         w, V = sla.eigh(gram(Z_blocks, n), check_finite=False)
         s, V = np.sqrt(np.clip(w[::-1], 0.0, None)), V[:, ::-1]
-    return np.concatenate([s, np.zeros(n - s.size)]), _fix_signs(V)
+    return np.concatenate([s, np.zeros(n - s.size)]), fix_signs(V)
 
 
 class PCAReducer(TransformerMixin, BaseEstimator):
@@ -203,7 +203,7 @@ class PCAReducer(TransformerMixin, BaseEstimator):
         self._validate_params(n_entries)
         normalizer = Normalizer(self.normalization) if self.normalizer is None else clone(self.normalizer)
         self.normalizer_ = normalizer.fit(Pi, names=names)
-        blocks = _normalized_blocks(Pi, self.normalizer_, int(self.block_rows))
+        blocks = normalized_blocks(Pi, self.normalizer_, int(self.block_rows))
         full = self.normalizer_.transform(Pi) if self.solver == "svd" else None
         s, V = spectrum(blocks, n_entries, n_samples, self.solver, full)
         self.singular_values_ = s

@@ -162,10 +162,12 @@ def fit_pca_tdkb_ls(embedding: Any, system: Any, train: PiTable, n: int, normali
     """
     from lpvkit.reduction.block_pca import block_pca, entry_blocks
     from lpvkit.reduction.lpv_model import from_pca
+    from lpvkit.reduction.pca import BLOCK_ROWS, gram, normalized_blocks
 
     rows = _rows(system, train)
     reducer = _xdot_pca(embedding, system, rows, n, normalization, touchdown=True, position_emphasis=position_emphasis).reducer
-    reducer.components_, _ = block_pca(reducer.normalizer_.transform(rows.gamma), entry_blocks(embedding, system), n)
+    G = gram(normalized_blocks(rows.gamma, reducer.normalizer_, BLOCK_ROWS), len(embedding.names))  # no normalized copy of Π
+    reducer.components_, _ = block_pca(G, entry_blocks(embedding, system), n)
     return _refit_on_xdot(Fit(from_pca(embedding, reducer), reducer), rows)
 
 

@@ -98,7 +98,7 @@ class XdotLayout:
                 f"the DNN ẋ loss needs one position per Γ entry, but {getattr(embedding.system, 'name', 'this system')}'s "
                 "factorization shares entries (Factorization.shared): reduce it with the Γ loss (method dnn) or a PCA ẋ method"
             )
-        return cls(layout.rows, layout.cols, np.hstack([A0, B0]), None if row_size is None else np.asarray(row_size, dtype=np.float64))
+        return cls(layout.rows, layout.cols, np.hstack([A0, B0]), row_size)  # __post_init__ checks and converts row_size
 
     @property
     def n_x(self) -> int:
