@@ -5,7 +5,7 @@ depends on several keys or on the model is checked here, so a bad config fails a
 message per problem that names the key and its allowed values, instead of failing hours into a run:
 
 - the names of methods, normalizations, boxes and DNN presets, against the libraries that define them
-  (`lpvkit.cells`, `lpvkit.regions.METHODS`), with the closest name for a typo: the schema lists none of
+  (`lpvkit.cells`, `lpvkit.regions.BOX_NAMES`), with the closest name for a typo: the schema lists none of
   them, so a new method or box is added in its library only;
 - sweep.n at most n_Π, the number of scheduling entries of the configured embedding (asked of lpvkit);
 - sweep.vertices only up to n_θ̂ = 10 (2^n vertex systems per box);
@@ -34,6 +34,7 @@ from lpvkit.configuration import ConfigFileError, Source, fill_defaults, located
 from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
 from lpvkit.reduction import NORMALIZATION_KINDS
 from lpvkit.reduction.dnn.protocol import PROTOCOLS, resolve_protocol
+from lpvkit.regions.constructions import BOX_NAMES
 from lpvkit.simulation.config import SimulationConfig
 from lpvkit.systems import get_system
 from lpvkit.systems.base import System
@@ -147,12 +148,10 @@ def _did_you_mean(name: str, allowed: Sequence[str]) -> str:
 
 def _names(config: Config) -> Iterator[str]:
     """Methods, normalizations, boxes and presets are names the libraries define."""
-    from lpvkit.regions.build import METHODS as BOXES
-
     sweep, evaluation = config["sweep"], config["evaluation"]
     yield from _unknown("sweep.methods", sweep["methods"], methods())
     yield from _unknown("sweep.normalizations", sweep["normalizations"], NORMALIZATION_KINDS)
-    yield from _unknown("sweep.regions", sweep["regions"], BOXES)
+    yield from _unknown("sweep.regions", sweep["regions"], BOX_NAMES)
     yield from _unknown("evaluation.regions_methods", evaluation["regions_methods"], methods())
     yield from _unknown("evaluation.regions_normalization", evaluation["regions_normalization"], NORMALIZATION_KINDS)
     yield from _unknown("dnn.protocol", config["dnn"]["protocol"], PROTOCOLS)

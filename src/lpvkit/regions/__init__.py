@@ -12,6 +12,7 @@ from importlib import import_module
 
 _EXPORTS = {
     "METHODS": "build",
+    "BOX_NAMES": "constructions",
     "build_region": "build",
     "Box": "box",
     "aligned_box": "box",

@@ -6,16 +6,15 @@ from collections.abc import Callable, Sequence
 
 from numpy.typing import ArrayLike
 
-from lpvkit.regions.point_clouds import as_point_cloud
-from lpvkit.regions.box import Box
 from lpvkit.regions.axis_aligned import hypercube
+from lpvkit.regions.box import Box
+from lpvkit.regions.constructions import BOX_NAMES
 from lpvkit.regions.oriented_box import ellipsoid_axes_box, minimum_volume_box
+from lpvkit.regions.point_clouds import as_point_cloud
 
-METHODS: dict[str, Callable[[ArrayLike], Box]] = {
-    "hypercube": hypercube,
-    "min-volume": minimum_volume_box,
-    "mvee-axes": ellipsoid_axes_box,
-}
+METHODS: dict[str, Callable[[ArrayLike], Box]] = dict(
+    zip(BOX_NAMES, (hypercube, minimum_volume_box, ellipsoid_axes_box), strict=True)
+)
 
 
 def build_region(theta: ArrayLike, method: str = "min-volume") -> Box:
