@@ -64,10 +64,11 @@ rule all:
 
 
 # A local run's short jobs fork from one process that has imported lpvkit's stack once (lpvkit.preload): it is
-# started here and ends with this run; a job that finds it refused or gone runs in its own process.
+# started here, told which of MLflow and torch the planned jobs use, and ends with this run; a job that finds it
+# refused or gone runs in its own process.
 onstart:
     if config["preload"] and workflow.local_exec:
-        start_server(config["system"], config["embedding"]["route"])
+        start_server(config["system"], config["embedding"]["route"], preload_groups(workflow.dag.needrun_jobs()))
 
 
 # The end of a run (lpvkit.run_summary): on success the wall time, the best cell per method and where the

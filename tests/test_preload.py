@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from lpvkit import preload
+from lpvkit import preload, preload_server
 
 COMMANDS = Path(__file__).with_name("preload_commands.py")
 SERVER_START_SECONDS = 180.0  # a bound for a failure only: a fresh machine compiles the kernels first
@@ -244,7 +244,7 @@ def test_a_run_killed_outright_leaves_no_server_and_no_socket_folder():
     """Snakemake killed with SIGKILL cannot stop its server: the server notices, ends and removes its folder."""
     parent = subprocess.Popen([sys.executable, "-c", """
 import sys
-from lpvkit import preload
+from lpvkit import preload, preload_server
 print(preload.start_server("robot_arm", "physical"), preload._servers and next(iter(preload._servers.values())).pid,
       flush=True)
 sys.stdin.read()
@@ -283,3 +283,31 @@ def test_the_server_imports_mlflow_and_torch_once_it_listens_and_its_jobs_find_t
         time.sleep(0.2)
     assert int(served["ppid"]) == server[0]
     assert fields(run(["probe"], client_env(None), tmp_path).stdout)["preloaded"] == "none"
+
+
+@pytest.mark.parametrize(("groups", "entries"), [
+    (None, preload_server.DEFERRED_MODULES),  # a server not told: everything
+    (["tracking"], preload_server.DEFERRED_GROUPS["tracking"]),  # a run that tracks and trains no DNN: no torch
+    (["dnn-tracking", "tracking", "dnn"], preload_server.DEFERRED_MODULES),  # in DEFERRED_GROUPS' order, whatever the given
+    ([], ()),  # descents and PCA cells only: nothing after the preload
+])
+def test_the_server_loads_the_deferred_groups_its_run_uses_and_only_those(monkeypatch, groups, entries):
+    served = {}
+    monkeypatch.delenv(preload.SOCKET_ENV, raising=False)  # start_server sets it; restored after the test
+    monkeypatch.setattr(preload_server, "preload", lambda system, route: served.update(system=system, route=route))
+    monkeypatch.setattr(preload_server, "serve", lambda path, parent, **options: served.update(path=path, **options))
+    monkeypatch.setattr(preload.subprocess, "Popen", lambda command, **options: served.update(command=command) or FakeServer())
+    socket_path = preload.start_server("gprv", "physical", groups)  # the command line the Snakefile's onstart runs
+    try:
+        preload_server.main(served["command"][3:])
+    finally:
+        preload._servers.pop(str(socket_path))
+        preload.remove_folder(socket_path.parent)
+    assert served["deferred"] == list(entries) and served["owned_folder"] and served["system"] == "gprv"
+    assert set(preload_server.DEFERRED_MODULES) == {e for group in preload_server.DEFERRED_GROUPS.values() for e in group}
+
+
+class FakeServer:
+    """What `start_server` keeps of the server it started: its pid."""
+
+    pid = os.getpid()

@@ -5,8 +5,8 @@ evaluation, flight, figure) spends most of its time before its work: importing N
 scikit-learn, SymPy, numba and pyarrow, building the system's symbolic model and loading its compiled
 kernels, 1.5–3 s a job on this project's 2-core machine (and MLflow and torch, 1 s and 1.5 s more, for the
 tracking and DNN jobs). The workflow (Snakefile, ``onstart``) starts one server per run that does all of that
-once (MLflow and torch once it listens, while no job waits) and then waits on a Unix socket; each
-``lpvkit`` job, seeing `SOCKET_ENV` in its environment, hands its command line, working directory,
+once (MLflow and torch where the run's jobs use them, once it listens, while no job waits) and then waits on a
+Unix socket; each ``lpvkit`` job, seeing `SOCKET_ENV` in its environment, hands its command line, working directory,
 environment and standard streams to the server, which forks a child to run the command as the job would
 have run it itself. This is the application preloader of Rails' Spring or Java's Nailgun, for a Snakemake
 workflow.
@@ -206,7 +206,7 @@ def package_path() -> str:
 # -- the workflow's side: start and stop -----------------------------------------------------------------------
 
 
-def start_server(system: str, route: str) -> Path:
+def start_server(system: str, route: str, deferred: Sequence[str] | None = None) -> Path:
     """Start a preload server for a run of `system`'s workflow and name its socket in this process's environment.
 
     Called by the Snakefile's ``onstart``: the jobs Snakemake starts inherit `SOCKET_ENV`. The server
@@ -220,6 +220,9 @@ def start_server(system: str, route: str) -> Path:
         The system of the run (`lpvkit.systems.REGISTRY`), whose symbolic model and kernels are preloaded.
     route : str
         The embedding route of the run.
+    deferred : sequence of str, optional
+        The groups of `lpvkit.preload_server.DEFERRED_GROUPS` the run's jobs use, loaded once the server listens
+        (None: all of them).
 
     Returns
     -------
@@ -231,7 +234,7 @@ def start_server(system: str, route: str) -> Path:
     env = {**os.environ, **{name: "1" for name in THREAD_ENV}}
     env.pop(SOCKET_ENV, None)
     command = [sys.executable, "-m", "lpvkit.preload_server", "--socket", str(path), "--system", system, "--route", route,
-               "--parent", str(os.getpid()), "--owned-folder"]
+               "--parent", str(os.getpid()), "--owned-folder", *([] if deferred is None else ["--deferred", *deferred])]
     with open(folder / "server.log", "w") as log:
         server = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
                                   start_new_session=True)

@@ -38,11 +38,21 @@ PRELOADED_MODULES = (
 )
 """What the server imports besides lpvkit's command modules: the libraries the stage commands import at start."""
 
-DEFERRED_MODULES = ("mlflow", "torch", "mlflow.pytorch", "torch.export._trace")
-"""What the server imports once it listens, one module at a time while no request waits: what the tracking jobs
-(MLflow, 1.0 s; torch.export._trace, 1.7 s, what `torch.export.export` imports on the first DNN model they
-log) and the DNN jobs (torch, 1.5 s) import. Before the server listens, every job of the run's start waits
-for it; a job that comes during one of these imports waits for that one only."""
+DEFERRED_GROUPS = {
+    "tracking": ("mlflow", "mlflow.store.tracking.sqlalchemy_store", "lpvkit.tracking.models:scan_installed_packages"),
+    "dnn": ("torch",),
+    "dnn-tracking": ("mlflow.pytorch", "torch.export._trace"),
+}
+"""What the server loads once it listens, one entry at a time while no request waits, by the jobs that use it: a
+module to import, or ``module:function``, a function of it to call as well. The tracking jobs (MLflow, 1.0 s; its
+SQLite store, 0.8 s, on the first store they open; the installed packages' map, 0.7 s, on the first model they
+log), the DNN jobs (torch, 1.5 s) and the tracking of DNN cells (torch.export._trace, 1.7 s, on the first DNN
+model) would each load these themselves. A run loads the groups its planned jobs use (the Snakefile's ``onstart``,
+`lpvkit.preload.start_server`): a run of descents and PCA cells none. Before the server listens, every job of the
+run's start waits for it; a job that comes during one of these loads waits for that one only."""
+
+DEFERRED_MODULES = tuple(entry for group in DEFERRED_GROUPS.values() for entry in group)
+"""Every group's entries, in order: what a server loads when it is not told which groups its run uses."""
 
 STOP_SECONDS = 10.0
 """How long a stopping server waits for the commands it stopped with SIGTERM before it kills them."""
@@ -106,7 +116,7 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred
         then the server removes it and what it holds (its log) too, so that a run killed outright leaves
         nothing behind.
     deferred : sequence of str
-        The modules imported once the server listens, while no request waits (`DEFERRED_MODULES`).
+        The entries loaded once the server listens, while no request waits (`DEFERRED_MODULES`: all of them).
     """
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     binding = f"{path}.binding"  # the socket appears at `path` only once it listens: a client that sees it can connect
@@ -126,7 +136,7 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred
     while not stopping and os.getppid() == parent:
         readable, _, _ = select.select([listener, wake_read, *running.values()], [], [], 0.05 if deferred else 1.0)
         if not readable and deferred:  # nothing waits: the next deferred import (a fork only ever follows a whole one)
-            _preload_module(deferred.pop(0))
+            load_deferred(deferred.pop(0))
         for ready in readable:
             if ready is listener:
                 _accept(listener, running, server)
@@ -155,16 +165,29 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred
             os.unlink(path)
 
 
-def _preload_module(name: str) -> None:
+def load_deferred(entry: str) -> None:
+    """Load one entry of `DEFERRED_MODULES`: import ``module``, then call its ``function`` if the entry names one.
+
+    An entry that cannot be loaded (a library not installed) is reported on stdout and skipped: its jobs load it
+    themselves.
+
+    Parameters
+    ----------
+    entry : str
+        ``module`` or ``module:function``.
+    """
     import importlib
 
+    name, _, function = entry.partition(":")
     start = time.monotonic()
     try:
-        importlib.import_module(name)
+        module = importlib.import_module(name)
+        if function:
+            getattr(module, function)()
     except ImportError as error:
-        print(f"did not preload {name}: {error}", flush=True)
+        print(f"did not preload {entry}: {error}", flush=True)
         return
-    print(f"preloaded {name} ({time.monotonic() - start:.1f} s)", flush=True)
+    print(f"preloaded {entry} ({time.monotonic() - start:.1f} s)", flush=True)
 
 
 def _drain(fd: int) -> bool:
@@ -343,9 +366,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--parent", type=int, required=True, help="the server ends when this process has ended")
     parser.add_argument("--owned-folder", action="store_true",
                         help="the socket's folder is the server's own: remove it, its log too, on the way out")
+    parser.add_argument("--deferred", nargs="*", choices=list(DEFERRED_GROUPS), default=list(DEFERRED_GROUPS),
+                        help="the groups of DEFERRED_GROUPS loaded once the server listens (default: all)")
     args = parser.parse_args(argv)
     preload(args.system, args.route)
-    serve(args.socket, args.parent, owned_folder=args.owned_folder)
+    deferred = [entry for group in DEFERRED_GROUPS if group in args.deferred for entry in DEFERRED_GROUPS[group]]
+    serve(args.socket, args.parent, owned_folder=args.owned_folder, deferred=deferred)
 
 
 if __name__ == "__main__":

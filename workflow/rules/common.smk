@@ -10,6 +10,7 @@ from pathlib import Path
 from lpvkit.configuration import results_folder
 from lpvkit.cells import BOXES_JSON, CellKey, is_dnn, is_pca, map_name, map_names, methods, sweep_keys, wildcard_constraints
 from lpvkit.io import write_json
+from lpvkit.preload_server import DEFERRED_GROUPS
 from lpvkit.provenance import code_digest
 from lpvkit.reduction import PCA_METHODS
 
@@ -37,6 +38,26 @@ CELL_WILDCARDS = wildcard_constraints()
 PCA_WILDCARDS = wildcard_constraints(PCA_METHODS)
 DNN_WILDCARDS = wildcard_constraints(m for m in methods() if is_dnn(m))
 MAP_WILDCARDS = {**wildcard_constraints(), "map": "|".join(map_names())}
+
+
+# The preload server's deferred groups (lpvkit.preload_server.DEFERRED_GROUPS) by the rules whose jobs use them; a
+# rule left out here only costs its jobs their own imports.
+TRACKING_RULES = {"mlflow_init", "mlflow_dataset", "track_cells", "track_sweep"}
+DNN_RULES = {"train_dnn_stack", "train_dnn"}
+
+
+def preload_groups(jobs):
+    """The deferred groups that the planned `jobs` use (for the Snakefile's onstart), in DEFERRED_GROUPS' order."""
+    groups = set()
+    for job in jobs:
+        name = job.rule.name
+        if name in TRACKING_RULES:
+            groups.add("tracking")
+        if name in DNN_RULES or (name == "wind_cell" and is_dnn(job.wildcards.method)):
+            groups.add("dnn")
+        if name == "track_cells" and any(is_dnn(key.method) for key in SWEEP_KEYS):
+            groups |= {"dnn", "dnn-tracking"}  # the DNN cells' encoders are logged as torch models
+    return [group for group in DEFERRED_GROUPS if group in groups]
 
 
 # A job's cell in its rule's message (the text Snakemake prints for the job), named as lpvkit.cells names it.

@@ -61,6 +61,23 @@ def pinned(distributions: tuple[str, ...]) -> list[str]:
     return list(_pinned(distributions))
 
 
+def scan_installed_packages() -> None:
+    """Read, once per process, what logging a model reads on its first call: the installed packages' metadata.
+
+    MLflow checks a model's requirements against the installed packages through a map of every installed
+    package's modules that it builds on first use (0.7 s here, each tracking job the first time it logs a model),
+    and `pinned` reads our requirements' versions. The preload server calls this before it forks the tracking
+    jobs (`lpvkit.preload_server.DEFERRED_MODULES`). The map is MLflow's private state: with an MLflow that
+    builds it elsewhere, only our versions are read here and each job builds the map itself, as before.
+    """
+    from mlflow.utils import requirements_utils
+
+    pinned(PYFUNC_REQUIREMENTS), pinned(PYTORCH_REQUIREMENTS)
+    build_map = getattr(requirements_utils, "_init_packages_to_modules_map", None)
+    if build_map is not None:
+        build_map()
+
+
 def input_columns(system_name: str) -> list[str]:
     """The model input columns: the system's states, then its inputs."""
     system = get_system(system_name)
