@@ -3,8 +3,8 @@
 Each round follows the workflow's order on a store nobody has written to: `init_store` (rule
 ``mlflow_init``), `log_dataset` (rule ``mlflow_dataset``: the Π tables' dataset rows, written by one writer
 into the parent run), then PROCESSES `track-cell` processes of distinct smoke cells (PCA, PCA-LS and DNN,
-flown and not, each with its MLflow model on SQLite), forked together from one process that has imported
-what they import and held at a barrier (`track_cell_at_barrier.py`) so that they send their dataset inputs
+flown and not, each with its MLflow model on SQLite), forked together from one process that has loaded
+what they load and held at a barrier (`track_cell_at_barrier.py`) so that they send their dataset inputs
 within about a millisecond of each other. Every round must end with every process exiting 0, exactly one FINISHED run per cell (the one its
 mlflow_run.json names) and no other run but the parent, one logged model per cell run, the dataset rows
 present once each (read from the database file with sqlite3, not through MLflow), every cell run linked to
@@ -15,9 +15,13 @@ failed in 5 of 5 rounds (1 to 6 of the 8 processes dying on "UNIQUE constraint f
 datasets.experiment_id, datasets.name, datasets.digest"), the server rounds in 5 of 10 (1 to 4).
 Against a real `mlflow server` each round uses a new experiment on one server (dataset rows belong to
 an experiment, so a new experiment has none, as a new store has none); there the cells log no MLflow
-model (test_remote_tracking.py logs them through a server), which halves a round's cost. A SQLite round took
-31 s on the idle two cores, 52 s when each of the 8 processes imported MLflow, torch and lpvkit itself
-(2026-12-24); the two tests side by side: 114 s (3 SQLite rounds) and 142 s (5 server rounds).
+model (test_remote_tracking.py logs them through a server), which halves a round's cost. Every round of a test
+is prepared first and then forked by one launcher, which loads what the jobs load once (its ~8 s were paid by
+each round until 2026-12-24, a round then 21 s); the launcher loads what the workflow's preload server loads,
+MLflow's SQLite store and installed-packages map included, which took each process from 2.8 to 0.7 s of a core.
+On the idle two cores: 30 s (3 SQLite rounds) and 36 s (5 server rounds), against 64 s and 75 s in `make test`
+before. With the cells writing the dataset rows themselves and no retry, as before the fix, the first round of
+each test still failed (1 of the 8 processes on SQLite, 2 against the server).
 
 Rounds: 3 on SQLite, where the code before the fix failed every round it was given (5 of 5), and 5 against
 the server, where it failed half of them (1 − 0.5⁵ = 97 % to catch that again). SQLite had 5 rounds until
@@ -70,31 +74,37 @@ def prepare(uri: str, folder: Path, results: Path, experiment: str) -> tuple[Sto
     return store, dataset
 
 
-def race(folder: Path, results: Path, env: dict[str, str], models: bool) -> dict[str, dict]:
-    """Start PROCESSES barrier-held track-cell jobs together (with their MLflow models if `models`).
+def race(folders: list[Path], results: Path, env: dict[str, str], models: bool) -> list[dict[str, dict]]:
+    """Race PROCESSES barrier-held track-cell jobs in each prepared folder, one round after another, all forked by
+    one launcher (with their MLflow models if `models`).
 
-    Returns cell → its mlflow_run.json, after every process exited 0.
+    Returns, per round, cell → its mlflow_run.json, after every process of every round exited 0.
     """
-    barrier = folder / "barrier"
-    barrier.mkdir()
-    jobs = []
-    for k, cell in enumerate(CELLS):
-        arguments = ["--store", str(folder / "experiment.json"), "--cell", str(results / "sweep" / cell),
-                     "--dataset", str(folder / "dataset.json"), "--output", str(folder / f"run-{k}.json")]
-        arguments += ["--pi-validation", str(results / "data" / "pi_validation.parquet")] if models else []
-        jobs.append({"arguments": arguments, "log": str(folder / f"job-{k}.log")})
-    write_json(folder / "jobs.json", jobs)
-    launcher = subprocess.run([sys.executable, str(BARRIER_SCRIPT), str(barrier), str(folder / "jobs.json"), "gprv", "physical"],
+    rounds = []
+    for folder in folders:
+        barrier = folder / "barrier"
+        barrier.mkdir()
+        jobs = []
+        for k, cell in enumerate(CELLS):
+            arguments = ["--store", str(folder / "experiment.json"), "--cell", str(results / "sweep" / cell),
+                         "--dataset", str(folder / "dataset.json"), "--output", str(folder / f"run-{k}.json")]
+            arguments += ["--pi-validation", str(results / "data" / "pi_validation.parquet")] if models else []
+            jobs.append({"arguments": arguments, "log": str(folder / f"job-{k}.log")})
+        rounds.append({"barrier": str(barrier), "jobs": jobs})
+    write_json(folders[0].parent / "rounds.json", rounds)
+    launcher = subprocess.run([sys.executable, str(BARRIER_SCRIPT), str(folders[0].parent / "rounds.json"), "gprv", "physical"],
                               env=env, capture_output=True, text=True, timeout=TIMEOUT)
     assert launcher.returncode == 0, launcher.stderr[-3000:]
-    statuses = json.loads(launcher.stdout.splitlines()[-1])
-    outputs = {cell: Path(job["log"]).read_text() for cell, job in zip(CELLS, jobs)}
-    failed = {cell: outputs[cell][-3000:] for cell, status in zip(CELLS, statuses) if status != 0}
-    assert not failed, f"{len(failed)} of {PROCESSES} track-cell processes failed: {failed}"
-    assert len(list(barrier.glob("*.arrived"))) == PROCESSES  # every process reached the barrier
-    retries = sum(output.count("transient tracking-store error") for output in outputs.values())
-    print(f"{folder.name}: {PROCESSES} processes, {retries} retried writes")  # shown with pytest -s
-    return {cell: read_json(folder / f"run-{k}.json") for k, cell in enumerate(CELLS)}
+    recorded = []
+    for folder, each, statuses in zip(folders, rounds, json.loads(launcher.stdout.splitlines()[-1]), strict=True):
+        outputs = {cell: Path(job["log"]).read_text() for cell, job in zip(CELLS, each["jobs"])}
+        failed = {cell: outputs[cell][-3000:] for cell, status in zip(CELLS, statuses) if status != 0}
+        assert not failed, f"{folder.name}: {len(failed)} of {PROCESSES} track-cell processes failed: {failed}"
+        assert len(list((folder / "barrier").glob("*.arrived"))) == PROCESSES  # every process reached the barrier
+        retries = sum(output.count("transient tracking-store error") for output in outputs.values())
+        print(f"{folder.name}: {PROCESSES} processes, {retries} retried writes")  # shown with pytest -s
+        recorded.append({cell: read_json(folder / f"run-{k}.json") for k, cell in enumerate(CELLS)})
+    return recorded
 
 
 def dataset_rows(database: Path, experiment_id: str) -> list[tuple[str, str, str]]:
@@ -139,12 +149,12 @@ def check_round(store: StoreInfo, dataset: dict, recorded: dict[str, dict], data
 
 def test_eight_cells_logging_at_once_on_a_fresh_sqlite_store(smoke, tmp_path):
     env = {**env_without_uri(), "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
-    for k in range(SQLITE_ROUNDS):
-        folder = tmp_path / f"round-{k}"
+    folders, prepared = [tmp_path / f"round-{k}" for k in range(SQLITE_ROUNDS)], []
+    for folder in folders:  # each round its own new store, every one ready before the first round starts
         folder.mkdir()
-        database = folder / "mlflow.db"
-        store, dataset = prepare(f"sqlite:///{database}", folder, smoke, "race")
-        check_round(store, dataset, race(folder, smoke, env, models=True), database, models=True)
+        prepared.append(prepare(f"sqlite:///{folder / 'mlflow.db'}", folder, smoke, "race"))
+    for folder, (store, dataset), recorded in zip(folders, prepared, race(folders, smoke, env, models=True), strict=True):
+        check_round(store, dataset, recorded, folder / "mlflow.db", models=True)
 
 
 def test_eight_cells_logging_at_once_to_a_real_mlflow_server(smoke, tmp_path):
@@ -154,8 +164,9 @@ def test_eight_cells_logging_at_once_to_a_real_mlflow_server(smoke, tmp_path):
     arguments = ["server", "--backend-store-uri", f"sqlite:///{database}", "--artifacts-destination", str(server / "artifacts")]
     with serving(arguments, server / "server.log") as base:
         env = {**env_without_uri(), ENV_URI: base, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
-        for k in range(SERVER_ROUNDS):
-            folder = tmp_path / f"round-{k}"
+        folders, prepared = [tmp_path / f"round-{k}" for k in range(SERVER_ROUNDS)], []
+        for k, folder in enumerate(folders):  # each round its own new experiment on the one server
             folder.mkdir()
-            store, dataset = prepare(base, folder, smoke, f"race-{k}")
-            check_round(store, dataset, race(folder, smoke, env, models=False), database, models=False)
+            prepared.append(prepare(base, folder, smoke, f"race-{k}"))
+        for (store, dataset), recorded in zip(prepared, race(folders, smoke, env, models=False), strict=True):
+            check_round(store, dataset, recorded, database, models=False)

@@ -1,19 +1,21 @@
-"""Several `lpvkit track-cell` processes at once, their first dataset-input writes held at a barrier they share.
+"""Rounds of several `lpvkit track-cell` processes at once, each round's first dataset-input writes held at a barrier.
 
-    python tests/track_cell_at_barrier.py BARRIER_DIR JOBS_JSON SYSTEM ROUTE
+    python tests/track_cell_at_barrier.py ROUNDS_JSON SYSTEM ROUTE
 
-JOBS_JSON is a list of {"arguments": [<track-cell arguments>], "log": <file>}. This process imports what
-track-cell imports (MLflow, torch for the DNN models, lpvkit) and builds the cells' system and embedding as the
-workflow's preload server does (`lpvkit.preload_server.preload`, then its `DEFERRED_MODULES`), then forks one
-process per job: each writes its output to its log and runs the real command unchanged, except that its first call of
-`MlflowClient.log_inputs` first waits until every job has reached the same call (each leaves a file in
-BARRIER_DIR), so that they all send the dataset inputs within about a millisecond of each other: the moment
-at which MLflow's check-then-insert of the dataset rows races. Later calls (retries) pass straight through.
-The jobs are processes of their own, each opening its own connection to the store after the fork (nothing
-here opens one before), as Snakemake's jobs are; forking them from one process that has imported everything
-spares each job the imports (~3 s of a core each: eight of them on two cores were most of a round). This
-process prints each job's exit status (a JSON list) and exits 0. A job that waits over TIMEOUT seconds fails,
-so a test never hangs on a barrier that cannot fill.
+ROUNDS_JSON is a list of rounds {"barrier": <empty folder>, "jobs": [{"arguments": [<track-cell arguments>], "log":
+<file>}, ...]}. This process imports what track-cell imports (MLflow, torch for the DNN models, lpvkit) and builds
+the cells' system and embedding as the workflow's preload server does (`lpvkit.preload_server.preload`, then its
+`DEFERRED_MODULES`); then, one round after another, it forks one process per job of the round: each writes its
+output to its log and runs the real command unchanged, except that its first call of `MlflowClient.log_inputs`
+first waits until every job of its round has reached the same call (each leaves a file in the round's barrier
+folder), so that they all send the dataset inputs within about a millisecond of each other: the moment at which
+MLflow's check-then-insert of the dataset rows races. Later calls (retries) pass straight through. The jobs are
+processes of their own, each opening its own connection to the store after the fork (nothing here opens one
+before), as Snakemake's jobs are; forking them from one process that has loaded everything spares each job the
+imports and first-use costs (~3 s of a core each: eight of them on two cores were most of a round), and one such
+process for every round spares each round its ~8 s of loading. A round starts once the one before has ended.
+This process prints each round's exit statuses (a JSON list of lists) and exits 0. A job that waits over TIMEOUT
+seconds fails, so a test never hangs on a barrier that cannot fill.
 """
 
 from __future__ import annotations
@@ -76,20 +78,8 @@ def run_job(barrier: Path, parties: int, arguments: list[str], log: str) -> int:
         return 1
 
 
-def main(argv: list[str]) -> int:
-    if len(argv) != 4:
-        raise SystemExit(__doc__)
-    barrier, jobs, system, route = Path(argv[0]), json.loads(Path(argv[1]).read_text()), argv[2], argv[3]
-    import importlib
-
-    from lpvkit.preload_server import DEFERRED_MODULES, preload
-    from lpvkit.tracking import cell, models  # noqa: F401  what track-cell imports, once, before the fork
-
-    preload(system, route)
-    for name in DEFERRED_MODULES:  # MLflow and torch, as the workflow's server imports them once it listens
-        importlib.import_module(name)
-    if threading.active_count() != 1:  # fork copies only the calling thread
-        raise SystemExit(f"the imports started threads ({threading.enumerate()}): cannot fork safely")
+def run_round(barrier: Path, jobs: list[dict]) -> list[int]:
+    """Fork one process per job, all held at `barrier`; return their exit statuses once every one has ended."""
     children = []
     for job in jobs:
         pid = os.fork()
@@ -102,8 +92,22 @@ def main(argv: list[str]) -> int:
                 sys.stderr.flush()
                 os._exit(status)
         children.append(pid)
-    statuses = [os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) for pid in children]
-    print(json.dumps(statuses))
+    return [os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) for pid in children]
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 3:
+        raise SystemExit(__doc__)
+    rounds, system, route = json.loads(Path(argv[0]).read_text()), argv[1], argv[2]
+    from lpvkit.preload_server import DEFERRED_MODULES, load_deferred, preload
+    from lpvkit.tracking import cell, models  # noqa: F401  what track-cell imports, once, before the fork
+
+    preload(system, route)
+    for entry in DEFERRED_MODULES:  # MLflow and torch, as the workflow's server loads them once it listens
+        load_deferred(entry)
+    if threading.active_count() != 1:  # fork copies only the calling thread
+        raise SystemExit(f"the imports started threads ({threading.enumerate()}): cannot fork safely")
+    print(json.dumps([run_round(Path(each["barrier"]), each["jobs"]) for each in rounds]))
     return 0
 
 
