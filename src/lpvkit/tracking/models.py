@@ -67,12 +67,13 @@ def scan_installed_packages() -> None:
     MLflow checks a model's requirements against the installed packages through a map of every installed
     package's modules that it builds on first use (0.7 s here, each tracking job the first time it logs a model),
     and `pinned` reads our requirements' versions. The preload server calls this before it forks the tracking
-    jobs (`lpvkit.preload_server.DEFERRED_MODULES`). The map is MLflow's private state: with an MLflow that
+    jobs (`lpvkit.preload_server.DEFERRED_GROUPS`). The map is MLflow's private state: with an MLflow that
     builds it elsewhere, only our versions are read here and each job builds the map itself, as before.
     """
     from mlflow.utils import requirements_utils
 
-    pinned(PYFUNC_REQUIREMENTS), pinned(PYTORCH_REQUIREMENTS)
+    pinned(PYFUNC_REQUIREMENTS)
+    pinned(PYTORCH_REQUIREMENTS)
     build_map = getattr(requirements_utils, "_init_packages_to_modules_map", None)
     if build_map is not None:
         build_map()
