@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from lpvkit.evaluation.summary import markdown_table
-from lpvkit.regions.build import METHODS as BOX_METHODS
+from lpvkit.regions.constructions import BOX_NAMES
 
 ERROR_COLUMNS = (
     ("max e_Π", "max_e_pi"), ("RMS e_Π", "rms_e_pi"), ("max e_ẋ", "max_e_xdot"), ("RMS e_ẋ", "rms_e_xdot"),
@@ -69,8 +69,8 @@ def fitness_table(rows: Sequence[dict[str, Any]]) -> str:
 
 def conservatism_table(rows: Sequence[dict[str, Any]], n: int) -> str:
     """Conservatism of every box construction for the cells at n_θ̂ = ``n``."""
-    header = ["method", "norm", *BOX_METHODS]
-    lines = [[r["method"], r["normalization"], *(number(r.get(f"conservatism_{b}")) for b in BOX_METHODS)] for r in rows if r["n"] == n]
+    header = ["method", "norm", *BOX_NAMES]
+    lines = [[r["method"], r["normalization"], *(number(r.get(f"conservatism_{b}")) for b in BOX_NAMES)] for r in rows if r["n"] == n]
     return markdown_table(header, lines)
 
 

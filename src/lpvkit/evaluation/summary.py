@@ -17,7 +17,7 @@ from typing import Any
 from lpvkit.cells import CELL_JSON, CellKey
 from lpvkit.evaluation.errors import PI_METRICS
 from lpvkit.io import atomic_write, read_optional_json
-from lpvkit.regions.build import METHODS as BOX_METHODS
+from lpvkit.regions.constructions import BOX_NAMES
 
 MEASURES = ("max_e_pi", "rms_e_pi", "max_e_xdot", "rms_e_xdot")
 PI_METRIC_MEASURES = tuple(f"{stat}_e_pi_{label}" for label in PI_METRICS.values() for stat in ("max", "rms"))
@@ -32,7 +32,7 @@ DESCENT_DYNAMICS = ("max_real_eig", "exact_max_real_eig", "eig_excess_max", "eig
 COLUMNS = (
     "method", "normalization", "n", "n_samples", *MEASURES, *(f"{m}_per_sample" for m in MEASURES),
     *PI_METRIC_MEASURES, *(f"{m}_per_sample" for m in PI_METRIC_MEASURES), "numerical_rank", "n_theta",
-    "fit_s", *(f"conservatism_{b}" for b in BOX_METHODS), *(f"volume_{b}" for b in BOX_METHODS),
+    "fit_s", *(f"conservatism_{b}" for b in BOX_NAMES), *(f"volume_{b}" for b in BOX_NAMES),
     *(f"flight_{f}" for f in FLIGHT_FIELDS), *DESCENT_DYNAMICS,
 )
 """The fixed columns; each trim point of the system adds its own after them (`table_columns`)."""
@@ -65,7 +65,7 @@ def cell_row(directory: Path | str) -> dict[str, Any]:
         row[name], row[f"{name}_per_sample"] = metrics.get(name), metrics.get(f"{name}_per_sample")
     row["numerical_rank"], row["n_theta"] = cell.get("numerical_rank"), cell.get("n_theta")
     row["fit_s"] = fit_seconds(cell, read_optional_json(directory / "training.json"))
-    for box in BOX_METHODS:
+    for box in BOX_NAMES:
         row[f"conservatism_{box}"] = regions.get(box, {}).get("conservatism")
         row[f"volume_{box}"] = regions.get(box, {}).get("volume")
     for name in FLIGHT_FIELDS:

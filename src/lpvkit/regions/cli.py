@@ -19,6 +19,7 @@ import numpy as np
 
 from lpvkit.cells import REDUCTION_JSON, CellKey, map_name, write_cell_json
 from lpvkit.cli_options import add_embedding_options, add_log_option, add_pi_options
+from lpvkit.regions.constructions import BOX_NAMES
 
 if TYPE_CHECKING:
     from lpvkit.data.pi import PiTable
@@ -124,7 +125,7 @@ def register(subparsers) -> None:
     add_pi_options(parser)
     parser.add_argument("--model", required=True, help="a cell folder whose model has the map, e.g. results/sweep/pca/minmax/n3")
     parser.add_argument("--regions", nargs="+", required=True, metavar="BOX",
-                        help="box constructions (lpvkit.regions.build.METHODS: hypercube, min-volume, mvee-axes)")
+                        help=f"box constructions (lpvkit.regions.build.METHODS: {', '.join(BOX_NAMES)})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the hull subsample and the shape sample")
     parser.add_argument("--conservatism-max-n", type=int, default=None,
                         help="largest n_theta_hat whose conservatism (convex-hull volume) is computed (default: the largest "
