@@ -63,7 +63,7 @@ dataset:
   pi_validation_samples: 500000
 sweep:
   # the paper's rows (pca, dnn), pca-ls, and the dynamics-aware reductions (docs/reduction.md)
-  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-td, pca-td-ls, pca-tdk-ls, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, pca-tdkb-ls-ga, dnn-xdot, dnn-tdk]
+  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-td, pca-td-ls, pca-tdk-ls, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, pca-tdkb-ls-ga, pca-tdkbt-ls-ga, dnn-xdot, dnn-tdk]
   normalizations: [std, minmax]
   n: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
   regions: [hypercube, min-volume, mvee-axes]

@@ -13,7 +13,7 @@ sweep:
   # the default's methods, its ẋ-loss DNN on the fast protocol too: dnn-xdot's own preset is the paper's 200
   # epochs at batch 128, 90 min per stack job on these 200,000 rows; dnn-tdk left out (its 20 cells, 20 epochs at
   # batch 128, would be a third stack of ~6 min on both cores): add it here to see it
-  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-td, pca-td-ls, pca-tdk-ls, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, pca-tdkb-ls-ga, dnn-fast-xdot]
+  methods: [pca, pca-ls, dnn, pca-xdot, pca-xdot-ls, pca-xdot-trim, pca-td, pca-td-ls, pca-tdk-ls, pca-ga, pca-ls-ga, pca-xdot-ga, pca-xdot-ls-ga, pca-tdkb-ls-ga, pca-tdkbt-ls-ga, dnn-fast-xdot]
   # the conservatism up to n = 4: the hulls of n = 5 and 6 (Qhull on 10^5 and 2·10^4 θ̂ rows, 10-36 s per map)
   # were 483 of the 845 job-seconds of quick's boxes and 18 % of the whole run (2026-12-24); the default keeps 6
   conservatism_max_n: 4

@@ -119,3 +119,48 @@ def test_pca_tdkb_ls_ga_moves_only_its_kinematic_components_with_the_heading(gpr
         plain, _ = fit_cell(plain_method, system, table, 5, "minmax")
         plain_change = np.abs(plain.schedule(turned, u) - plain.schedule(x, u)).max(axis=0)
         assert np.all(plain_change >= 1e-3 * np.abs(plain.schedule(x, u)).max())  # measured ≥ 2e-3
+
+
+def test_the_gprv_trim_family_is_steady_at_every_altitude_brake_setting_and_heading(gprv_table) -> None:
+    """System.trim_family: 96 rows (6 altitudes × 4 brake settings × 4 headings), each at rest in φ̇, θ̇, v̇, ω̇
+    (|f| ≤ 1e-10, exact f), and a heading turns only ṙ's horizontal part (its length the same at every heading, 1e-9)."""
+    from lpvkit.systems.gprv import TRIM_FAMILY_ALTITUDES_M, TRIM_FAMILY_BRAKES, TRIM_FAMILY_HEADINGS_RAD
+
+    system = gprv_table[0]
+    x, u = system.trim_family(system)
+    assert x.shape == (96, 12) and u.shape == (96, 2)
+    f = system.f(x, u)
+    assert np.abs(f[:, [3, 4, *range(6, 12)]]).max() <= 1e-10
+    np.testing.assert_allclose(np.sort(np.unique(np.round(x[:, 5], 12))), TRIM_FAMILY_HEADINGS_RAD, atol=1e-12)
+    assert {tuple(row) for row in u} == set(TRIM_FAMILY_BRAKES)
+    heights = x[:, 2] - system.parameters["earth_radius"].value
+    np.testing.assert_allclose(np.unique(np.round(heights, 6)), sorted(TRIM_FAMILY_ALTITUDES_M), atol=1e-6)
+    horizontal = np.hypot(f[:, 0], f[:, 1]).reshape(-1, len(TRIM_FAMILY_HEADINGS_RAD))
+    np.testing.assert_allclose(horizontal, horizontal[:, :1].repeat(horizontal.shape[1], axis=1), rtol=1e-9)
+
+
+def test_pca_tdkbt_ls_ga_keeps_the_block_map_and_holds_the_trims(gprv_table) -> None:
+    """pca-tdkbt-ls-ga: pca-tdkb-ls-ga's map (the same components, its boxes shared), M̂ re-fitted with the trim family
+    weighted in: the objective it minimizes (training ẋ residual + the trims' weighted residual) is no larger than
+    pca-tdkb-ls-ga's (1e-9 relative), and its squared ẋ error at the trims is ≥ 10× smaller (measured 27× at n = 5 on this table)."""
+    from lpvkit.reduction.pca_methods import TRIM_WEIGHT
+
+    system, _, table = gprv_table
+    entry = PCA_REGISTRY["pca-tdkbt-ls-ga"]
+    assert entry.route == GRAVITY_ATTITUDE and map_name("pca-tdkbt-ls-ga") == "pca-tdkb-ls-ga"
+    held, held_reducer = fit_cell("pca-tdkbt-ls-ga", system, table, 5, "minmax")
+    plain, plain_reducer = fit_cell("pca-tdkb-ls-ga", system, table, 5, "minmax")
+    assert held.method == "pca-tdkbt-ls-ga"
+    np.testing.assert_array_equal(held_reducer.components_, plain_reducer.components_)
+    x, u = table.signals(system)
+    trim_x, trim_u = system.trim_family(system)
+    trim_weight = TRIM_WEIGHT**2 * x.shape[0] / trim_x.shape[0]
+
+    def objective(model) -> tuple[float, float]:
+        data = np.sum((model.derivative(x, u) - system.f(x, u)) ** 2)
+        trims = np.sum((model.derivative(trim_x, trim_u) - system.f(trim_x, trim_u)) ** 2)
+        return data + trim_weight * trims, trims
+
+    (held_total, held_trims), (plain_total, plain_trims) = objective(held), objective(plain)
+    assert held_total <= plain_total * (1 + 1e-9)
+    assert held_trims <= plain_trims / 10  # measured: 27× smaller on this 400-row table

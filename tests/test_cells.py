@@ -58,8 +58,8 @@ def test_cells_share_a_map_only_where_the_method_keeps_another_ones_map():
     assert map_name("pca-ls") == map_name("pca") == "pca"
     assert CellKey("pca-ls", "std", 3).map_key == CellKey("pca", "std", 3).map_key == CellKey("pca", "std", 3)
     assert all(map_name(m) == m for m in methods() if m not in PCA_REGISTRY or PCA_REGISTRY[m].shares_map_of is None)
-    assert set(map_names()) == set(methods()) - {"pca-ls", "pca-ls-ga", "pca-xdot-ls", "pca-xdot-ls-ga", "pca-td-ls"}
-    assert map_name("pca-xdot-ls") == "pca-xdot" and map_name("pca-ls-ga") == "pca-ga"
+    assert set(map_names()) == set(methods()) - {"pca-ls", "pca-ls-ga", "pca-xdot-ls", "pca-xdot-ls-ga", "pca-td-ls", "pca-tdkbt-ls-ga"}
+    assert map_name("pca-xdot-ls") == "pca-xdot" and map_name("pca-ls-ga") == "pca-ga" and map_name("pca-tdkbt-ls-ga") == "pca-tdkb-ls-ga"
     assert CellKey("dnn", "minmax", 2).map_key == CellKey("dnn", "minmax", 2)
 
 

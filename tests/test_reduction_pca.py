@@ -312,6 +312,35 @@ def test_least_squares_derivative_target(fake_fit, n: int) -> None:
         refit_least_squares(model, Gamma, theta, target="xdot")
 
 
+@pytest.mark.parametrize("n", [1, 3])
+def test_least_squares_sample_weights_count_as_copies_and_match_a_dense_weighted_solve(fake_fit, n: int) -> None:
+    """sample_weight w: the same model as each row repeated w times (integer w; 1e-9 relative), and per state row the
+    minimizer of Σ w_s (ẋ − ẋ̂)² found by a dense NumPy lstsq of √w-scaled rows (1e-9 relative); zero weights drop rows."""
+    emb, _, x, u, Gamma = fake_fit
+    model = from_pca(emb, PCAReducer(n).fit(Gamma[:200], names=emb.names))
+    theta = model.schedule(x, u)
+    weight = np.random.default_rng(3).integers(0, 4, x.shape[0])
+    weighted = refit_least_squares(model, Gamma, theta, target="derivative", x=x, u=u, sample_weight=weight, block_rows=700)
+    copies = np.repeat(np.arange(x.shape[0]), weight)
+    repeated = refit_least_squares(model, Gamma[copies], theta[copies], target="derivative", x=x[copies], u=u[copies])
+    np.testing.assert_allclose(weighted.derivative(x, u, theta_hat=theta), repeated.derivative(x, u, theta_hat=theta), rtol=1e-9, atol=1e-9)
+    # independent: every state row's coefficients of [x; u] ⊗ [1, θ̂] by a dense lstsq on the √w-scaled rows
+    xu, f_ref = np.hstack([x, u]), model_derivative(emb, x, u)
+    rows, cols = model.layout.rows, model.layout.cols
+    root = np.sqrt(weight)[:, None]
+    fitted = weighted.derivative(x, u, theta_hat=theta)
+    for i in np.unique(rows):
+        sel = np.flatnonzero(rows == i)
+        design = (xu[:, cols[sel], None] * np.hstack([np.ones((len(x), 1)), theta])[:, None, :]).reshape(len(x), -1)
+        fixed = f_ref[:, i] - (model.layout.expand(Gamma)[:, sel] * xu[:, cols[sel]]).sum(axis=1)  # ẋ_i's constant part
+        coef, *_ = np.linalg.lstsq(design * root, (f_ref[:, i] - fixed) * root[:, 0], rcond=None)
+        np.testing.assert_allclose(fitted[:, i], fixed + design @ coef, rtol=1e-9, atol=1e-9 * np.abs(f_ref[:, i]).max())
+    with pytest.raises(ValueError, match="one per sample"):
+        refit_least_squares(model, Gamma, theta, target="derivative", x=x, u=u, sample_weight=-weight)
+    with pytest.raises(ValueError, match="derivative"):
+        refit_least_squares(model, Gamma, theta, sample_weight=weight)
+
+
 def test_least_squares_derivative_exact_at_rank(fake_fit) -> None:
     """At n = numerical rank the ẋ-target refit stays exact: ẋ reproduced on held-out points to 1e-8 relative."""
     emb, red, x, u, Gamma = fake_fit

@@ -83,6 +83,10 @@ def test_the_zero_wind_view_is_the_embedding_frozen_at_w_0(gprv_system, gprv_emb
     assert relative(compile_nonlinear(zero_wind)(x, inputs), reference) < 1e-12
     trims = zero_wind.trim_points(zero_wind)
     assert all(np.array_equal(uz[2:], np.zeros(3)) and uz.size == 5 for _, uz in trims.values())
+    family_x, family_u = zero_wind.trim_family(zero_wind)  # the GPRV's steady flights, in calm air
+    calm_x, calm_u = gprv_system.trim_family(gprv_system)
+    np.testing.assert_array_equal(family_x, calm_x)
+    np.testing.assert_array_equal(family_u, np.hstack([calm_u, np.zeros((calm_u.shape[0], 3))]))
 
 
 def calm_table(system, embedding, n: int, seed: int) -> PiTable:

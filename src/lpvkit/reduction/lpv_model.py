@@ -542,6 +542,7 @@ def refit_least_squares(
     x: ArrayLike | None = None,
     u: ArrayLike | None = None,
     block_rows: int = 8192,
+    sample_weight: ArrayLike | None = None,
 ) -> AffineLPV:
     """Re-fit M̂_0, M̂_i by linear least squares with the scheduling map fixed (method "<method>-ls").
 
@@ -574,6 +575,10 @@ def refit_least_squares(
         The inputs of the samples (target "derivative" only).
     block_rows : int
         The sample-block size of the "derivative" least squares.
+    sample_weight : array_like, shape (N,), optional
+        Non-negative weights of the samples' squared residuals (target "derivative" only; None: all 1). A sample of
+        weight w counts as w copies of itself, e.g. rows the fit should hold nearly exactly (`lpvkit.reduction.
+        pca_methods`' trim-held re-fit).
 
     Returns
     -------
@@ -583,7 +588,8 @@ def refit_least_squares(
     Raises
     ------
     ValueError
-        If `target` is unknown, the shapes disagree, or "derivative" lacks x or u.
+        If `target` is unknown, the shapes disagree, "derivative" lacks x or u, or the weights are not finite
+        numbers ≥ 0, one per sample (or are given for target "gamma").
     """
     if target not in LS_TARGETS:
         raise ValueError(f"unknown target {target!r}: allowed values are {', '.join(map(repr, LS_TARGETS))}")
@@ -592,6 +598,8 @@ def refit_least_squares(
     if Gamma.shape != (theta.shape[0], len(model.names)):
         raise ValueError(f"Gamma must be ({theta.shape[0]}, {len(model.names)}), got {Gamma.shape}")
     layout = model.layout
+    if sample_weight is not None and target != "derivative":
+        raise ValueError('sample_weight is supported for target="derivative" only')
     if target == "gamma":
         rows, cols = model._rows, model._cols
         slopes, offsets = _refit_gamma(theta, Gamma, model.M[:, rows, cols], model.M0[rows, cols])
@@ -602,6 +610,11 @@ def refit_least_squares(
         xu = np.hstack([as_samples(x, "x"), as_samples(u, "u")])
         if xu.shape != (theta.shape[0], model.n_x + model.n_u):
             raise ValueError(f"x and u must be ({theta.shape[0]}, {model.n_x}) and ({theta.shape[0]}, {model.n_u})")
+        if sample_weight is not None:  # w·residual² = (√w·residual)², and the residual is linear in [x; u]
+            weight = np.asarray(sample_weight, dtype=np.float64)
+            if weight.shape != (theta.shape[0],) or not np.all(np.isfinite(weight) & (weight >= 0)):
+                raise ValueError(f"sample_weight must be {theta.shape[0]} finite numbers >= 0, one per sample")
+            xu = xu * np.sqrt(weight)[:, None]
         slopes, offsets = _refit_derivative(model, theta, Gamma, xu, int(block_rows))
     M0, M = model.M0.copy(), model.M.copy()
     M0[layout.rows, layout.cols] = offsets

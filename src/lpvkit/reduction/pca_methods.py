@@ -153,6 +153,18 @@ def fit_pca_tdk_ls(embedding: Any, system: Any, train: PiTable, n: int, normaliz
                                     position_emphasis=position_emphasis), rows)
 
 
+def _block_pca(embedding: Any, system: Any, rows: _Rows, n: int, normalization: str, position_emphasis: float) -> Fit:
+    """Block PCA (`lpvkit.reduction.block_pca`) of pca-tdk-ls's weighted Γ, and the model of its decoder."""
+    from lpvkit.reduction.block_pca import block_pca, entry_blocks
+    from lpvkit.reduction.lpv_model import from_pca
+    from lpvkit.reduction.pca import BLOCK_ROWS, gram, normalized_blocks
+
+    reducer = _xdot_pca(embedding, system, rows, n, normalization, touchdown=True, position_emphasis=position_emphasis).reducer
+    G = gram(normalized_blocks(rows.gamma, reducer.normalizer_, BLOCK_ROWS), len(embedding.names))  # no normalized copy of Π
+    reducer.components_, _ = block_pca(G, entry_blocks(embedding, system), n)
+    return Fit(from_pca(embedding, reducer), reducer)
+
+
 def fit_pca_tdkb_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str,
                     position_emphasis: float = POSITION_EMPHASIS) -> Fit:
     """pca-tdk-ls's weights, each component confined to the kinematic or the dynamic rows, then M̂ re-fitted on ẋ (ours).
@@ -160,15 +172,72 @@ def fit_pca_tdkb_ls(embedding: Any, system: Any, train: PiTable, n: int, normali
     Block PCA (`lpvkit.reduction.block_pca`): a heading change then moves only the kinematics' θ̂, as in the
     exact model, instead of every row's.
     """
-    from lpvkit.reduction.block_pca import block_pca, entry_blocks
-    from lpvkit.reduction.lpv_model import from_pca
-    from lpvkit.reduction.pca import BLOCK_ROWS, gram, normalized_blocks
-
     rows = _rows(system, train)
-    reducer = _xdot_pca(embedding, system, rows, n, normalization, touchdown=True, position_emphasis=position_emphasis).reducer
-    G = gram(normalized_blocks(rows.gamma, reducer.normalizer_, BLOCK_ROWS), len(embedding.names))  # no normalized copy of Π
-    reducer.components_, _ = block_pca(G, entry_blocks(embedding, system), n)
-    return _refit_on_xdot(Fit(from_pca(embedding, reducer), reducer), rows)
+    return _refit_on_xdot(_block_pca(embedding, system, rows, n, normalization, position_emphasis), rows)
+
+
+TRIM_WEIGHT = 3.0
+"""w of the trim-held re-fit: its trim rows together weigh w² times the training rows (each of the K rows w²·N/K).
+Chosen on 8 training descents at n_θ̂ = 5, worst touchdown over both norms, among w = 0, 1, 2, 3, 5, 10, 30
+(docs/reduction.md, "Trim-held re-fit")."""
+
+
+def trim_held_refit(fit: Fit, embedding: Any, system: Any, rows: _Rows, weight: float = TRIM_WEIGHT) -> Fit:
+    """A fit's map kept, M̂ re-fitted on ẋ over the training rows and the system's trim family (`System.trim_family`).
+
+    The trim rows (steady glides and turns over the envelope) are appended to the training rows, each with weight
+    w²·N/K, so that together they weigh w² times the N training rows: the re-fit then nearly holds f̂ = f there,
+    so the reduced model's steady flights (its glide speed at every altitude, its turns) are the exact model's.
+
+    Parameters
+    ----------
+    fit : Fit
+        The fit whose scheduling map is kept.
+    embedding : Embedding
+        Its embedding (Γ of the trim rows).
+    system : System
+        The exact model, with a trim family.
+    rows : _Rows
+        The training rows.
+    weight : float
+        w (`TRIM_WEIGHT`), > 0.
+
+    Returns
+    -------
+    Fit
+        The re-fitted model and the fit's reducer.
+
+    Raises
+    ------
+    ValueError
+        If the system has no trim family or the weight is not a finite number > 0.
+    """
+    import numpy as np
+
+    from lpvkit.reduction.lpv_model import refit_least_squares
+
+    if system.trim_family is None:
+        raise ValueError(f"system {system.name!r} declares no trim family: a trim-held re-fit needs one (System.trim_family)")
+    if not (np.isfinite(weight) and weight > 0):
+        raise ValueError(f"the trim weight must be a finite number > 0, got {weight}")
+    trim_x, trim_u = system.trim_family(system)
+    n_rows, n_trims = rows.x.shape[0], trim_x.shape[0]
+    gamma = np.vstack([rows.gamma, embedding.gamma(trim_x, trim_u)])
+    x, u = np.vstack([rows.x, trim_x]), np.vstack([rows.u, trim_u])
+    sample_weight = np.concatenate([np.ones(n_rows), np.full(n_trims, weight**2 * n_rows / n_trims)])
+    theta_hat = fit.reducer.transform(gamma)
+    model = refit_least_squares(fit.model, gamma, theta_hat, target="derivative", x=x, u=u, sample_weight=sample_weight)
+    return Fit(model, fit.reducer)
+
+
+def fit_pca_tdkbt_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str,
+                     position_emphasis: float = POSITION_EMPHASIS, weight: float = TRIM_WEIGHT) -> Fit:
+    """pca-tdkb-ls's block PCA, then M̂ re-fitted on ẋ holding the system's steady glides and turns (ours).
+
+    `trim_held_refit`: the ẋ least squares of every ``-ls`` method with the trim family's rows weighted in.
+    """
+    rows = _rows(system, train)
+    return trim_held_refit(_block_pca(embedding, system, rows, n, normalization, position_emphasis), embedding, system, rows, weight)
 
 
 @dataclass(frozen=True)
@@ -201,6 +270,7 @@ PCA_REGISTRY: dict[str, PCAMethod] = {
     "pca-xdot-ga": PCAMethod(fit_pca_xdot, route=GRAVITY_ATTITUDE),
     "pca-xdot-ls-ga": PCAMethod(fit_pca_xdot_ls, shares_map_of="pca-xdot-ga", route=GRAVITY_ATTITUDE),
     "pca-tdkb-ls-ga": PCAMethod(fit_pca_tdkb_ls, route=GRAVITY_ATTITUDE),  # block PCA of pca-tdk-ls's weights
+    "pca-tdkbt-ls-ga": PCAMethod(fit_pca_tdkbt_ls, shares_map_of="pca-tdkb-ls-ga", route=GRAVITY_ATTITUDE),  # + trims held
 }
 PCA_METHODS: tuple[str, ...] = tuple(PCA_REGISTRY)
 

@@ -231,6 +231,10 @@ class System:
         ``trim_points(system)`` returns the named equilibria {name: (x, u)} at which reduced models are
         checked for rest and stability (`lpvkit.evaluation.dynamics_metrics`); names start with "trim_"
         (the summary's columns); the first is the one trim-preserving reductions keep. None if there are none.
+    trim_family : callable, optional
+        ``trim_family(system)`` returns steady states spread over the operating envelope as rows (X (K, n_x),
+        U (K, n_u)), e.g. the GPRV's steady glides and turns at several altitudes, brake settings and headings:
+        the rows the trim-held re-fits hold (`lpvkit.reduction.pca_methods`). None if there are none.
     trajectories : str, optional
         How the system's typical trajectories (the data Π is sampled from) are made, a key of
         `lpvkit.simulation.TRAJECTORY_KINDS`: "guided-descent" (the GPRV's guided descents to touchdown),
@@ -253,6 +257,7 @@ class System:
     variant: str = "default"
     reference_point: Callable[[System], str] | None = None
     trim_points: Callable[[System], Mapping[str, tuple[np.ndarray, np.ndarray]]] | None = None
+    trim_family: Callable[[System], tuple[np.ndarray, np.ndarray]] | None = None
     trajectories: str | None = None
     flight: FlightSpec = FlightSpec()
 

@@ -342,6 +342,7 @@ def system(parameters: Mapping[str, Parameter] | None = None, *, variant: str | 
         variant=variant or ("custom" if parameters else "default"),
         reference_point=lambda gprv: "trim at 5.5 km: " + trim(gprv, 5500.0).summary(),
         trim_points=trim_points,
+        trim_family=trim_family,
         trajectories="guided-descent",
         flight=FLIGHT,
     )
@@ -354,6 +355,39 @@ def trim_points(gprv: System) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The unbraked glides at the start altitude (5.5 km) and near the final approach (500 m): {"trim_5500m": (x, u), ...}."""
     points = (trim(gprv, h) for h in TRIM_ALTITUDES_M)
     return {f"trim_{p.altitude:.0f}m": (p.x, p.u) for p in points}
+
+
+TRIM_FAMILY_ALTITUDES_M = (250.0, 1000.0, 2000.0, 3000.0, 4000.0, 5500.0)
+TRIM_FAMILY_BRAKES = ((0.0, 0.0), (0.3, 0.0), (0.0, 0.3), (0.3, 0.3))
+TRIM_FAMILY_HEADINGS_RAD = (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi)
+
+
+def trim_family(gprv: System) -> tuple[np.ndarray, np.ndarray]:
+    """Steady glides and turns over the descent: every altitude × brake setting × heading of the TRIM_FAMILY_* constants.
+
+    96 rows (6 altitudes from 250 m to 5.5 km; unbraked, left, right and symmetric 0.3 brakes; headings 0, 90, 180,
+    270°). A heading changes only the kinematic rows ṙ = R(η)v: the trim of each altitude and brake setting is
+    solved once (`trim`) and turned. The brake settings are the ones the trim-held re-fit was chosen with (8 training
+    descents, docs/reduction.md: adding 0.6 and full brakes made its flights land further off).
+
+    Returns
+    -------
+    X : ndarray, shape (96, 12)
+        The states, in the system's state order.
+    U : ndarray, shape (96, 2)
+        The brake settings δ_l, δ_r.
+    """
+    psi = gprv.state_names.index("psi")
+    states, inputs = [], []
+    for altitude in TRIM_FAMILY_ALTITUDES_M:
+        for brakes in TRIM_FAMILY_BRAKES:
+            point = trim(gprv, altitude, brakes)
+            for heading in TRIM_FAMILY_HEADINGS_RAD:
+                x = point.x.copy()
+                x[psi] = heading
+                states.append(x)
+                inputs.append(point.u)
+    return np.array(states), np.array(inputs)
 
 
 @dataclass(frozen=True)

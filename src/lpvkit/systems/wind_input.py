@@ -97,6 +97,12 @@ def wind_as_input(system: System, *, at_zero: bool = False) -> System:
     def trim_points(derived: System) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {name: (x, np.concatenate([u, zeros])) for name, (x, u) in trims(system).items()}
 
+    family = system.trim_family
+
+    def trim_family(derived: System) -> tuple[np.ndarray, np.ndarray]:
+        X, U = family(system)
+        return X, np.hstack([U, np.zeros((U.shape[0], system.n_w))])
+
     view = "scheduled at w = 0 (the factorization's entries at zero disturbance)" if at_zero else "scheduled"
     return System(
         name=f"{system.name}_wind{'0' if at_zero else ''}",
@@ -110,6 +116,7 @@ def wind_as_input(system: System, *, at_zero: bool = False) -> System:
         input_bounds=(*bounds, *region.w),
         variant=system.variant,
         trim_points=trim_points if trims is not None else None,
+        trim_family=trim_family if family is not None else None,
         trajectories=None,
         flight=system.flight,
     )
