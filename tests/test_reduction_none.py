@@ -136,6 +136,22 @@ def test_every_pca_method_fits_with_none(arm, method: str) -> None:
         np.testing.assert_array_equal(reducer.normalizer_.scale_, 1.0)
 
 
+def test_the_trim_held_refit_names_a_system_without_a_trim_family_and_a_bad_weight(arm, gprv_table) -> None:
+    """`trim_held_refit` refuses the arm (no `System.trim_family`) naming the system and the attribute, and a weight
+    that is not a finite number > 0."""
+    from lpvkit.reduction.pca_methods import _rows, trim_held_refit
+
+    system, embedding, train, _ = arm
+    fit = fit_cell("pca", system, train, 2, "none", embedding=embedding)
+    with pytest.raises(ValueError, match=r"'robot_arm' declares no trim family.*System.trim_family"):
+        trim_held_refit(fit, embedding, system, _rows(system, train))
+    gprv, gprv_embedding, table = gprv_table
+    gprv_fit = fit_cell("pca", gprv, table, 2, "minmax", embedding=gprv_embedding)
+    for weight in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="finite number > 0"):
+            trim_held_refit(gprv_fit, gprv_embedding, gprv, _rows(gprv, table), weight)
+
+
 # --- e_Π in the raw metric --------------------------------------------------------------------
 
 
