@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import lpvkit.rk4
 from lpvkit import numba_cache
 from lpvkit.provenance import SOURCE, code_digest
@@ -36,6 +38,7 @@ def _probe(checkout: Path, cache: Path) -> dict:
     return json.loads(out.stdout.splitlines()[-1])
 
 
+@pytest.mark.slow  # two interpreters on a copied checkout, one compiling: `make test` runs it, `make test-fast` does not
 def test_another_checkout_of_the_same_code_loads_it_and_an_edit_in_the_import_closure_compiles_again(tmp_path) -> None:
     """Checkout b finds what a compiled (cache hit, nothing in its own __pycache__); an edit of rk4 compiles anew in
     another folder; an edit of a module rk4 does not import changes nothing."""

@@ -172,6 +172,7 @@ sys.stdin.read()
     assert tmp_path.exists()  # not its own folder (no --owned-folder): only the socket is removed
 
 
+@pytest.mark.slow  # a real server process end to end: `make test` runs it, `make test-fast` does not
 def test_a_job_that_starts_while_the_server_is_starting_waits_for_it_and_is_served(tmp_path):
     """The first jobs of a run start before the server listens: finding its pid file and no socket yet, a client
     waits (at most preload.STARTUP_SECONDS) and is served, where it used to run in its own process."""
@@ -209,6 +210,7 @@ def test_a_job_waits_for_no_server_that_is_not_starting(tmp_path):
     assert time.monotonic() - started < 30
 
 
+@pytest.mark.slow  # a real server process end to end: `make test` runs it, `make test-fast` does not
 def test_start_server_serves_a_real_stage_command_with_the_same_output_bytes_and_stop_server_removes_it(
         monkeypatch, tmp_path):
     """The workflow's own server (imports and the arm's kernels preloaded) runs `lpvkit embedding` to the bytes
@@ -240,6 +242,7 @@ def test_start_server_serves_a_real_stage_command_with_the_same_output_bytes_and
     assert not path.parent.exists()
 
 
+@pytest.mark.slow  # a real server process end to end: `make test` runs it, `make test-fast` does not
 def test_a_run_killed_outright_leaves_no_server_and_no_socket_folder():
     """Snakemake killed with SIGKILL cannot stop its server: the server notices, ends and removes its folder."""
     parent = subprocess.Popen([sys.executable, "-c", """
@@ -263,6 +266,7 @@ sys.stdin.read()
         time.sleep(0.05)
 
 
+@pytest.mark.slow  # a real server process end to end: `make test` runs it, `make test-fast` does not
 def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
     """Every forked job finds f's and Γ's compiled kernels loaded (Γ's first call costs a job ~0.1 s otherwise)."""
     script = ("import sys; from lpvkit.preload_server import preload; from lpvkit.systems import get_system; "
@@ -272,6 +276,7 @@ def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
     assert loaded.split() == ["['f',", "'physical']"]
 
 
+@pytest.mark.slow  # a real server importing MLflow and torch: `make test` runs it, `make test-fast` does not
 @pytest.mark.parametrize("server", ["deferred"], indirect=True)
 def test_the_server_imports_mlflow_and_torch_once_it_listens_and_its_jobs_find_them(server, tmp_path):
     """The tracking and DNN jobs' libraries (DEFERRED_MODULES) are imported after the server listens, while
