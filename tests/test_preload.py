@@ -247,7 +247,7 @@ def test_a_run_killed_outright_leaves_no_server_and_no_socket_folder():
     """Snakemake killed with SIGKILL cannot stop its server: the server notices, ends and removes its folder."""
     parent = subprocess.Popen([sys.executable, "-c", """
 import sys
-from lpvkit import preload, preload_server
+from lpvkit import preload
 print(preload.start_server("robot_arm", "physical"), preload._servers and next(iter(preload._servers.values())).pid,
       flush=True)
 sys.stdin.read()

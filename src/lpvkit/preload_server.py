@@ -51,7 +51,14 @@ model) would each load these themselves. A run loads the groups its planned jobs
 `lpvkit.preload.start_server`): a run of descents and PCA cells none. Before the server listens, every job of the
 run's start waits for it; a job that comes during one of these loads waits for that one only."""
 
-DEFERRED_MODULES = tuple(entry for group in DEFERRED_GROUPS.values() for entry in group)
+
+
+def deferred_entries(groups: Sequence[str]) -> tuple[str, ...]:
+    """The entries of the named `DEFERRED_GROUPS`, in the groups' order there (whatever the order given)."""
+    return tuple(entry for group, entries in DEFERRED_GROUPS.items() if group in groups for entry in entries)
+
+
+DEFERRED_MODULES = deferred_entries(tuple(DEFERRED_GROUPS))
 """Every group's entries, in order: what a server loads when it is not told which groups its run uses."""
 
 STOP_SECONDS = 10.0
@@ -370,8 +377,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="the groups of DEFERRED_GROUPS loaded once the server listens (default: all)")
     args = parser.parse_args(argv)
     preload(args.system, args.route)
-    deferred = [entry for group in DEFERRED_GROUPS if group in args.deferred for entry in DEFERRED_GROUPS[group]]
-    serve(args.socket, args.parent, owned_folder=args.owned_folder, deferred=deferred)
+    serve(args.socket, args.parent, owned_folder=args.owned_folder, deferred=list(deferred_entries(args.deferred)))
 
 
 if __name__ == "__main__":

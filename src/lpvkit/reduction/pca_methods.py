@@ -56,12 +56,15 @@ def _rows(system: Any, train: PiTable) -> _Rows:
     return _Rows(train.gamma(), x, u)
 
 
-def _refit_on_xdot(fit: Fit, rows: _Rows) -> Fit:
-    """A fit's map kept, M̂_0, M̂_i re-fitted by least squares on ẋ over the training rows (every ``-ls`` method)."""
+def _refit_on_xdot(fit: Fit, rows: _Rows, sample_weight: Any = None) -> Fit:
+    """A fit's map kept, M̂_0, M̂_i re-fitted by least squares on ẋ over the rows (every ``-ls`` method), each row
+    weighted ``sample_weight`` (None: 1)."""
     from lpvkit.reduction.lpv_model import refit_least_squares
 
     theta_hat = fit.reducer.transform(rows.gamma)
-    return Fit(refit_least_squares(fit.model, rows.gamma, theta_hat, target="derivative", x=rows.x, u=rows.u), fit.reducer)
+    model = refit_least_squares(fit.model, rows.gamma, theta_hat, target="derivative", x=rows.x, u=rows.u,
+                                sample_weight=sample_weight)
+    return Fit(model, fit.reducer)
 
 
 def fit_pca_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str) -> Fit:
@@ -214,20 +217,15 @@ def trim_held_refit(fit: Fit, embedding: Any, system: Any, rows: _Rows, weight: 
     """
     import numpy as np
 
-    from lpvkit.reduction.lpv_model import refit_least_squares
-
     if system.trim_family is None:
         raise ValueError(f"system {system.name!r} declares no trim family: a trim-held re-fit needs one (System.trim_family)")
     if not (np.isfinite(weight) and weight > 0):
         raise ValueError(f"the trim weight must be a finite number > 0, got {weight}")
     trim_x, trim_u = system.trim_family(system)
     n_rows, n_trims = rows.x.shape[0], trim_x.shape[0]
-    gamma = np.vstack([rows.gamma, embedding.gamma(trim_x, trim_u)])
-    x, u = np.vstack([rows.x, trim_x]), np.vstack([rows.u, trim_u])
+    stacked = _Rows(np.vstack([rows.gamma, embedding.gamma(trim_x, trim_u)]), np.vstack([rows.x, trim_x]), np.vstack([rows.u, trim_u]))
     sample_weight = np.concatenate([np.ones(n_rows), np.full(n_trims, weight**2 * n_rows / n_trims)])
-    theta_hat = fit.reducer.transform(gamma)
-    model = refit_least_squares(fit.model, gamma, theta_hat, target="derivative", x=x, u=u, sample_weight=sample_weight)
-    return Fit(model, fit.reducer)
+    return _refit_on_xdot(fit, stacked, sample_weight)
 
 
 def fit_pca_tdkbt_ls(embedding: Any, system: Any, train: PiTable, n: int, normalization: str,
