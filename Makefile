@@ -21,12 +21,14 @@ setup: $(STAMP)
 workflow: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/snakemake --cores $(CORES)
 
+# worksteal: a worker that runs out of tests takes the other's last ones, so both end together (tests/conftest.py
+# starts the shared smoke run at collection and puts the tests that read it last).
 test: $(STAMP)
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -n $(CORES) --durations=10
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -n $(CORES) --dist worksteal --durations=10
 
 # The unit tests alone: no Snakemake run, no shared smoke run, no slow numerical check (markers in pyproject.toml).
 test-fast: $(STAMP)
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -n $(CORES) -m "not workflow and not slow" --durations=5
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest -n $(CORES) --dist worksteal -m "not workflow and not slow" --durations=5
 
 benchmarks: $(STAMP)
 	for script in benchmarks/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done

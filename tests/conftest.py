@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +21,33 @@ from lpvkit.configuration import load_config
 from lpvkit.systems import gprv, robot_arm
 
 
+def _reads_smoke(item) -> bool:
+    return "smoke_run" in getattr(item, "fixturenames", ())
+
+
 def pytest_collection_modifyitems(items):
-    """Every test that reads the shared smoke run is a workflow test (`make test-fast` leaves them out)."""
+    """Every test that reads the shared smoke run is a workflow test (`make test-fast` leaves them out), and the
+    modules that hold one come last (in their order), so that the run started at collection is done by then."""
+    smoke_modules = set()
     for item in items:
-        if "smoke_run" in getattr(item, "fixturenames", ()):
+        if _reads_smoke(item):
             item.add_marker(pytest.mark.workflow)
+            smoke_modules.add(item.nodeid.split("::")[0])
+    items.sort(key=lambda item: item.nodeid.split("::")[0] in smoke_modules)  # stable: whole modules, same order on every worker
+
+
+def pytest_collection_finish(session):
+    """Start the shared smoke run in the background once the selected tests are known and one of them reads it."""
+    if not session.config.option.collectonly and any(_reads_smoke(item) for item in session.items):
+        start_smoke_run(_shared_temp(session.config))
+
+
+def pytest_sessionfinish(session):
+    """In the process that outlives the workers (xdist's controller, or pytest alone): stop a smoke run still going."""
+    for process in _SMOKE_PROCESSES:
+        process.poll()  # reaped if it has ended
+    if not hasattr(session.config, "workerinput"):
+        stop_smoke_run(_shared_temp(session.config))
 
 
 @pytest.fixture(scope="session")
@@ -88,17 +112,28 @@ def sample_paper_box(n: int, seed: int = 0, max_euler: float = np.radians(80.0),
 ROOT = Path(__file__).resolve().parents[1]
 
 
+SNAKEMAKE_SECONDS = 1800
+"""The longest a test waits for one workflow run."""
+
+
+def snakemake_command(configfile: Path, *targets: str, extra: tuple[str, ...] = ()) -> list[str]:
+    """The command line of a run of the repository's workflow (targets first: --configfile takes several values)."""
+    return [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", *extra, "--configfile", str(configfile)]
+
+
+def snakemake_env(env: dict[str, str] | None = None) -> dict[str, str]:
+    """This process's environment, ``env`` on top, and this interpreter's scripts (lpvkit) first on PATH."""
+    return {**os.environ, **(env or {}), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+
+
 def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
                   env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    """Run the repository's workflow on ``configfile`` (targets first: --configfile takes several values).
+    """Run the repository's workflow on ``configfile``.
 
     ``env``: variables set for the run on top of this process's environment (e.g. MLFLOW_TRACKING_URI).
     """
-    env = {**os.environ, **(env or {}), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
-    return subprocess.run(
-        [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", *extra, "--configfile", str(configfile)],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=1800,
-    )
+    return subprocess.run(snakemake_command(configfile, *targets, extra=extra), cwd=ROOT, env=snakemake_env(env),
+                          capture_output=True, text=True, timeout=SNAKEMAKE_SECONDS)
 
 
 def job_counts(output: str) -> dict[str, int]:
@@ -124,25 +159,65 @@ def smoke_config(directory: Path, **overrides) -> Path:
     return path
 
 
+SMOKE_FOLDER = "smoke-shared"
+"""The shared smoke run's folder in `_shared_temp`: config.yaml, results/, its log, its pid, then its exit status."""
+
+
+def _shared_temp(config: pytest.Config) -> Path:
+    """The temporary folder that every process of this test run shares (the xdist controller's base folder)."""
+    root = config._tmp_path_factory.getbasetemp()  # what the tmp_path_factory fixture gives
+    return root.parent if hasattr(config, "workerinput") else root  # a worker's is a folder inside it
+
+
+def start_smoke_run(root: Path) -> None:
+    """Start the whole smoke workflow (`rule all`) in the background into ``root``/SMOKE_FOLDER, once per test run.
+
+    It runs in a session of its own beside the first tests, so no test waits for it idle; its shell writes the
+    exit status to ``returncode`` (through a rename: a reader never sees half of it) when it ends.
+    """
+    directory = root / SMOKE_FOLDER
+    with FileLock(str(root / f"{SMOKE_FOLDER}.lock")):
+        if (directory / "pid").exists():
+            return
+        directory.mkdir(exist_ok=True)
+        command = snakemake_command(smoke_config(directory))
+        status = directory / "returncode"
+        with open(directory / "snakemake.log", "w") as log:
+            process = subprocess.Popen(["sh", "-c", '"$@"; echo $? > "$0.tmp" && mv "$0.tmp" "$0"', str(status), *command],
+                                       cwd=ROOT, env=snakemake_env(), stdout=log, stderr=subprocess.STDOUT,
+                                       stdin=subprocess.DEVNULL, start_new_session=True)
+        _SMOKE_PROCESSES.append(process)  # reaped when this process ends
+        (directory / "pid").write_text(str(process.pid))
+
+
+_SMOKE_PROCESSES: list[subprocess.Popen] = []
+
+
+def stop_smoke_run(root: Path) -> None:
+    """Stop the shared smoke run's whole session if it was started and has not ended (an interrupted test run)."""
+    directory = root / SMOKE_FOLDER
+    if (directory / "pid").exists() and not (directory / "returncode").exists():
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(int((directory / "pid").read_text()), signal.SIGTERM)
+
+
 @pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory, worker_id):
+def smoke_run(request):
     """The whole smoke workflow (`rule all`), run once per test run and shared by the xdist workers.
 
+    Started at collection (`pytest_collection_finish`); the first test that reads it waits for its end.
     Returns (results folder, configfile). Tests treat it as read-only: they write elsewhere.
     """
-    root = tmp_path_factory.getbasetemp()
-    if worker_id != "master":
-        root = root.parent  # shared by every worker of this run
-    directory = root / "smoke-shared"
-    with FileLock(str(root / "smoke-shared.lock")):
-        configfile = directory / "config.yaml"
-        if not (directory / "complete").exists():
-            directory.mkdir(exist_ok=True)
-            configfile = smoke_config(directory)
-            result = run_snakemake(configfile)
-            assert result.returncode == 0, result.stderr[-4000:]
-            (directory / "complete").touch()
-    return directory / "results", configfile
+    root = _shared_temp(request.config)
+    start_smoke_run(root)  # started already unless the test was selected in another way
+    directory = root / SMOKE_FOLDER
+    deadline = time.monotonic() + SNAKEMAKE_SECONDS
+    while not (directory / "returncode").exists():
+        assert time.monotonic() < deadline, f"the shared smoke run did not end in {SNAKEMAKE_SECONDS} s: {directory}"
+        time.sleep(0.2)
+    status = (directory / "returncode").read_text().strip()
+    assert status == "0", f"the shared smoke run exited with {status}:\n" + (directory / "snakemake.log").read_text()[-4000:]
+    return directory / "results", directory / "config.yaml"
 
 
 @pytest.fixture

@@ -22,26 +22,31 @@ message per problem that names the key and its allowed values, instead of failin
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import json
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from lpvkit.cells import is_dnn, methods, sweep_keys
 from lpvkit.configuration import ConfigFileError, Source, fill_defaults, located
 from lpvkit.data.shards import ShardError, read_shard_metadata, shard_path
+from lpvkit.io import write_json
 from lpvkit.reduction import NORMALIZATION_KINDS
 from lpvkit.reduction.dnn.protocol import PROTOCOLS, resolve_protocol
 from lpvkit.regions.constructions import BOX_NAMES
 from lpvkit.simulation.config import SimulationConfig
-from lpvkit.systems import get_system
-from lpvkit.systems.base import System
+from lpvkit.systems import REGISTRY, get_system
+
+if TYPE_CHECKING:
+    from lpvkit.systems.base import System
 
 # Relative tolerance of "a whole number of steps": config values are decimal, dt multiples are not exact in binary.
 STEP_TOLERANCE = 1e-6
 MAX_VERTEX_N = 10
+SCHEDULING_ENTRIES_FOLDER = "scheduling-entries"  # under lpvkit.user_cache.cache_dir(): n_Π per system, route and code
 
 Config = Mapping[str, Any]
 
@@ -88,8 +93,31 @@ def check_config(config: Config) -> None:
 
 
 def scheduling_entries(config: Config) -> int:
-    """n_Π: the number of scheduling entries of the config's system under its embedding route."""
-    return get_system(config["system"]).embedding(config["embedding"]["route"]).n_theta
+    """n_Π: the number of scheduling entries of the config's system under its embedding route.
+
+    Counting them takes the symbolic build of the embedding (~0.6 s, a third of the Snakefile's parse), so the
+    count is kept in the user's cache (`lpvkit.user_cache`) under the code digest of the system's module and
+    what it imports (`lpvkit.provenance.code_digest`) and SymPy's version: an edit of the model or of the
+    embedding, or another SymPy, counts again.
+    """
+    from importlib.metadata import version
+
+    from lpvkit.provenance import code_digest
+    from lpvkit.user_cache import cache_dir
+
+    system, route = config["system"], config["embedding"]["route"]
+    if system not in REGISTRY:  # get_system names the systems there are
+        return get_system(system).embedding(route).n_theta
+    key = f"{system}-{route}-{code_digest(f'lpvkit.systems.{system}')}-sympy{version('sympy')}"
+    path = cache_dir() / SCHEDULING_ENTRIES_FOLDER / f"{key}.json"
+    try:
+        return int(json.loads(path.read_text())["n_theta"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    n_theta = get_system(system).embedding(route).n_theta
+    with contextlib.suppress(OSError):  # a cache that cannot be written only costs the next parse the count
+        write_json(path, {"system": system, "route": route, "n_theta": n_theta})
+    return n_theta
 
 
 def steps_per(seconds: float, dt: float) -> int | None:
@@ -105,6 +133,9 @@ def available_samples(config: Config, split: str, system: System | None = None) 
     A shard of another seed, other simulation settings or another model is rerun by the workflow, so its row
     count says nothing about this config; an unreadable shard is reported by the job that reads it.
     """
+    paths = [shard_path(config["results"], split, descent) for descent in range(config["simulation"][f"{split}_descents"])]
+    if not all(path.is_file() for path in paths):
+        return None  # before the model's build (~0.3 s of the Snakefile's parse): a first run has no shards
     system = system or get_system(config["system"])
     if system.trajectories == "excitation":
         from lpvkit.simulation.excitation import ExcitationSettings
@@ -113,10 +144,7 @@ def available_samples(config: Config, split: str, system: System | None = None) 
     else:
         simulation = json.loads(json.dumps(SimulationConfig.from_mapping(_descent_settings(config)).to_dict()))
     total = 0
-    for descent in range(config["simulation"][f"{split}_descents"]):
-        path = shard_path(config["results"], split, descent)
-        if not path.is_file():
-            return None
+    for path in paths:
         try:
             meta, rows = read_shard_metadata(path, system)
         except ShardError:

@@ -13,7 +13,7 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -21,7 +21,9 @@ import pyarrow.parquet as pq
 
 from lpvkit import __version__
 from lpvkit.io import atomic_path
-from lpvkit.systems.base import System
+
+if TYPE_CHECKING:
+    from lpvkit.systems.base import System
 
 PREFIX = "lpvkit."
 REQUIRED_KEYS = ("format", "system", "parameter_hash", "seed", "split", "descent_id", "dt", "integrator", "version")
