@@ -162,6 +162,9 @@ def smoke_config(directory: Path, **overrides) -> Path:
 SMOKE_FOLDER = "smoke-shared"
 """The shared smoke run's folder in `_shared_temp`: config.yaml, results/, its log, its pid, then its exit status."""
 
+_SMOKE_PROCESSES: list[subprocess.Popen] = []
+"""The smoke run this process started (at most one), reaped at the end of its session (`pytest_sessionfinish`)."""
+
 
 def _shared_temp(config: pytest.Config) -> Path:
     """The temporary folder that every process of this test run shares (the xdist controller's base folder)."""
@@ -186,11 +189,8 @@ def start_smoke_run(root: Path) -> None:
             process = subprocess.Popen(["sh", "-c", '"$@"; echo $? > "$0.tmp" && mv "$0.tmp" "$0"', str(status), *command],
                                        cwd=ROOT, env=snakemake_env(), stdout=log, stderr=subprocess.STDOUT,
                                        stdin=subprocess.DEVNULL, start_new_session=True)
-        _SMOKE_PROCESSES.append(process)  # reaped when this process ends
+        _SMOKE_PROCESSES.append(process)
         (directory / "pid").write_text(str(process.pid))
-
-
-_SMOKE_PROCESSES: list[subprocess.Popen] = []
 
 
 def stop_smoke_run(root: Path) -> None:
