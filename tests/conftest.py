@@ -32,8 +32,8 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if _reads_smoke(item):
             item.add_marker(pytest.mark.workflow)
-            smoke_modules.add(item.nodeid.split("::")[0])
-    items.sort(key=lambda item: item.nodeid.split("::")[0] in smoke_modules)  # stable: whole modules, same order on every worker
+            smoke_modules.add(item.path)
+    items.sort(key=lambda item: item.path in smoke_modules)  # stable: whole modules, same order on every worker
 
 
 def pytest_collection_finish(session):
@@ -126,6 +126,25 @@ def snakemake_env(env: dict[str, str] | None = None) -> dict[str, str]:
     return {**os.environ, **(env or {}), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
 
 
+def start_snakemake(configfile: Path, *targets: str, log: Path, path_first: Path | None = None,
+                    status: Path | None = None) -> subprocess.Popen:
+    """Start the workflow like `run_snakemake`, in a session of its own (so it can be killed whole), output to ``log``.
+
+    ``path_first``: a folder put before everything on PATH (e.g. an ``lpvkit`` wrapper the jobs then run).
+    ``status``: a file its shell writes the exit status to when it ends (through a rename: a reader never sees half of
+    it), for the processes that wait on it without being its parent.
+    """
+    env = snakemake_env()
+    if path_first is not None:
+        env["PATH"] = f"{path_first}{os.pathsep}{env['PATH']}"
+    command = snakemake_command(configfile, *targets)
+    if status is not None:
+        command = ["sh", "-c", '"$@"; echo $? > "$0.tmp" && mv "$0.tmp" "$0"', str(status), *command]
+    with open(log, "w") as handle:
+        return subprocess.Popen(command, cwd=ROOT, env=env, stdout=handle, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True)
+
+
 def run_snakemake(configfile: Path, *targets: str, extra: tuple[str, ...] = (),
                   env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """Run the repository's workflow on ``configfile``.
@@ -175,20 +194,14 @@ def _shared_temp(config: pytest.Config) -> Path:
 def start_smoke_run(root: Path) -> None:
     """Start the whole smoke workflow (`rule all`) in the background into ``root``/SMOKE_FOLDER, once per test run.
 
-    It runs in a session of its own beside the first tests, so no test waits for it idle; its shell writes the
-    exit status to ``returncode`` (through a rename: a reader never sees half of it) when it ends.
+    It runs beside the first tests, so no test waits for it idle, and writes its exit status to ``returncode``.
     """
     directory = root / SMOKE_FOLDER
     with FileLock(str(root / f"{SMOKE_FOLDER}.lock")):
         if (directory / "pid").exists():
             return
         directory.mkdir(exist_ok=True)
-        command = snakemake_command(smoke_config(directory))
-        status = directory / "returncode"
-        with open(directory / "snakemake.log", "w") as log:
-            process = subprocess.Popen(["sh", "-c", '"$@"; echo $? > "$0.tmp" && mv "$0.tmp" "$0"', str(status), *command],
-                                       cwd=ROOT, env=snakemake_env(), stdout=log, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL, start_new_session=True)
+        process = start_snakemake(smoke_config(directory), log=directory / "snakemake.log", status=directory / "returncode")
         _SMOKE_PROCESSES.append(process)
         (directory / "pid").write_text(str(process.pid))
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -17,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from conftest import ROOT, smoke_config
+from conftest import smoke_config, start_snakemake  # noqa: F401 - start_snakemake: the workflow tests take it from here
 
 CELLS = ("pca/std/n2", "pca/minmax/n2")
 SMALL_SWEEP = {"methods": ["pca"], "normalizations": ["std", "minmax"], "n": [2], "regions": ["hypercube"], "vertices": False}
@@ -86,20 +85,6 @@ def assert_same_results(reference: Path, other: Path) -> None:
             assert a.keys() == b.keys(), f"{name}: keys {sorted(a.keys() ^ b.keys())} differ"
             unequal = [key for key in a if not np.array_equal(a[key], b[key])]
             assert not unequal, f"{name}: arrays {unequal} differ"
-
-
-def start_snakemake(configfile: Path, *targets: str, log: Path, path_first: Path | None = None) -> subprocess.Popen:
-    """Start the workflow like conftest.run_snakemake, in its own process group (so it can be killed whole).
-
-    ``path_first``: a folder put before everything on PATH (e.g. an ``lpvkit`` wrapper the jobs then run).
-    """
-    folders = ([str(path_first)] if path_first else []) + [str(Path(sys.executable).parent), os.environ["PATH"]]
-    env = dict(os.environ, PATH=os.pathsep.join(folders))
-    with open(log, "w") as handle:
-        return subprocess.Popen(
-            [sys.executable, "-m", "snakemake", *targets, "--cores", "2", "--nolock", "--configfile", str(configfile)],
-            cwd=ROOT, env=env, stdout=handle, stderr=subprocess.STDOUT, start_new_session=True,
-        )
 
 
 def wait_for(condition: Callable[[], bool], process: subprocess.Popen, timeout: float, what: str) -> None:

@@ -52,7 +52,6 @@ model) would each load these themselves. A run loads the groups its planned jobs
 run's start waits for it; a job that comes during one of these loads waits for that one only."""
 
 
-
 def deferred_entries(groups: Sequence[str]) -> tuple[str, ...]:
     """The entries of the named `DEFERRED_GROUPS`, in the groups' order there (whatever the order given)."""
     return tuple(entry for group, entries in DEFERRED_GROUPS.items() if group in groups for entry in entries)
