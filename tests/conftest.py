@@ -233,6 +233,33 @@ def smoke_run(request):
     return directory / "results", directory / "config.yaml"
 
 
+SMALL_FOLDER = "small-shared"
+"""The shared small run's folder in `_shared_temp`: config.yaml, results/, then its exit status and output."""
+
+
+@pytest.fixture(scope="session")
+def small_run(request):
+    """The small sweep of `workflow_runs` (3 descents, both Π tables, pca/{std,minmax}/n2), run once per test run.
+
+    The first test that reads it runs it (the reliability checks, the determinism and interruption tests' clean run);
+    a test in the other xdist worker that reads it meanwhile waits on the lock. Returns (results folder, configfile).
+    Tests treat it as read-only: they write elsewhere (a copy, or a run of their own).
+    """
+    from workflow_runs import small_config, targets  # it imports this module
+
+    root = _shared_temp(request.config)
+    directory = root / SMALL_FOLDER
+    with FileLock(str(root / f"{SMALL_FOLDER}.lock")):
+        if not (directory / "returncode").exists():
+            directory.mkdir(exist_ok=True)
+            run = run_snakemake(small_config(directory), *targets(directory / "results"))
+            (directory / "output.log").write_text(run.stdout + run.stderr)
+            (directory / "returncode").write_text(str(run.returncode))
+    status = (directory / "returncode").read_text()
+    assert status == "0", f"the shared small run exited with {status}:\n" + (directory / "output.log").read_text()[-4000:]
+    return directory / "results", directory / "config.yaml"
+
+
 @pytest.fixture
 def python_sigint():
     """Python's own SIGINT handler (KeyboardInterrupt) for the test: a process started in the background

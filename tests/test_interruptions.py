@@ -4,7 +4,8 @@ The small smoke run is started in its own process group and killed twice: gracef
 after 1 s, then SIGKILL after 10 s) once the first descent has finished while the others are still being
 simulated, and hard (SIGTERM and SIGKILL at once, so Snakemake cannot clean up) once a PCA cell is being
 fitted. After each kill every output present must read back as valid; a plain rerun (the default profile
-sets rerun-incomplete) must finish, and its results must equal a clean run's. About 1.5 min on two cores.
+sets rerun-incomplete) must finish, and its results must equal a clean run's: the shared small run
+(`conftest.small_run`; the test ran a clean run of its own until 2026-12-25). About 1 min on two cores.
 """
 
 from __future__ import annotations
@@ -34,14 +35,11 @@ def assert_outputs_valid(results: Path) -> None:
         load_model(model.parent)
 
 
-def test_killed_workflow_completes_to_a_clean_runs_results(tmp_path):
-    """Kill while writing shards, kill while fitting a cell, rerun: the same results as an uninterrupted run."""
-    clean_dir, killed_dir = tmp_path / "clean", tmp_path / "killed"
-    clean_dir.mkdir()
+def test_killed_workflow_completes_to_a_clean_runs_results(small_run, tmp_path):
+    """Kill while writing shards, kill while fitting a cell, rerun: the same results as an uninterrupted run (the
+    shared small run)."""
+    killed_dir = tmp_path / "killed"
     killed_dir.mkdir()
-    clean = run_snakemake(small_config(clean_dir), *targets(clean_dir / "results"))
-    assert clean.returncode == 0, clean.stderr[-4000:]
-
     results = killed_dir / "results"
     configfile = small_config(killed_dir)
     shards = results / "data" / "shards"
@@ -67,4 +65,4 @@ def test_killed_workflow_completes_to_a_clean_runs_results(tmp_path):
 
     rerun = run_snakemake(configfile, *targets(results))
     assert rerun.returncode == 0, rerun.stderr[-4000:]
-    assert_same_results(clean_dir / "results", results)
+    assert_same_results(small_run[0], results)

@@ -1,8 +1,9 @@
 """Bad input fails before any work with a message naming the key and what is allowed; bad files say what to rerun.
 
-Every case runs the real workflow's check (or the real command line) against the results of one small smoke run;
-a few bad configs run the workflow itself, and check that the failure leaves every earlier result in place:
-same files, same sizes, same mtimes. About 1 min on two cores, most of it the small run.
+Every case runs the real workflow's check (or the real command line) against the results of the shared small run
+(`conftest.small_run`, which the determinism and interruption tests read too); a few bad configs run the workflow
+itself, and check that the failure leaves every earlier result in place: same files, same sizes, same mtimes. Every
+case that runs the workflow, or changes a file, does it on a copy of those results. About 1 min on two cores.
 """
 
 from __future__ import annotations
@@ -21,21 +22,11 @@ from lpvkit.config_checks import workflow_config_problems
 from lpvkit.configuration import merge, read_yaml, workflow_sources
 from lpvkit.data.shards import decode_metadata, encode_metadata
 from lpvkit.systems import gprv
-from workflow_runs import CELLS, RUN_RECORDS, load_config, npz_arrays, small_config, snapshot, targets, write_config
+from workflow_runs import CELLS, RUN_RECORDS, load_config, npz_arrays, snapshot, targets, write_config
 
 pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 
 N_PI = gprv.system().embedding().n_theta  # the scheduling entries of the smoke config's embedding
-
-
-@pytest.fixture(scope="module")
-def computed(tmp_path_factory) -> tuple[Path, Path]:
-    """A small smoke run (shards, Π tables, two PCA cells): (results folder, configfile). Tests do not change it."""
-    directory = tmp_path_factory.mktemp("computed")
-    configfile = small_config(directory)
-    run = run_snakemake(configfile, *targets(directory / "results"))
-    assert run.returncode == 0, run.stderr[-4000:]
-    return directory / "results", configfile
 
 
 def train_rows(results: Path) -> int:
@@ -83,26 +74,26 @@ BAD_CONFIGS = {
     "DNN rows above N": ({("dnn", "max_rows"): 10**6}, ["dnn.max_rows = 1000000", "allowed: null (all rows) or 1..5000"]),
 }
 # Through the workflow itself (a Snakemake start each, ~5 s): a schema error, a check of one key and a check
-# against the computed shards. Every case goes through the same function of the Snakefile in the test above.
+# against the shared small run's shards. Every case goes through the same function of the Snakefile in the test above.
 WORKFLOW_CASES = ("n as text", "n above n_Pi", "N above the samples")
 
 
-def bad_config(computed, tmp_path: Path, case: str) -> tuple[Path, list[str]]:
-    """The computed run's config with the case's changes, written to tmp_path/bad.yaml, and the fragments its error
-    must contain."""
-    results, configfile = computed
+def bad_config(run: tuple[Path, Path], tmp_path: Path, case: str) -> tuple[Path, list[str]]:
+    """The config of ``run`` = (results, configfile) with the case's changes, writing into those results, saved as
+    tmp_path/bad.yaml, and the fragments its error must contain."""
+    results, configfile = run
     changes, fragments = BAD_CONFIGS[case]
     rows = train_rows(results)
     changes = {keys: value(rows) if callable(value) else value for keys, value in changes.items()}
-    config = apply(load_config(configfile), changes)
+    config = {**apply(load_config(configfile), changes), "results": str(results)}
     return write_config(tmp_path / "bad.yaml", config), [f.format(rows=rows, more=rows + 1) for f in fragments]
 
 
 @pytest.mark.parametrize("case", BAD_CONFIGS)
-def test_bad_config_is_refused_naming_its_file_the_key_and_what_is_allowed(computed, tmp_path, monkeypatch, case):
+def test_bad_config_is_refused_naming_its_file_the_key_and_what_is_allowed(small_run, tmp_path, monkeypatch, case):
     """Each case through the Snakefile's own check (`workflow_config_problems`, on the config and sources Snakemake
     gives it: config/config.yaml with the bad file over it); the test below runs the workflow on a few of them."""
-    path, fragments = bad_config(computed, tmp_path, case)
+    path, fragments = bad_config(small_run, tmp_path, case)
     monkeypatch.chdir(ROOT)  # where Snakemake runs: the files are named relative to it
     sources = workflow_sources("config/config.yaml", [path])
     config = merge(read_yaml("config/config.yaml"), read_yaml(path))
@@ -112,10 +103,11 @@ def test_bad_config_is_refused_naming_its_file_the_key_and_what_is_allowed(compu
 
 
 @pytest.mark.parametrize("case", WORKFLOW_CASES)
-def test_bad_config_fails_the_workflow_before_any_work(computed, tmp_path, case):
-    """The workflow stops at parse time with the lines above; the earlier results are untouched."""
-    results, _ = computed
-    path, fragments = bad_config(computed, tmp_path, case)
+def test_bad_config_fails_the_workflow_before_any_work(small_run, tmp_path, case):
+    """The workflow stops at parse time with the lines above; the earlier results (a copy of the shared run's, which
+    the other tests read) are untouched."""
+    results = copy_results(small_run[0], tmp_path)
+    path, fragments = bad_config((results, small_run[1]), tmp_path, case)
     before = snapshot(results)
     run = run_snakemake(path, *targets(results))
     assert run.returncode != 0, f"{case}: the workflow accepted the config"
@@ -146,10 +138,10 @@ def rewrite_metadata(path: Path, **changes) -> None:
     os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
 
 
-def test_corrupt_shard_names_the_file_and_its_rerun(computed, tmp_path):
+def test_corrupt_shard_names_the_file_and_its_rerun(small_run, tmp_path):
     """A shard that no longer reads fails the Π job with its path and `-R <path>`; nothing else is lost."""
-    results = copy_results(computed[0], tmp_path)
-    configfile = copy_config(computed[1], results, tmp_path)
+    results = copy_results(small_run[0], tmp_path)
+    configfile = copy_config(small_run[1], results, tmp_path)
     shard = results / "data" / "shards" / "train" / "traj-0001.parquet"
     shard.write_bytes(shard.read_bytes()[: shard.stat().st_size // 2])  # newer than pi_train: the Π job reruns
     table = results / "data" / "pi_train.parquet"
@@ -168,9 +160,9 @@ def test_corrupt_shard_names_the_file_and_its_rerun(computed, tmp_path):
     assert f"simulate_descent train 0001: the descent {shard} " in plan.stdout, "the suggested rerun does not simulate the corrupt descent"
 
 
-def test_missing_shard_says_what_to_rerun(computed, tmp_path, capsys):
+def test_missing_shard_says_what_to_rerun(small_run, tmp_path, capsys):
     """`lpvkit pi` on a shard that is not there names it and the command that builds it."""
-    missing = computed[0] / "data" / "shards" / "train" / "traj-0099.parquet"
+    missing = small_run[0] / "data" / "shards" / "train" / "traj-0099.parquet"
     code = main(["pi", "--split", "train", "--samples", "10", "--seed", "1", "--shards", str(missing),
                  "--output", str(tmp_path / "pi.parquet")])
     assert code == 2
@@ -179,10 +171,10 @@ def test_missing_shard_says_what_to_rerun(computed, tmp_path, capsys):
     assert not (tmp_path / "pi.parquet").exists()
 
 
-def test_pi_table_of_another_model_version_says_what_to_rerun(computed, tmp_path):
+def test_pi_table_of_another_model_version_says_what_to_rerun(small_run, tmp_path):
     """A Π table with another parameter hash fails the next cell with what to rerun; earlier results stay."""
-    results = copy_results(computed[0], tmp_path)
-    configfile = copy_config(computed[1], results, tmp_path)
+    results = copy_results(small_run[0], tmp_path)
+    configfile = copy_config(small_run[1], results, tmp_path)
     rewrite_metadata(results / "data" / "pi_train.parquet", parameter_hash="0123456789abcdef")
     before = snapshot(results, RUN_RECORDS)
     new_cell = results / "sweep" / "pca" / "std" / "n3"
@@ -194,10 +186,10 @@ def test_pi_table_of_another_model_version_says_what_to_rerun(computed, tmp_path
     assert not new_cell.exists() or not any(new_cell.iterdir()), "the failed cell left files behind"
 
 
-def test_model_folder_of_an_older_format_says_what_to_rerun(computed, tmp_path):
+def test_model_folder_of_an_older_format_says_what_to_rerun(small_run, tmp_path):
     """A model.npz of another format version fails its evaluation with `-R <model.npz>`; earlier results stay."""
-    results = copy_results(computed[0], tmp_path)
-    configfile = copy_config(computed[1], results, tmp_path)
+    results = copy_results(small_run[0], tmp_path)
+    configfile = copy_config(small_run[1], results, tmp_path)
     cell = results / "sweep" / CELLS[0]
     model = cell / "model.npz"
     stat = model.stat()
