@@ -29,7 +29,7 @@ HERE = Path(__file__).resolve().parent
 def measure(part: str, steps: int, seed: int, start_at: float | None) -> dict:
     """Train `part` ("stack": all 20 cells on 2 threads; "0"/"1": one sub-stack on 1 thread); return GFLOP/s."""
     sys.path.insert(0, str(HERE))
-    import train_dnn as bench  # noqa: PLC0415  (the data and roofline of the main DNN benchmark)
+    import train_dnn as bench  # the data and the roofline of the main DNN benchmark
 
     from lpvkit.reduction.dnn.engine import train_stack
     from lpvkit.reduction.dnn.protocol import cell_seed, resolve_protocol
@@ -54,11 +54,13 @@ def measure(part: str, steps: int, seed: int, start_at: float | None) -> dict:
 
 
 def child(part: str, args, start_at: float | None = None) -> subprocess.Popen:
+    """Start this script on `part` in a process of its own (training from `start_at`, a time.time(), if given)."""
     command = [sys.executable, __file__, "--part", part, "--steps", str(args.steps), "--seed", str(args.seed)]
     return subprocess.Popen(command + ([] if start_at is None else ["--start-at", repr(start_at)]), stdout=subprocess.PIPE, text=True)
 
 
 def result(process: subprocess.Popen) -> dict:
+    """Wait for a measuring process and return what it printed last (its JSON line)."""
     out, _ = process.communicate()
     if process.returncode != 0:
         raise SystemExit(f"a measuring process exited with {process.returncode}")
