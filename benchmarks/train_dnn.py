@@ -165,11 +165,16 @@ def naive_rate(Z: np.ndarray, Y: np.ndarray, protocol, steps: int, seed: int) ->
     return steps / seconds
 
 
+def sweep_specs(seed: int) -> list[ModelSpec]:
+    """The 20 sweep cells (n = 1..10 × {std, minmax}; table 0 is std, 1 minmax) with their cell seeds."""
+    return [ModelSpec(n, k, cell_seed(seed, kind, n)) for k, kind in enumerate(("std", "minmax")) for n in range(1, 11)]
+
+
 def speed(args, X, G, threads: int) -> None:
     """Print steps/s and GFLOP/s of the 20-cell stack and the naive loop, and the projected sweep times."""
     protocol = resolve_protocol("paper")
     tables = normalized_tables(X, G, ("std", "minmax"))
-    specs = [ModelSpec(n, k, cell_seed(args.seed, kind, n)) for k, kind in enumerate(("std", "minmax")) for n in range(1, 11)]
+    specs = sweep_specs(args.seed)
     n_features, n_out = tables[0][0].shape[1], tables[0][1].shape[1]
     sweep_steps = protocol.epochs * -(-args.sweep_rows // protocol.batch_size)
     sweep_flop = sum(train_flop_per_sample(n_features, protocol.hidden, s.n, n_out) for s in specs) * protocol.epochs * args.sweep_rows
@@ -234,7 +239,8 @@ def protocols(args, X, G, d, Xv, Gv, names) -> None:
         print(f"{name:12s}{seconds:10.1f}{epochs:8d}" + "".join(f"{v:13.4g}" for v in losses), flush=True)
 
 
-def main() -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (its defaults are the data and seed that benchmarks/train_dnn_processes.py reuses)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=None, help="threads (default: $OMP_NUM_THREADS or torch's)")
     parser.add_argument("--steps", type=int, default=300, help="stack steps timed")
@@ -250,7 +256,11 @@ def main() -> None:
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--skip-protocols", action="store_true")
     parser.add_argument("--seed", type=int, default=20261213)
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
     threads = resolve_threads(args.threads)
     args.threads = threads
     system = gprv.system()

@@ -23,24 +23,22 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import train_dnn as bench  # noqa: E402  (its data, its 20 cells and its roofline)
+
+from lpvkit.reduction.dnn.engine import train_stack  # noqa: E402
+from lpvkit.reduction.dnn.protocol import resolve_protocol  # noqa: E402
+from lpvkit.systems import gprv  # noqa: E402
 
 
 def measure(part: str, steps: int, seed: int, start_at: float | None) -> dict:
     """Train `part` ("stack": all 20 cells on 2 threads; "0"/"1": one sub-stack on 1 thread); return GFLOP/s."""
-    sys.path.insert(0, str(HERE))
-    import train_dnn as bench  # the data and the roofline of the main DNN benchmark
-
-    from lpvkit.reduction.dnn.engine import train_stack
-    from lpvkit.reduction.dnn.protocol import cell_seed, resolve_protocol
-    from lpvkit.reduction.dnn.weights import ModelSpec
-    from lpvkit.systems import gprv
-
     system = gprv.system()
-    X, G, *_ = bench.load_data(argparse.Namespace(rows=200_000, descents=40, seed=seed), system, system.embedding())
+    data = bench.build_parser().parse_args(["--seed", str(seed)])  # train_dnn.py's default rows and descents
+    X, G, *_ = bench.load_data(data, system, system.embedding())
     protocol = resolve_protocol("paper")
     tables = bench.normalized_tables(X, G, ("std", "minmax"))
-    specs = [ModelSpec(n, k, cell_seed(seed, kind, n)) for k, kind in enumerate(("std", "minmax")) for n in range(1, 11)]
+    specs = bench.sweep_specs(seed)
     threads, chosen = (2, specs) if part == "stack" else (1, specs[int(part)::2])  # the trainer's deal: worker w, specs[w::2]
     if start_at is not None:
         time.sleep(max(0.0, start_at - time.time()))
@@ -71,7 +69,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="stack steps timed per pass")
     parser.add_argument("--rounds", type=int, default=3, help="alternated rounds (the machine's speed drifts)")
-    parser.add_argument("--seed", type=int, default=20261213)
+    parser.add_argument("--seed", type=int, default=bench.build_parser().get_default("seed"))
     parser.add_argument("--part", help=argparse.SUPPRESS)
     parser.add_argument("--start-at", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args()

@@ -206,6 +206,13 @@ def start_smoke_run(root: Path) -> None:
         (directory / "pid").write_text(str(process.pid))
 
 
+def _shared_run(directory: Path, name: str, log: str) -> tuple[Path, Path]:
+    """A shared run's (results folder, configfile) once it has ended well; else fail with the tail of its ``log``."""
+    status = (directory / "returncode").read_text().strip()
+    assert status == "0", f"the shared {name} run exited with {status}:\n" + (directory / log).read_text()[-4000:]
+    return directory / "results", directory / "config.yaml"
+
+
 def stop_smoke_run(root: Path) -> None:
     """Stop the shared smoke run's whole session if it was started and has not ended (an interrupted test run)."""
     directory = root / SMOKE_FOLDER
@@ -228,9 +235,7 @@ def smoke_run(request):
     while not (directory / "returncode").exists():
         assert time.monotonic() < deadline, f"the shared smoke run did not end in {SNAKEMAKE_SECONDS} s: {directory}"
         time.sleep(0.2)
-    status = (directory / "returncode").read_text().strip()
-    assert status == "0", f"the shared smoke run exited with {status}:\n" + (directory / "snakemake.log").read_text()[-4000:]
-    return directory / "results", directory / "config.yaml"
+    return _shared_run(directory, "smoke", "snakemake.log")
 
 
 SMALL_FOLDER = "small-shared"
@@ -255,9 +260,7 @@ def small_run(request):
             run = run_snakemake(small_config(directory), *targets(directory / "results"))
             (directory / "output.log").write_text(run.stdout + run.stderr)
             (directory / "returncode").write_text(str(run.returncode))
-    status = (directory / "returncode").read_text()
-    assert status == "0", f"the shared small run exited with {status}:\n" + (directory / "output.log").read_text()[-4000:]
-    return directory / "results", directory / "config.yaml"
+    return _shared_run(directory, "small", "output.log")
 
 
 @pytest.fixture

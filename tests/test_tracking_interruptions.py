@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
-from conftest import ROOT, run_snakemake, smoke_config
+from conftest import ROOT, run_snakemake, smoke_config, start_snakemake
 from mlflow_server import BIN, env_without_uri
-from workflow_runs import kill, start_snakemake, wait_for
+from workflow_runs import kill, wait_for
 
 from lpvkit.configuration import load_config
 from lpvkit.io import read_json

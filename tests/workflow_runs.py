@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from conftest import smoke_config, start_snakemake  # noqa: F401 - start_snakemake: the workflow tests take it from here
+from conftest import smoke_config
 
 CELLS = ("pca/std/n2", "pca/minmax/n2")
 SMALL_SWEEP = {"methods": ["pca"], "normalizations": ["std", "minmax"], "n": [2], "regions": ["hypercube"], "vertices": False}
