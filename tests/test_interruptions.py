@@ -3,25 +3,42 @@
 The small smoke run is started in its own process group and killed twice: gracefully (SIGTERM, again
 after 1 s, then SIGKILL after 10 s) once the first descent has finished while the others are still being
 simulated, and hard (SIGTERM and SIGKILL at once, so Snakemake cannot clean up) once a PCA cell is being
-fitted. After each kill every output present must read back as valid; a plain rerun (the default profile
+fitted. So that each kill lands there on any schedule, one job of each run is held until the kill
+(`holding_lpvkit`: the validation descent in the first, the min-max cell's fit in the second); until 2026-12-25
+a loaded machine could finish every descent between the first one's end and the kill (1 of 5 runs beside two
+busy loops). After each kill every output present must read back as valid; a plain rerun (the default profile
 sets rerun-incomplete) must finish, and its results must equal a clean run's: the shared small run
 (`conftest.small_run`; the test ran a clean run of its own until 2026-12-25). About 1 min on two cores.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
 
-from conftest import run_snakemake
+from conftest import run_snakemake, start_snakemake
 from lpvkit.data.pi import read_pi
 from lpvkit.data.shards import read_shard
 from lpvkit.reduction.model_io import load_model
 from lpvkit.systems import gprv
-from workflow_runs import CELLS, assert_same_results, interrupt, load_config, small_config, start_snakemake, targets, wait_for
+from workflow_runs import CELLS, assert_same_results, interrupt, load_config, small_config, targets, wait_for
 
 pytestmark = [pytest.mark.slow, pytest.mark.workflow]
+
+
+def holding_lpvkit(folder: Path, arguments: str) -> Path:
+    """``folder`` holding an `lpvkit` (put it first on PATH) whose commands with ``arguments`` among theirs never end:
+    they sleep until the test kills the run. Every other command runs as lpvkit."""
+    folder.mkdir()
+    wrapper = folder / "lpvkit"
+    wrapper.write_text(f"""#!/bin/sh
+case " $* " in *" {arguments} "*) exec sleep 600;; esac
+exec {Path(sys.executable).parent / 'lpvkit'} "$@"
+""")
+    wrapper.chmod(0o755)
+    return folder
 
 
 def assert_outputs_valid(results: Path) -> None:
@@ -44,7 +61,8 @@ def test_killed_workflow_completes_to_a_clean_runs_results(small_run, tmp_path):
     configfile = small_config(killed_dir)
     shards = results / "data" / "shards"
     log = killed_dir / "first.log"
-    first = start_snakemake(configfile, *targets(results), log=log)
+    held_descent = holding_lpvkit(killed_dir / "hold-descent", "--split validation")
+    first = start_snakemake(configfile, *targets(results), log=log, path_first=held_descent)
     # Wait for a finished descent job, not a file: Snakemake deletes the output of a job it kills, even a complete
     # one. (Not any finished job: the settings files, the embedding and the MLflow store finish before a descent.)
     wait_for(lambda: "(Rule: simulate_descent)" in log.read_text(), first, 300, "first finished descent")
@@ -57,7 +75,8 @@ def test_killed_workflow_completes_to_a_clean_runs_results(small_run, tmp_path):
     assert_outputs_valid(results)
 
     fitting = results / "logs" / "sweep" / f"{CELLS[0]}.log"  # created when the cell's job starts
-    second = start_snakemake(configfile, *targets(results), log=killed_dir / "second.log")
+    second = start_snakemake(configfile, *targets(results), log=killed_dir / "second.log",
+                             path_first=holding_lpvkit(killed_dir / "hold-fit", f"--normalization {CELLS[1].split('/')[1]}"))
     wait_for(fitting.exists, second, 300, f"fit of {CELLS[0]}")
     interrupt(second, grace=0)
     assert not all((results / "sweep" / cell / "model.npz").exists() for cell in CELLS), "the kill came too late"
