@@ -15,9 +15,15 @@ best of --repeat rounds. Both are projected to the full paper sweep (200 epochs 
 cells; the naive cells run --threads at a time) and set beside the FLOP-bound time at the dense-matmul
 roofline (float32 4096² torch.mm at --threads threads, best of 3 in every round, best round kept).
 
+The stack is timed with each --backward precision of the products between hidden layers in its backward pass
+(protocol setting `backward_precision`: float32, and bfloat16 where the CPU has native bfloat16 dot products,
+what "auto" then picks); the bfloat16 4096² torch.mm rate is printed beside the float32 roofline, against which
+the FLOP bound and the "× bound" column are measured either way.
+
 Protocols: each of --protocols trains the cells n ∈ --protocol-cells × {std, minmax} on a seeded
-subsample of --protocol-rows training rows, in full (all epochs); printed are its wall time and the
-eq.-11 validation loss on the whole validation set, with PCA's on the same rows beside it.
+subsample of --protocol-rows training rows, in full (all epochs), once per --backward precision; printed
+are its wall time and the eq.-11 validation loss on the whole validation set, with PCA's on the same rows
+beside it (the paper's numbers must not move: within 0.2 % of float32's).
 """
 
 from __future__ import annotations
@@ -31,11 +37,11 @@ import numpy as np
 import torch
 
 from lpvkit.reduction import PCAReducer
-from lpvkit.reduction.dnn.engine import resolve_threads, train_flop_per_sample, train_stack
+from lpvkit.reduction.dnn.engine import cpu_has_native_bf16, resolve_threads, train_flop_per_sample, train_stack
 from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many
 from lpvkit.reduction.dnn.forward import features
 from lpvkit.reduction.dnn.protocol import cell_seed, resolve_protocol
-from lpvkit.reduction.dnn.training_data import fit_input_normalizer
+from lpvkit.reduction.dnn.training_data import fit_input_normalizer, loss_layout
 from lpvkit.reduction.dnn.weights import ModelSpec
 from lpvkit.reduction.normalization import Normalizer
 from lpvkit.systems import gprv
@@ -97,12 +103,12 @@ def load_data(args, system, embedding):
     return X, gamma(X), d, Xv, gamma(Xv), f"simulated: {args.descents} + {max(args.descents // 4, 2)} descents, RK4 20 Hz"
 
 
-def roofline(threads: int) -> float:
-    """Return the float32 dense-matmul rate (GFLOP/s) of torch.mm on 4096² at `threads` threads, best of 3."""
+def roofline(threads: int, dtype: torch.dtype = torch.float32) -> float:
+    """Return the dense-matmul rate (GFLOP/s) of torch.mm on 4096² in `dtype` at `threads` threads, best of 3."""
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
-    a, b = torch.randn(4096, 4096), torch.randn(4096, 4096)
-    c = torch.empty(4096, 4096)
+    a, b = torch.randn(4096, 4096, dtype=dtype), torch.randn(4096, 4096, dtype=dtype)
+    c = torch.empty(4096, 4096, dtype=dtype)
     torch.mm(a, b, out=c)
     best = np.inf
     for _ in range(3):
@@ -179,15 +185,19 @@ def speed(args, X, G, threads: int) -> None:
     sweep_steps = protocol.epochs * -(-args.sweep_rows // protocol.batch_size)
     sweep_flop = sum(train_flop_per_sample(n_features, protocol.hidden, s.n, n_out) for s in specs) * protocol.epochs * args.sweep_rows
     naive_flop = train_flop_per_sample(n_features, protocol.hidden, 5, n_out) * protocol.batch_size
-    peak = 0.0
-    configs = [("batched, 20 cells, %d worker(s) × %d thread(s)" % (threads, 1), threads)]
+    peak = peak_bf16 = 0.0
+    configs = [(f"batched, 20 cells, {threads} worker(s) × 1 thread, {precision}", threads, precision)
+               for precision in args.backward]
     if args.compare_intra_op and threads > 1:
-        configs.append(("batched, 20 cells, 1 worker × %d threads" % threads, 1))
+        configs += [(f"batched, 20 cells, 1 worker × {threads} threads, {precision}", 1, precision)
+                    for precision in args.backward]
     best: dict[str, tuple[float, float]] = {}
     for _ in range(args.repeat):
         peak = max(peak, roofline(threads))
-        for name, workers in configs:
-            info = train_stack(specs, tables, np.arange(X.shape[0]), protocol, threads=threads, workers=workers, max_steps=args.steps)[0].info
+        peak_bf16 = max(peak_bf16, roofline(threads, torch.bfloat16))
+        for name, workers, precision in configs:  # alternated: the machine's speed drifts between rounds
+            info = train_stack(specs, tables, np.arange(X.shape[0]), protocol.replace(backward_precision=precision),
+                               threads=threads, workers=workers, max_steps=args.steps)[0].info
             rate, gflops = info["group_steps_per_s"], info["group_gflop_per_s"]
             if rate > best.get(name, (0.0, 0.0))[0]:
                 best[name] = (rate, gflops)
@@ -196,47 +206,58 @@ def speed(args, X, G, threads: int) -> None:
             best["naive"] = (rate, naive_flop * rate / 1e9)
     bound = sweep_flop / peak / 1e9
     print(f"\nspeed: paper protocol (batch {protocol.batch_size}), {threads} thread(s), {X.shape[0]} rows in memory, best of {args.repeat}")
-    print(f"dense-matmul roofline (torch.mm 4096², float32, {threads} thread(s)): {peak:.1f} GFLOP/s")
+    print(f"dense-matmul roofline (torch.mm 4096², float32, {threads} thread(s)): {peak:.1f} GFLOP/s "
+          f"(bfloat16: {peak_bf16:.1f} GFLOP/s; native bfloat16 dot products: {'yes' if cpu_has_native_bf16() else 'no'})")
     print(f"full sweep: 20 cells × 200 epochs × {args.sweep_rows} rows = {sweep_steps} steps per cell, {sweep_flop:.3g} FLOP")
     print(f"FLOP-bound sweep time at the roofline: {bound / 60:.1f} min")
-    print(f"{'':46s}{'steps/s':>9s}{'GFLOP/s':>9s}{'% roof':>8s}{'sweep [min]':>13s}{'× bound':>9s}")
-    for name, _ in configs:
+    print(f"{'':54s}{'steps/s':>9s}{'GFLOP/s':>9s}{'% roof':>8s}{'sweep [min]':>13s}{'× bound':>9s}")
+    for name, _, _ in configs:
         rate, gflops = best[name]
         seconds = sweep_steps / rate
-        print(f"{name:46s}{rate:9.1f}{gflops:9.1f}{100 * gflops / peak:7.1f}%{seconds / 60:13.1f}{seconds / bound:9.2f}")
+        print(f"{name:54s}{rate:9.1f}{gflops:9.1f}{100 * gflops / peak:7.1f}%{seconds / 60:13.1f}{seconds / bound:9.2f}")
     rate, gflops = best["naive"]
     seconds = 20 * sweep_steps / rate / threads
     name = f"naive loop, 1 cell (n=5), 1 thread, {threads} at once"
-    print(f"{name:46s}{rate:9.1f}{gflops:9.1f}{100 * gflops * threads / peak:7.1f}%{seconds / 60:13.1f}{seconds / bound:9.2f}")
+    print(f"{name:54s}{rate:9.1f}{gflops:9.1f}{100 * gflops * threads / peak:7.1f}%{seconds / 60:13.1f}{seconds / bound:9.2f}")
     print(f"(a stack step advances all 20 cells; a naive step one cell, projected as {threads} cells trained at once, one per thread;")
     print(f" one naive cell alone: {sweep_steps / rate / 60:.1f} min)")
 
 
-def protocols(args, X, G, d, Xv, Gv, names) -> None:
+def protocols(args, X, G, d, Xv, Gv, system, embedding) -> None:
     """Train each protocol on the same rows and print time and validation loss per cell beside PCA's."""
     rng = np.random.default_rng(np.random.SeedSequence([args.seed, 7]))
     rows = np.sort(rng.choice(X.shape[0], min(args.protocol_rows, X.shape[0]), replace=False))
     Xp, Gp, dp = X[rows], G[rows], d[rows]
     cells = [(norm, n) for norm in ("std", "minmax") for n in args.protocol_cells]
     print(f"\nprotocols: {Xp.shape[0]} training rows ({np.unique(dp).size} descents), {Xv.shape[0]} validation rows")
-    print("validation loss = eq. 11 on normalized Γ (mean over rows of the squared norm over the 69 entries)")
+    print("validation loss = each protocol's own data term: eq. 11 on normalized Γ (mean over rows of the squared norm over "
+          "the 69 entries), or the ẋ loss of the xdot presets")
     header = "".join(f"{f'{norm}/n{n}':>13s}" for norm, n in cells)
-    print(f"{'':12s}{'time [s]':>10s}{'epochs':>8s}{header}")
+    print(f"{'':22s}{'time [s]':>10s}{'epochs':>8s}{header}")
     pca = []
     for norm, n in cells:
         p = PCAReducer(n, norm).fit(Gp)
         Gb = p.normalizer_.transform(Gv)
         pca.append(np.mean(np.sum((p.normalizer_.transform(p.inverse_transform(p.transform(Gv))) - Gb) ** 2, axis=1)))
-    print(f"{'pca':12s}{'':>10s}{'':>8s}" + "".join(f"{v:13.4g}" for v in pca))
+    print(f"{'pca':22s}{'':>10s}{'':>8s}" + "".join(f"{v:13.5g}" for v in pca))
     for name in args.protocols:
-        protocol = resolve_protocol(name)
-        reducers = [DNNReducer(n, norm, protocol, cell_seed(args.seed, norm, n), args.seed, threads=args.threads) for norm, n in cells]
-        start = time.perf_counter()
-        fit_many(reducers, Xp, Gp, groups=dp, names=names, X_val=Xv, Gamma_val=Gv)
-        seconds = time.perf_counter() - start
-        losses = [r.loss(Xv, Gv) for r in reducers]
-        epochs = max(r.training_info_["epochs_run"] for r in reducers)
-        print(f"{name:12s}{seconds:10.1f}{epochs:8d}" + "".join(f"{v:13.4g}" for v in losses), flush=True)
+        losses = {}
+        for precision in args.backward:
+            protocol = resolve_protocol(name, backward_precision=precision)
+            reducers = [DNNReducer(n, norm, protocol, cell_seed(args.seed, norm, n), args.seed, threads=args.threads)
+                        for norm, n in cells]
+            start = time.perf_counter()
+            fit_many(reducers, Xp, Gp, groups=dp, names=embedding.names, X_val=Xv, Gamma_val=Gv,
+                     layout=loss_layout(embedding, system, protocol))
+            seconds = time.perf_counter() - start
+            losses[precision] = np.array([r.loss(Xv, Gv) for r in reducers])
+            epochs = max(r.training_info_["epochs_run"] for r in reducers)
+            print(f"{f'{name}, {precision}':22s}{seconds:10.1f}{epochs:8d}" + "".join(f"{v:13.5g}" for v in losses[precision]),
+                  flush=True)
+        if "float32" in losses:
+            for precision in (p for p in losses if p != "float32"):
+                change = 100 * (losses[precision] / losses["float32"] - 1)
+                print(f"{f'  {precision} vs float32':22s}{'':>18s}" + "".join(f"{v:+12.3f}%" for v in change))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -252,6 +273,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--protocol-cells", type=int, nargs="+", default=[3], help="n of the compared cells (std and minmax)")
     parser.add_argument("--protocols", nargs="+", default=["paper", "fast"], help="protocol presets to compare")
     parser.add_argument("--repeat", type=int, default=2, help="timing rounds (best kept: the machine may be shared)")
+    parser.add_argument("--backward", nargs="+", choices=("float32", "bfloat16"),
+                        default=["float32", "bfloat16"] if cpu_has_native_bf16() else ["float32"],
+                        help="backward precisions timed and compared (default: float32, and bfloat16 on a CPU with native "
+                        "bfloat16 dot products)")
     parser.add_argument("--compare-intra-op", action="store_true", help="also time one stack with intra-op threads")
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--skip-protocols", action="store_true")
@@ -273,7 +298,7 @@ def main() -> None:
     if not args.skip_speed:
         speed(args, X, G, threads)
     if not args.skip_protocols:
-        protocols(args, X, G, d, Xv, Gv, embedding.names)
+        protocols(args, X, G, d, Xv, Gv, system, embedding)
 
 
 if __name__ == "__main__":

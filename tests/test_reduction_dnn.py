@@ -181,11 +181,12 @@ def test_tanh_layer_is_tanh_to_float32_round_off() -> None:
 
 def test_stacked_gradients_match_autograd_reference() -> None:
     """Hand-written backward + fused Adam on the stack = torch.nn + autograd + Adam with λΣ‖W‖² in the loss:
-    same weights after 3 epochs (100 steps) of a one-cycle schedule, to 2e-6 absolute (float32 round-off)."""
+    same weights after 3 epochs (100 steps) of a one-cycle schedule, to 2e-6 absolute (float32 round-off), with
+    the backward pass in float32 (the bfloat16 products: test_bfloat16_backward_products_are_the_float32_ones_rounded)."""
     rng = np.random.default_rng(0)
     Z = rng.standard_normal((2100, 17))
     Y = np.tanh(Z @ rng.standard_normal((17, 20)))
-    protocol = resolve_protocol("fast", epochs=3, batch_size=64, lr=3e-3, hidden=(32, 32), l2=1e-2)
+    protocol = resolve_protocol("fast", epochs=3, batch_size=64, lr=3e-3, hidden=(32, 32), l2=1e-2, backward_precision="float32")
     specs = [ModelSpec(3, 0, 11), ModelSpec(1, 0, 12), ModelSpec(5, 0, 13)]
     stacked = train_stack(specs, [(Z, Y)], np.arange(Z.shape[0]), protocol, threads=1)
     for spec, got in zip(specs, stacked):

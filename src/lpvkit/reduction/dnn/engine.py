@@ -24,6 +24,15 @@ PyTorch's fused kernel (`FlatAdam`) on four flat tensors (encoder weights, encod
 weight, decoder bias) with weight_decay = 2λ on the weight groups, which is exactly the gradient of
 λ·Σ‖W‖² added to the loss (classic L2, not AdamW).
 
+The backward pass's products between hidden layers (each one's weight gradient and the gradient it passes
+down: six of the paper network's nine 128 × 128 products per step) run in bfloat16 where the protocol's
+`backward_precision` asks for it (`backward_dtype`; "auto" does on a CPU with native bfloat16 dot products):
+their float32 operands are rounded to bfloat16, MKL accumulates in float32, and the results, rounded to
+bfloat16, are stored in float32 (`_low_precision_products`). On this project's 2-core machine (AVX512_BF16) a
+128 × 128 product of 10 models takes ~150 µs in bfloat16 against ~570 µs in float32. The forward pass, the
+loss, the thin products and Adam stay float32, so the loss minimized is float32's and only the gradient's
+direction carries the rounding (~0.4 %): `benchmarks/train_dnn.py` compares both.
+
 The data term is the protocol's loss, one for the whole stack: "gamma" (eq. 11, the residual
 e = Γ̄̂ - Γ̄ itself) or "xdot" (the ẋ loss: per-row weights Z beside Γ̄ and the 0/1 grouping S of the
 entries by state row, r̃ = (e ∘ Z) S, loss Σ‖r̃‖², ∂/∂Γ̄̂ = 2 (r̃ Sᵀ) ∘ Z; see
@@ -35,6 +44,7 @@ seeded per model, and no reduction depends on timing.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -46,7 +56,7 @@ import torch
 from numpy.typing import NDArray
 
 from .forward import readout_weight, torch_decode, torch_encode
-from .protocol import DNNProtocol
+from .protocol import BACKWARD_PRECISIONS, DNNProtocol
 from .weights import ModelSpec, TrainedWeights, initial_weights, shuffle_generator
 
 _tanh_backward = torch.ops.aten.tanh_backward.grad_input
@@ -122,6 +132,55 @@ def resolve_device(device: str | torch.device = "auto") -> torch.device:
     if str(device) == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(device)
+
+
+BF16_FLAGS = ("avx512_bf16", "amx_bf16")
+"""CPU flags (Linux /proc/cpuinfo) of native bfloat16 dot products: where "auto" uses bfloat16 in the backward pass."""
+
+
+@functools.cache
+def cpu_has_native_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether the CPU advertises native bfloat16 dot products (`BF16_FLAGS`); False where that cannot be read.
+
+    Parameters
+    ----------
+    cpuinfo : str, default "/proc/cpuinfo"
+        The file listing the CPU's flags (Linux).
+
+    Returns
+    -------
+    bool
+        True if a line of flags names one of `BF16_FLAGS`.
+    """
+    try:
+        with open(cpuinfo) as file:
+            flags = next((line.split(":", 1)[1].split() for line in file if line.startswith("flags")), [])
+    except (OSError, IndexError):
+        return False
+    return any(flag in flags for flag in BF16_FLAGS)
+
+
+def backward_dtype(precision: str, device: torch.device) -> torch.dtype:
+    """The dtype of the backward pass's products between hidden layers for a protocol's `backward_precision`.
+
+    Parameters
+    ----------
+    precision : {"auto", "float32", "bfloat16"}
+        The protocol setting: "auto" is bfloat16 on a CPU with native bfloat16 dot products
+        (`cpu_has_native_bf16`), float32 elsewhere (CUDA included).
+    device : torch.device
+        The training device.
+
+    Returns
+    -------
+    torch.dtype
+        torch.bfloat16 or torch.float32.
+    """
+    if precision not in BACKWARD_PRECISIONS:
+        raise ValueError(f"unknown backward_precision {precision!r}: allowed values are {', '.join(map(repr, BACKWARD_PRECISIONS))}")
+    if precision == "auto":
+        precision = "bfloat16" if device.type == "cpu" and cpu_has_native_bf16() else "float32"
+    return torch.bfloat16 if precision == "bfloat16" else torch.float32
 
 
 def train_flop_per_sample(n_features: int, hidden: Sequence[int], n: int, n_out: int) -> int:
@@ -401,9 +460,13 @@ class Workspace:
         Their dtype.
     n_states : int, default 0
         Columns of the ẋ loss's grouping S (its per-state residuals); 0 for the Γ loss.
+    backward : torch.dtype, optional
+        The dtype of the backward products between hidden layers (`backward_dtype`); default `dtype`. With
+        another, buffers for their operands and results in it (`low`: layer k ≥ 1 → its five buffers).
     """
 
-    def __init__(self, net: StackedNetwork, b: int, device: torch.device, dtype: torch.dtype, n_states: int = 0) -> None:
+    def __init__(self, net: StackedNetwork, b: int, device: torch.device, dtype: torch.dtype, n_states: int = 0,
+                 backward: torch.dtype | None = None) -> None:
         """Allocate the gathered rows, activations, the [h_L | Z] block and the backward buffers."""
         M = net.M
         self.Z = torch.empty(M, b, net.F, device=device, dtype=dtype)
@@ -419,6 +482,13 @@ class Workspace:
         if n_states:
             self.W = torch.empty(M, b, net.P, device=device, dtype=dtype)
             self.r = torch.empty(M, b, n_states, device=device, dtype=dtype)
+        self.backward = dtype if backward is None else backward
+        self.low: dict[int, dict[str, torch.Tensor]] = {}
+        if self.backward != dtype:
+            for k in range(1, net.L):
+                a, c = net.hidden[k - 1], net.hidden[k]
+                shapes = {"dz": (M, b, c), "act": (M, b, a), "W": (M, a, c), "gW": (M, a, c), "dh": (M, b, a)}
+                self.low[k] = {name: torch.empty(shape, device=device, dtype=backward) for name, shape in shapes.items()}
 
 
 def train_step(
@@ -498,10 +568,44 @@ def train_step(
     torch.bmm(ws.dtheta, p["W_aug"][:, : net.H_last].mT, out=ws.dh[L - 1])
     for k in range(L - 1, -1, -1):
         dz = _tanh_backward(ws.dh[k], acts[k], grad_input=ws.dh[k])
-        torch.bmm((acts[k - 1] if k else Z).mT, dz, out=g[f"W{k}"])
         torch.sum(dz, dim=1, keepdim=True, out=g[f"b{k}"])
+        if k in ws.low:
+            _low_precision_products(ws.low[k], acts[k - 1], dz, p[f"W{k}"], g[f"W{k}"], ws.dh[k - 1])
+            continue
+        torch.bmm((acts[k - 1] if k else Z).mT, dz, out=g[f"W{k}"])
         if k:
             torch.bmm(dz, p[f"W{k}"].mT, out=ws.dh[k - 1])
+
+
+def _low_precision_products(low: dict[str, torch.Tensor], act: torch.Tensor, dz: torch.Tensor, W: torch.Tensor,
+                            grad_W: torch.Tensor, dh: torch.Tensor) -> None:
+    """A hidden layer's two backward products, ∂L/∂W = actᵀ dz and ∂L/∂act = dz Wᵀ, in the buffers' lower precision.
+
+    The operands are rounded into `low`'s buffers, each product is accumulated by the BLAS and rounded to their
+    dtype, and the results are written into the float32 `grad_W` and `dh`.
+
+    Parameters
+    ----------
+    low : dict of str to torch.Tensor
+        The layer's buffers "dz", "act", "W", "gW", "dh" (`Workspace.low`).
+    act : torch.Tensor, shape (M, b, a)
+        The layer's input (the activation of the layer below).
+    dz : torch.Tensor, shape (M, b, c)
+        The loss's gradient at the layer's pre-activation.
+    W : torch.Tensor, shape (M, a, c)
+        The layer's weights.
+    grad_W : torch.Tensor, shape (M, a, c)
+        Where ∂L/∂W is written.
+    dh : torch.Tensor, shape (M, b, a)
+        Where the gradient at the layer's input is written.
+    """
+    low["dz"].copy_(dz)
+    low["act"].copy_(act)
+    low["W"].copy_(W)
+    torch.bmm(low["act"].mT, low["dz"], out=low["gW"])
+    grad_W.copy_(low["gW"])
+    torch.bmm(low["dz"], low["W"].mT, out=low["dh"])
+    dh.copy_(low["dh"])
 
 
 def set_learning_rates(opt: FlatAdam, rates: Sequence[float], current: list[float]) -> None:
@@ -774,6 +878,7 @@ def _train_stack(
     curves: dict[str, list[NDArray]] = {f"{k}_loss": [] for k in ["batch", *mon]}
     curves.update(lr=[], epoch_time=[])
     n_states = 0 if S is None else S.shape[1]
+    backward = backward_dtype(protocol.backward_precision, device)
 
     def mon_loss(name: str) -> torch.Tensor:
         """The protocol's loss of every model on one monitored subset."""
@@ -811,7 +916,7 @@ def _train_stack(
             index = perm_t[:, a : a + B].reshape(-1)
             b = index.numel() // M
             if b not in spaces:
-                spaces[b] = Workspace(net, b, device, dtype, n_states)
+                spaces[b] = Workspace(net, b, device, dtype, n_states, backward)
             if device.type == "cuda" and step == 0 and b == B and use_cuda_graph:
                 try:
                     graph = CudaGraphStep(net, opt, spaces[b], Z_table, Y_table, loss_sum, W_table=W_table, S=S)
@@ -856,6 +961,7 @@ def _train_stack(
             "seed": int(spec.seed),
             "device": str(device),
             "torch_version": torch.__version__,
+            "backward_precision": str(backward).removeprefix("torch."),
             "stack_size": M,
             "epochs_run": epochs_run,
             "steps": step,

@@ -20,10 +20,12 @@ Schedule = Literal["constant", "onecycle", "cosine"]
 Init = Literal["random", "pca"]
 Loss = Literal["gamma", "xdot"]
 XdotScale = Literal["spread", "touchdown"]
+BackwardPrecision = Literal["auto", "float32", "bfloat16"]
 SCHEDULES: tuple[str, ...] = ("constant", "onecycle", "cosine")
 INITS: tuple[str, ...] = ("random", "pca")
 LOSSES: tuple[str, ...] = ("gamma", "xdot")
 XDOT_SCALES: tuple[str, ...] = ("spread", "touchdown")
+BACKWARD_PRECISIONS: tuple[str, ...] = ("auto", "float32", "bfloat16")
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,14 @@ class DNNProtocol:
         (`lpvkit.reduction.touchdown_weighting.touchdown_row_sizes`, the position rows'
         sensitivity × `lpvkit.reduction.pca_methods.POSITION_EMPHASIS`), so that the loss prices each state's
         error in metres of touchdown (needs a descent system with trim points; `training_data.loss_layout`).
+    backward_precision : {"auto", "float32", "bfloat16"}, default "auto"
+        Arithmetic of the backward pass's products between hidden layers (each one's weight gradient and the
+        gradient it passes down; the forward pass, the loss, the thin products and Adam stay float32):
+        "float32"; "bfloat16", their operands rounded to bfloat16 and the products accumulated in float32 by
+        the BLAS, each result rounded to bfloat16 (a gradient accurate to ~0.4 %: on the paper protocol the
+        validation losses stay within 0.1 % of float32's, and the step is 1.3–1.4× faster on a CPU with
+        native bfloat16 dot products, `engine.backward_dtype`); "auto", bfloat16 on such a CPU (AVX512_BF16
+        or AMX) and float32 elsewhere, CUDA included. The precision used is in each cell's training record.
     """
 
     name: str = "paper"
@@ -113,6 +123,7 @@ class DNNProtocol:
     eval_batch: int = 8192
     loss: Loss = "gamma"
     xdot_scale: XdotScale = "spread"
+    backward_precision: BackwardPrecision = "auto"
 
     def __post_init__(self) -> None:
         """Validate the settings so a typo in a config fails before any training."""
@@ -124,6 +135,9 @@ class DNNProtocol:
             raise ValueError(f"unknown loss {self.loss!r}: allowed values are {', '.join(map(repr, LOSSES))}")
         if self.xdot_scale not in XDOT_SCALES:
             raise ValueError(f"unknown xdot_scale {self.xdot_scale!r}: allowed values are {', '.join(map(repr, XDOT_SCALES))}")
+        if self.backward_precision not in BACKWARD_PRECISIONS:
+            raise ValueError(f"unknown backward_precision {self.backward_precision!r}: allowed values are "
+                             f"{', '.join(map(repr, BACKWARD_PRECISIONS))}")
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.l2 < 0:
             raise ValueError("epochs and batch_size must be >= 1, lr > 0 and l2 >= 0")
         if not 0.0 <= self.warmup_fraction < 1.0 or not 0.0 < self.holdout_fraction < 1.0:
