@@ -95,10 +95,11 @@ class DNNProtocol:
         Arithmetic of the backward pass's products between hidden layers (each one's weight gradient and the
         gradient it passes down; the forward pass, the loss, the thin products and Adam stay float32):
         "float32"; "bfloat16", their operands rounded to bfloat16 and the products accumulated in float32 by
-        the BLAS, each result rounded to bfloat16 (a gradient accurate to ~0.4 %: on the paper protocol the
-        validation losses stay within 0.1 % of float32's, and the step is 1.3–1.4× faster on a CPU with
-        native bfloat16 dot products, `engine.backward_dtype`); "auto", bfloat16 on such a CPU (AVX512_BF16
-        or AMX) and float32 elsewhere, CUDA included. The precision used is in each cell's training record.
+        the BLAS, each result rounded to bfloat16 (a gradient accurate to ~0.4 %; on a CPU with native bfloat16
+        dot products the paper stack's step is 1.2× faster, and the paper protocol's validation losses were
+        float32's to five digits, `benchmarks/train_dnn.py`); "auto", bfloat16 on such a CPU (AVX512_BF16 or
+        AMX, `engine.backward_dtype`) and float32 elsewhere, CUDA included. The precision used is in each cell's
+        training record.
     """
 
     name: str = "paper"
