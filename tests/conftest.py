@@ -126,6 +126,17 @@ def snakemake_env(env: dict[str, str] | None = None) -> dict[str, str]:
     return {**os.environ, **(env or {}), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
 
 
+def lpvkit_wrapper(folder: Path, intercept: str) -> Path:
+    """``folder`` (new) holding an `lpvkit` to put first on PATH (`start_snakemake`'s ``path_first``): a shell script
+    that runs the shell line ``intercept`` (which may ``exec`` something else for some arguments, "$@"), then this
+    interpreter's lpvkit with the same arguments."""
+    folder.mkdir()
+    wrapper = folder / "lpvkit"
+    wrapper.write_text(f"#!/bin/sh\n{intercept}\nexec {Path(sys.executable).parent / 'lpvkit'} \"$@\"\n")
+    wrapper.chmod(0o755)
+    return folder
+
+
 def start_snakemake(configfile: Path, *targets: str, log: Path, path_first: Path | None = None,
                     status: Path | None = None) -> subprocess.Popen:
     """Start the workflow like `run_snakemake`, in a session of its own (so it can be killed whole), output to ``log``.

@@ -13,12 +13,11 @@ sets rerun-incomplete) must finish, and its results must equal a clean run's: th
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 
-from conftest import run_snakemake, start_snakemake
+from conftest import lpvkit_wrapper, run_snakemake, start_snakemake
 from lpvkit.data.pi import read_pi
 from lpvkit.data.shards import read_shard
 from lpvkit.reduction.model_io import load_model
@@ -31,14 +30,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.workflow]
 def holding_lpvkit(folder: Path, arguments: str) -> Path:
     """``folder`` holding an `lpvkit` (put it first on PATH) whose commands with ``arguments`` among theirs never end:
     they sleep until the test kills the run. Every other command runs as lpvkit."""
-    folder.mkdir()
-    wrapper = folder / "lpvkit"
-    wrapper.write_text(f"""#!/bin/sh
-case " $* " in *" {arguments} "*) exec sleep 600;; esac
-exec {Path(sys.executable).parent / 'lpvkit'} "$@"
-""")
-    wrapper.chmod(0o755)
-    return folder
+    return lpvkit_wrapper(folder, f'case " $* " in *" {arguments} "*) exec sleep 600;; esac')
 
 
 def assert_outputs_valid(results: Path) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
-from conftest import ROOT, run_snakemake, smoke_config, start_snakemake
+from conftest import ROOT, lpvkit_wrapper, run_snakemake, smoke_config, start_snakemake
 from mlflow_server import BIN, env_without_uri
 from workflow_runs import kill, wait_for
 
@@ -60,17 +60,12 @@ sys.exit(cli.main())
 """
 
 
-def lpvkit_wrapper(folder: Path) -> Path:
+def pausing_lpvkit(folder: Path) -> Path:
     """A folder holding an `lpvkit` that runs track-cells as PAUSED_TRACK_CELLS and everything else as lpvkit."""
-    folder.mkdir()
-    (folder / "paused_track_cells.py").write_text(PAUSED_TRACK_CELLS)
-    wrapper = folder / "lpvkit"
-    wrapper.write_text(f"""#!/bin/sh
-if [ "$1" = "track-cells" ]; then exec {sys.executable} {folder / 'paused_track_cells.py'} "$@"; fi
-exec {BIN / 'lpvkit'} "$@"
-""")
-    wrapper.chmod(0o755)
-    return folder
+    script = folder / "paused_track_cells.py"
+    wrapped = lpvkit_wrapper(folder, f'if [ "$1" = "track-cells" ]; then exec {sys.executable} {script} "$@"; fi')
+    script.write_text(PAUSED_TRACK_CELLS)
+    return wrapped
 
 
 def recorded(results: Path) -> dict[str, str]:
@@ -98,7 +93,7 @@ def test_killed_logging_is_replaced_by_one_finished_run_per_cell(tmp_path):
         return bool(files) and any(run.info.status == "RUNNING" for cell, runs in runs_by_cell(store).items()
                                    if cell not in files for run in runs)
 
-    first = start_snakemake(configfile, log=log, path_first=lpvkit_wrapper(tmp_path / "bin"))
+    first = start_snakemake(configfile, log=log, path_first=pausing_lpvkit(tmp_path / "bin"))
     try:
         wait_for(store_file.exists, first, 300, "experiment.json")
         store = StoreInfo.read(store_file)

@@ -56,7 +56,7 @@ import torch
 from numpy.typing import NDArray
 
 from .forward import readout_weight, torch_decode, torch_encode
-from .protocol import BACKWARD_PRECISIONS, DNNProtocol
+from .protocol import DNNProtocol
 from .weights import ModelSpec, TrainedWeights, initial_weights, shuffle_generator
 
 _tanh_backward = torch.ops.aten.tanh_backward.grad_input
@@ -176,11 +176,9 @@ def backward_dtype(precision: str, device: torch.device) -> torch.dtype:
     torch.dtype
         torch.bfloat16 or torch.float32.
     """
-    if precision not in BACKWARD_PRECISIONS:
-        raise ValueError(f"unknown backward_precision {precision!r}: allowed values are {', '.join(map(repr, BACKWARD_PRECISIONS))}")
     if precision == "auto":
         precision = "bfloat16" if device.type == "cpu" and cpu_has_native_bf16() else "float32"
-    return torch.bfloat16 if precision == "bfloat16" else torch.float32
+    return {"float32": torch.float32, "bfloat16": torch.bfloat16}[precision]  # a protocol's value: checked there
 
 
 def train_flop_per_sample(n_features: int, hidden: Sequence[int], n: int, n_out: int) -> int:
@@ -482,9 +480,8 @@ class Workspace:
         if n_states:
             self.W = torch.empty(M, b, net.P, device=device, dtype=dtype)
             self.r = torch.empty(M, b, n_states, device=device, dtype=dtype)
-        self.backward = dtype if backward is None else backward
         self.low: dict[int, dict[str, torch.Tensor]] = {}
-        if self.backward != dtype:
+        if backward is not None and backward != dtype:
             for k in range(1, net.L):
                 a, c = net.hidden[k - 1], net.hidden[k]
                 shapes = {"dz": (M, b, c), "act": (M, b, a), "W": (M, a, c), "gW": (M, a, c), "dh": (M, b, a)}
