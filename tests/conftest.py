@@ -24,20 +24,21 @@ from lpvkit.systems import gprv, robot_arm
 
 def pytest_configure(config):
     """Each xdist worker computes on its share of the cores: the thread pools of BLAS, OpenMP and torch (loaded now or
-    later) and the processes the tests start get cores / workers threads unless the environment sets them.
+    later) and the processes the tests start get cores / workers threads, unless the environment sets OMP_NUM_THREADS.
 
     Two workers of two-thread pools on the 2-core machine ran four threads on two cores: `make test-fast` took
-    78-85 s, with one thread per worker 61-72 s (2026-12-25, alternated). Snakemake sets these counts in its jobs'
-    environments itself, so the workflow tests' runs are as before.
+    70-82 s, with one thread per worker 57-79 s (four alternated pairs, 2026-12-25: docs/results.md). Snakemake sets
+    these counts in its jobs' environments itself, so the workflow tests' runs are as before.
     """
     workers = getattr(config, "workerinput", {}).get("workercount", 1)
-    if workers > 1:
+    if workers > 1 and "OMP_NUM_THREADS" not in os.environ:
         from threadpoolctl import threadpool_limits
 
-        threads = max(1, len(os.sched_getaffinity(0)) // workers)
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1  # Linux / macOS
+        threads = max(1, cores // workers)
         for name in THREAD_ENV:  # read when a library loads (torch's OpenMP) and by the processes the tests start
             os.environ.setdefault(name, str(threads))
-        threadpool_limits(int(os.environ["OMP_NUM_THREADS"]))  # the pools loaded already (NumPy's BLAS)
+        threadpool_limits(threads)  # the pools loaded already (NumPy's BLAS)
 
 
 def _reads_smoke(item) -> bool:
