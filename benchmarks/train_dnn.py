@@ -17,7 +17,7 @@ roofline (float32 4096² torch.mm at --threads threads, best of 3 in every round
 
 The stack is timed with each --backward precision of the products between hidden layers in its backward pass
 (protocol setting `backward_precision`: float32, and bfloat16 where the CPU has native bfloat16 dot products,
-what "auto" then picks); the bfloat16 4096² torch.mm rate is printed beside the float32 roofline, against which
+what "auto" then picks); where bfloat16 is timed, its 4096² torch.mm rate is printed beside the float32 roofline, against which
 the FLOP bound and the "× bound" column are measured either way.
 
 Protocols: each of --protocols trains the cells n ∈ --protocol-cells × {std, minmax} on a seeded
@@ -40,7 +40,7 @@ from lpvkit.reduction import PCAReducer
 from lpvkit.reduction.dnn.engine import cpu_has_native_bf16, resolve_threads, train_flop_per_sample, train_stack
 from lpvkit.reduction.dnn.estimator import DNNReducer, fit_many
 from lpvkit.reduction.dnn.forward import features
-from lpvkit.reduction.dnn.protocol import cell_seed, resolve_protocol
+from lpvkit.reduction.dnn.protocol import BACKWARD_PRECISIONS, cell_seed, resolve_protocol
 from lpvkit.reduction.dnn.training_data import fit_input_normalizer, loss_layout
 from lpvkit.reduction.dnn.weights import ModelSpec
 from lpvkit.reduction.normalization import Normalizer
@@ -194,7 +194,8 @@ def speed(args, X, G, threads: int) -> None:
     best: dict[str, tuple[float, float]] = {}
     for _ in range(args.repeat):
         peak = max(peak, roofline(threads))
-        peak_bf16 = max(peak_bf16, roofline(threads, torch.bfloat16))
+        if "bfloat16" in args.backward:  # emulated, and slow, on a CPU without native bfloat16 dot products
+            peak_bf16 = max(peak_bf16, roofline(threads, torch.bfloat16))
         for name, workers, precision in configs:  # alternated: the machine's speed drifts between rounds
             info = train_stack(specs, tables, np.arange(X.shape[0]), protocol.replace(backward_precision=precision),
                                threads=threads, workers=workers, max_steps=args.steps)[0].info
@@ -206,8 +207,9 @@ def speed(args, X, G, threads: int) -> None:
             best["naive"] = (rate, naive_flop * rate / 1e9)
     bound = sweep_flop / peak / 1e9
     print(f"\nspeed: paper protocol (batch {protocol.batch_size}), {threads} thread(s), {X.shape[0]} rows in memory, best of {args.repeat}")
+    bf16 = f"bfloat16: {peak_bf16:.1f} GFLOP/s; " if "bfloat16" in args.backward else ""
     print(f"dense-matmul roofline (torch.mm 4096², float32, {threads} thread(s)): {peak:.1f} GFLOP/s "
-          f"(bfloat16: {peak_bf16:.1f} GFLOP/s; native bfloat16 dot products: {'yes' if cpu_has_native_bf16() else 'no'})")
+          f"({bf16}native bfloat16 dot products: {'yes' if cpu_has_native_bf16() else 'no'})")
     print(f"full sweep: 20 cells × 200 epochs × {args.sweep_rows} rows = {sweep_steps} steps per cell, {sweep_flop:.3g} FLOP")
     print(f"FLOP-bound sweep time at the roofline: {bound / 60:.1f} min")
     print(f"{'':54s}{'steps/s':>9s}{'GFLOP/s':>9s}{'% roof':>8s}{'sweep [min]':>13s}{'× bound':>9s}")
@@ -273,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--protocol-cells", type=int, nargs="+", default=[3], help="n of the compared cells (std and minmax)")
     parser.add_argument("--protocols", nargs="+", default=["paper", "fast"], help="protocol presets to compare")
     parser.add_argument("--repeat", type=int, default=2, help="timing rounds (best kept: the machine may be shared)")
-    parser.add_argument("--backward", nargs="+", choices=("float32", "bfloat16"),
+    parser.add_argument("--backward", nargs="+", choices=[p for p in BACKWARD_PRECISIONS if p != "auto"],
                         default=["float32", "bfloat16"] if cpu_has_native_bf16() else ["float32"],
                         help="backward precisions timed and compared (default: float32, and bfloat16 on a CPU with native "
                         "bfloat16 dot products)")
