@@ -6,7 +6,10 @@ data), or with ``--cloud cube`` uniform in a rotated box: many points near the M
 the slow case of Khachiyan's iterations; the real θ̂ clouds are slower still (quick's pca-ga/minmax/n5 ran
 them to the cap of 200,000). Baselines: a brute-force 0.1° rotation grid on all points for the 2-D
 box, and textbook Khachiyan (no away steps, no rank-one updates, no active set) on all points for the MVEE, cut
-off after ``--budget`` seconds.
+off after ``--budget`` seconds. Each construction is timed on its own (the hull and MVEE memos of `lpvkit.regions`
+cleared before it); a last line times a boxes job's three constructions (`build_boxes`, whose min-volume and mvee-axes
+boxes and ball share the sample's hull vertices and MVEE) beside the same with each construction computing its own.
+``--cells`` times that on real θ̂ clouds instead: the sweep cells' scheduling maps on their Π tables.
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ import numpy as np
 
 from lpvkit.regions import (
     convex_hull_volume,
+    ellipsoid,
     ellipsoid_axes_box,
+    hull,
     hypercube,
     minimum_enclosing_ball,
     minimum_volume_box,
@@ -27,6 +32,7 @@ from lpvkit.regions import (
     pca_axes_box,
 )
 from lpvkit.regions.hull import HULL_MAX_DIM
+from lpvkit.regions.scheduling import build_boxes
 
 
 def cloud(n_samples: int, n: int, seed: int, kind: str = "gaussian") -> np.ndarray:
@@ -38,7 +44,9 @@ def cloud(n_samples: int, n: int, seed: int, kind: str = "gaussian") -> np.ndarr
 
 
 def timed(func: Callable[..., Any], *args: Any, **kwargs: Any) -> tuple[Any, float]:
-    """Return (result, wall seconds) of one call."""
+    """Return (result, wall seconds) of one call, with no hull or MVEE remembered from an earlier one."""
+    ellipsoid.WEIGHTS_MEMO.clear()
+    hull.VERTICES_MEMO.clear()
     start = time.perf_counter()
     result = func(*args, **kwargs)
     return result, time.perf_counter() - start
@@ -117,6 +125,40 @@ def bench_dimension(n_samples: int, n: int, seed: int, budget: float, kind: str 
         report("convex_hull_volume", sec, detail)
     else:
         report("convex_hull_volume", 0.0, f"refused for n > {HULL_MAX_DIM} (by design)")
+    bench_boxes_job(theta)
+
+
+def bench_boxes_job(theta: np.ndarray) -> None:
+    """Time a boxes job's three constructions and ball (`build_boxes`, no conservatism hull) beside the same with each
+    construction computing its own hull vertices and MVEE."""
+    methods = ("hypercube", "min-volume", "mvee-axes")
+    timed(build_boxes, theta, methods, conservatism_max_n=0)  # untimed: whatever a first call in the dimension loads
+    boxes, sec = timed(build_boxes, theta, methods, conservatism_max_n=0)
+    report("build_boxes (a boxes job, no hull)", sec, "hull and MVEE once: " + ", ".join(
+        f"{name} {boxes.seconds[name]:.3f} s" for name in methods))
+    sizes = ellipsoid.WEIGHTS_MEMO.size, hull.VERTICES_MEMO.size
+    ellipsoid.WEIGHTS_MEMO.size = hull.VERTICES_MEMO.size = 0  # the baseline: nothing kept, each one computes its own
+    try:
+        again, sec = timed(build_boxes, theta, methods, conservatism_max_n=0)
+    finally:
+        ellipsoid.WEIGHTS_MEMO.size, hull.VERTICES_MEMO.size = sizes
+    report("  baseline: each its own", sec, ", ".join(f"{name} {again.seconds[name]:.3f} s" for name in methods))
+    same = all(np.array_equal(getattr(boxes.boxes[m], field), getattr(again.boxes[m], field))
+               for m in methods for field in ("rotation", "lower", "upper"))
+    print(f"  the same boxes both ways: {same}")
+
+
+def cell_theta(cell: str, pi_tables: list[str]) -> np.ndarray:
+    """θ̂ of every row of the Π tables under a sweep cell's scheduling map: the cloud its boxes job builds on."""
+    from lpvkit.data.pi import read_pi
+    from lpvkit.reduction import load_model
+    from lpvkit.regions.cli import scheduling_data
+    from lpvkit.systems import get_system
+
+    model = load_model(cell)
+    system = get_system(model.system_name)
+    tables = [read_pi(path, system) for path in pi_tables]
+    return scheduling_data(model, tables, system)
 
 
 def main() -> None:
@@ -127,8 +169,22 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--budget", type=float, default=20.0, help="seconds allowed to the textbook Khachiyan baseline")
     parser.add_argument("--cloud", choices=("gaussian", "cube"), default="gaussian", help="the cloud's distribution")
+    parser.add_argument("--cells", nargs="+", help="instead of synthetic clouds: time the boxes jobs of these sweep "
+                        "cells (e.g. results/smoke/sweep/pca/minmax/n3) on their θ̂ of --pi-tables")
+    parser.add_argument("--pi-tables", nargs="+", help="the Π tables of --cells (their training and validation tables)")
     args = parser.parse_args()
+    if args.cells:
+        if not args.pi_tables:
+            parser.error("--cells needs --pi-tables (e.g. results/smoke/data/pi_train.parquet results/smoke/data/pi_validation.parquet)")
+        minimum_volume_ellipsoid(cloud(100, 2, 0))
+        build_boxes(cloud(2000, 3, 0), conservatism_max_n=0)
+        for cell in args.cells:
+            theta = cell_theta(cell, args.pi_tables)
+            print(f"{cell}: θ̂ of {theta.shape[0]} rows, n = {theta.shape[1]}")
+            bench_boxes_job(theta)
+        return
     minimum_volume_ellipsoid(cloud(100, 2, 0))  # the compiled MVEE kernel loaded (or compiled) before any timing
+    build_boxes(cloud(2000, 3, 0), conservatism_max_n=0)  # and the boxes job's other kernels (calipers, ball)
     for n in args.dims:
         bench_dimension(args.n_samples, n, args.seed, args.budget, args.cloud)
 

@@ -25,11 +25,13 @@ sweep:
 dnn:
   protocol: fast
   settings: {hidden: [64, 64]}
+evaluation:
+  figure_formats: [png]   # a PDF costs ~0.4 s more per figure; tests/test_plots.py checks the PDF writer itself
 mlflow:
   experiment: lpvkit-gprv-smoke
 control:
-  cells: [pca-xdot-ls-ga/minmax/n3]   # one inner-loop controller through the workflow (docs/control.md)
-  boxes: [hypercube, min-volume]
+  cells: [pca-xdot-ls-ga/minmax/n3]   # one inner-loop controller through the workflow (docs/control.md), on the
+                                      # default's one box, the hypercube: a second (min-volume) costs 8 s of a core
   trim_altitude: 200.0                # inside the smoke descents' 300 m
   step_seconds: 60.0
   landing:

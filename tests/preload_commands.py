@@ -84,6 +84,7 @@ if __name__ == "__main__":
         gate = os.environ.get("PRELOAD_TEST_GATE")
         while gate and not Path(gate).exists():
             time.sleep(0.02)
-        serve(sys.argv[2], int(sys.argv[3]), deferred=DEFERRED_MODULES if os.environ.get("PRELOAD_TEST_DEFERRED") else ())
+        serve(sys.argv[2], int(sys.argv[3]), system="gprv",
+              deferred=DEFERRED_MODULES if os.environ.get("PRELOAD_TEST_DEFERRED") else ())
     else:
         sys.exit(lpvkit.cli.main())

@@ -124,7 +124,7 @@ def test_fitness_figure_from_cell_folders(tmp_path):
 
 
 def test_smoke_workflow_figures(smoke_run):
-    """Every figure of the smoke config exists as a non-blank PNG of paper column width and a PDF."""
+    """Every figure of the smoke config exists in each of its formats: a non-blank PNG of paper column width, a PDF."""
     results, config = smoke_run
     settings = yaml.safe_load(config.read_text())
     sweep = settings["sweep"]
@@ -135,9 +135,13 @@ def test_smoke_workflow_figures(smoke_run):
         stems["fig5_regions_minmax_n3"] = 3.2
     if settings["control"]["cells"]:
         stems["fig_landings"] = 2.8  # calm and wind panels
+    formats = settings["evaluation"]["figure_formats"]
+    assert "png" in formats
     for stem, height in stems.items():
         assert_png(results / "figures" / f"{stem}.png", height)
-        assert_pdf(results / "figures" / f"{stem}.pdf")
+        if "pdf" in formats:
+            assert_pdf(results / "figures" / f"{stem}.pdf")
+        assert sorted(p.suffix for p in (results / "figures").glob(f"{stem}.*")) == sorted(f".{f}" for f in formats)
     leftovers = [p.name for p in (results / "figures").iterdir() if p.name.startswith(".")]
     assert not leftovers  # no temporary files from the atomic writes
     reference = json.loads((results / "flights" / "validation-0000" / "reference.json").read_text())

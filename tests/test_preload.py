@@ -268,12 +268,31 @@ sys.stdin.read()
 
 @pytest.mark.slow  # a real server process end to end: `make test` runs it, `make test-fast` does not
 def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
-    """Every forked job finds f's and Γ's compiled kernels loaded (Γ's first call costs a job ~0.1 s otherwise)."""
+    """Every forked job finds f's and Γ's compiled kernels loaded (Γ's first call costs a job ~0.1 s otherwise): the
+    run's route's and those of the system's other factorizations (a sweep method may use one), not the ftc route's."""
     script = ("import sys; from lpvkit.preload_server import preload; from lpvkit.systems import get_system; "
               "preload('gprv', 'physical'); tag = get_system('gprv').kernel_tag; "
               "print(sorted(m[len('lpvkit_generated_'):].split('_')[-2] for m in sys.modules if m.startswith('lpvkit_generated_' + tag)))")
     loaded = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
-    assert loaded.split() == ["['f',", "'physical']"]
+    assert loaded.split() == ["['f',", "'gravity-attitude',", "'physical']"]
+
+
+def test_the_wind_group_loads_both_wind_views_and_their_kernels():
+    """The "wind" group (a run with the wind study) builds both wind views once: their symbolic models, so a wind job's
+    view takes none to build, and f's and every factorization route's Γ kernels, as the base preload does for the system."""
+    script = ("import sys, time; from lpvkit.preload_server import load_deferred, DEFERRED_GROUPS; "
+              "from lpvkit.systems import get_system; from lpvkit.systems.wind_input import wind_as_input; "
+              "[load_deferred(entry, 'gprv') for entry in DEFERRED_GROUPS['wind']]; "
+              "views = [wind_as_input(get_system('gprv'), at_zero=z) for z in (False, True)]; "
+              "start = time.perf_counter(); [view.embedding('physical') for view in views]; "
+              "print(time.perf_counter() - start); "
+              "[print(sorted(m[len('lpvkit_generated_' + v.kernel_tag) + 1:].rsplit('_', 1)[0] for m in sys.modules "
+              "if m.startswith('lpvkit_generated_' + v.kernel_tag + '_'))) for v in views]")
+    *_, seconds, wind, at_zero = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                                                check=True).stdout.splitlines()  # after the "preloaded" line
+    kernels = [wind, at_zero]
+    assert kernels == ["['f', 'gravity-attitude', 'physical']"] * 2
+    assert float(seconds) < 0.05  # both views' embeddings from the cached symbolic models (~0.4 s to build them)
 
 
 @pytest.mark.slow  # a real server importing MLflow and torch: `make test` runs it, `make test-fast` does not
@@ -293,7 +312,9 @@ def test_the_server_imports_mlflow_and_torch_once_it_listens_and_its_jobs_find_t
 @pytest.mark.parametrize(("groups", "entries"), [
     (None, preload_server.DEFERRED_MODULES),  # a server not told: everything
     (["tracking"], preload_server.DEFERRED_GROUPS["tracking"]),  # a run that tracks and trains no DNN: no torch
-    (["dnn-tracking", "tracking", "dnn"], preload_server.DEFERRED_MODULES),  # in DEFERRED_GROUPS' order, whatever the given
+    (["dnn-tracking", "tracking", "dnn"], (*preload_server.DEFERRED_GROUPS["tracking"], *preload_server.DEFERRED_GROUPS["dnn"],
+                                           *preload_server.DEFERRED_GROUPS["dnn-tracking"])),  # in DEFERRED_GROUPS' order
+    (["wind"], preload_server.DEFERRED_GROUPS["wind"]),
     ([], ()),  # descents and PCA cells only: nothing after the preload
 ])
 def test_the_server_loads_the_deferred_groups_its_run_uses_and_only_those(monkeypatch, groups, entries):

@@ -468,6 +468,41 @@ def test_mvee_hull_and_all_points_paths_agree() -> None:
     np.testing.assert_allclose(e_hull, e_all, rtol=1e-4, atol=1e-4 * np.abs(e_all).max())
 
 
+
+def test_a_boxes_job_computes_its_samples_hull_and_mvee_once_and_gets_the_same_boxes(monkeypatch) -> None:
+    """min-volume (n = 3: on the hull, and the MVEE among its frames), mvee-axes and the ball start from the same
+    sample's hull vertices and MVEE: Qhull and Khachiyan run once for all, and each box is the one computed afresh
+    gives; another cloud, or another tolerance, is computed afresh."""
+    from lpvkit.regions import ellipsoid, hull
+
+    rng = np.random.default_rng(3)
+    theta = anisotropic_cloud(rng, 4000, [2.0, 1.0, 0.5])
+    methods = ("min-volume", "mvee-axes")
+    fresh = {}
+    for method in methods:
+        ellipsoid.WEIGHTS_MEMO.clear()  # each computed afresh
+        hull.VERTICES_MEMO.clear()
+        fresh[method] = build_region(theta, method)
+    monkeypatch.setattr(ellipsoid, "WEIGHTS_MEMO", type(ellipsoid.WEIGHTS_MEMO)())
+    monkeypatch.setattr(hull, "VERTICES_MEMO", type(hull.VERTICES_MEMO)())
+    solved, hulls = [], []
+    solve, qhull = ellipsoid._mvee_weights, hull._hull_vertices
+    monkeypatch.setattr(ellipsoid, "_mvee_weights", lambda *args: solved.append(args[0].shape) or solve(*args))
+    monkeypatch.setattr(hull, "_hull_vertices", lambda points: hulls.append(points.shape) or qhull(points))
+    boxes = {method: build_region(theta, method) for method in methods}
+    minimum_enclosing_ball(theta)
+    assert len(solved) == 1 and len(hulls) == 1
+    for method, box in boxes.items():
+        for field in ("rotation", "lower", "upper"):
+            np.testing.assert_array_equal(getattr(box, field), getattr(fresh[method], field))
+    copy = hull.hull_vertices(theta)
+    copy[:] = 0.0  # a copy: the kept vertices are not the caller's to change
+    assert np.array_equal(hull.hull_vertices(theta), qhull(theta)) and len(hulls) == 1
+    minimum_volume_ellipsoid(theta[:3000])
+    minimum_volume_ellipsoid(theta, tol=1e-5)
+    assert len(solved) == 3 and len(hulls) == 2
+
+
 # --------------------------------------------------------------------------- ball
 
 

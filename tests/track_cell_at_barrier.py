@@ -104,7 +104,7 @@ def main(argv: list[str]) -> int:
 
     preload(system, route)
     for entry in DEFERRED_MODULES:  # MLflow and torch, as the workflow's server loads them once it listens
-        load_deferred(entry)
+        load_deferred(entry, system)
     if threading.active_count() != 1:  # fork copies only the calling thread
         raise SystemExit(f"the imports started threads ({threading.enumerate()}): cannot fork safely")
     print(json.dumps([run_round(Path(each["barrier"]), each["jobs"]) for each in rounds]))

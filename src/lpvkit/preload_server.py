@@ -42,12 +42,14 @@ DEFERRED_GROUPS = {
     "tracking": ("mlflow", "mlflow.store.tracking.sqlalchemy_store", "lpvkit.tracking.models:scan_installed_packages"),
     "dnn": ("torch",),
     "dnn-tracking": ("mlflow.pytorch", "torch.export._trace"),
+    "wind": ("lpvkit.systems.wind_input:load_wind_views",),
 }
 """What the server loads once it listens, one entry at a time while no request waits, by the jobs that use it: a
-module to import, or ``module:function``, a function of it to call as well. The tracking jobs (MLflow, 1.0 s; its
-SQLite store, 0.8 s, on the first store they open; the installed packages' map, 0.7 s, on the first model they
-log), the DNN jobs (torch, 1.5 s) and the tracking of DNN cells (torch.export._trace, 1.7 s, on the first DNN
-model) would each load these themselves. A run loads the groups its planned jobs use (the Snakefile's ``onstart``,
+module to import, or ``module:function``, a function of it to call as well, with the run's system name. The
+tracking jobs (MLflow, 1.0 s; its SQLite store, 0.8 s, on the first store they open; the installed packages' map,
+0.7 s, on the first model they log), the DNN jobs (torch, 1.5 s), the tracking of DNN cells (torch.export._trace,
+1.7 s, on the first DNN model) and the wind study's jobs (the two wind views' symbolic models and kernels, 0.4 s)
+would each load these themselves. A run loads the groups its planned jobs use (the Snakefile's ``onstart``,
 `lpvkit.preload.start_server`): a run of descents and PCA cells none. Before the server listens, every job of the
 run's start waits for it; a job that comes during one of these loads waits for that one only."""
 
@@ -72,7 +74,7 @@ def preload(system: str, route: str) -> None:
     system : str
         The system to build.
     route : str
-        The embedding route whose kernels are loaded.
+        The run's embedding route: its Γ kernels are loaded, and those of the system's other factorizations.
     """
     import importlib
 
@@ -92,8 +94,11 @@ def preload(system: str, route: str) -> None:
 
     model = get_system(system)
     origin = np.zeros((1, model.n_x)), np.zeros((1, model.n_u))
-    for kernel in (model.f, model.embedding(route).gamma):  # numba loads each from its cache (Γ: ~0.1 s of every
-        with contextlib.suppress(ArithmeticError):  # job that schedules); f at the origin divides by zero after that
+    # numba loads each kernel from its cache (Γ: ~0.06-0.1 s of every job that schedules; the methods of a sweep may
+    # use another factorization route than the run's, e.g. gravity-attitude); f at the origin divides by zero
+    routes = dict.fromkeys((route, *(name for name in model.routes if name != "ftc")))
+    for kernel in (model.f, *(model.embedding(name).gamma for name in routes)):
+        with contextlib.suppress(ArithmeticError):
             kernel(*origin)
     from lpvkit.regions.calipers import compiled_rectangle
     from lpvkit.regions.ellipsoid import compiled_loop
@@ -102,7 +107,8 @@ def preload(system: str, route: str) -> None:
     compiled_rectangle()  # and their min-area rectangles
 
 
-def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred: Sequence[str] = DEFERRED_MODULES) -> None:
+def serve(path: Path | str, parent: int, *, system: str, owned_folder: bool = False,
+          deferred: Sequence[str] = DEFERRED_MODULES) -> None:
     """Serve jobs on the Unix socket `path` until SIGTERM or until the process `parent` has ended.
 
     Single-threaded: each request is read whole, then a child is forked for it; the loop sends each
@@ -117,6 +123,8 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred
     parent : int
         The pid of the process that started the server (Snakemake's): once this process's parent is another,
         the run is over.
+    system : str
+        The run's system (`lpvkit.systems.REGISTRY`), passed to the deferred entries' functions.
     owned_folder : bool
         Whether the socket's folder is the server's own (`lpvkit.preload.start_server`'s temporary folder):
         then the server removes it and what it holds (its log) too, so that a run killed outright leaves
@@ -142,7 +150,7 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred
     while not stopping and os.getppid() == parent:
         readable, _, _ = select.select([listener, wake_read, *running.values()], [], [], 0.05 if deferred else 1.0)
         if not readable and deferred:  # nothing waits: the next deferred import (a fork only ever follows a whole one)
-            load_deferred(deferred.pop(0))
+            load_deferred(deferred.pop(0), system)
         for ready in readable:
             if ready is listener:
                 _accept(listener, running, server)
@@ -171,8 +179,8 @@ def serve(path: Path | str, parent: int, *, owned_folder: bool = False, deferred
             os.unlink(path)
 
 
-def load_deferred(entry: str) -> None:
-    """Load one entry of `DEFERRED_MODULES`: import ``module``, then call its ``function`` if the entry names one.
+def load_deferred(entry: str, system: str) -> None:
+    """Load one entry of `DEFERRED_MODULES`: import ``module``, then call its ``function(system)`` if the entry names one.
 
     An entry that cannot be loaded (a library not installed) is reported on stdout and skipped: its jobs load it
     themselves.
@@ -181,6 +189,8 @@ def load_deferred(entry: str) -> None:
     ----------
     entry : str
         ``module`` or ``module:function``.
+    system : str
+        The run's system (`lpvkit.systems.REGISTRY`), the function's one argument.
     """
     import importlib
 
@@ -189,7 +199,7 @@ def load_deferred(entry: str) -> None:
     try:
         module = importlib.import_module(name)
         if function:
-            getattr(module, function)()
+            getattr(module, function)(system)
     except ImportError as error:
         print(f"did not preload {entry}: {error}", flush=True)
         return
@@ -376,7 +386,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="the groups of DEFERRED_GROUPS loaded once the server listens (default: all)")
     args = parser.parse_args(argv)
     preload(args.system, args.route)
-    serve(args.socket, args.parent, owned_folder=args.owned_folder, deferred=list(deferred_entries(args.deferred)))
+    serve(args.socket, args.parent, system=args.system, owned_folder=args.owned_folder,
+          deferred=list(deferred_entries(args.deferred)))
 
 
 if __name__ == "__main__":

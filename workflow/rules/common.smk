@@ -44,6 +44,7 @@ MAP_WILDCARDS = {**wildcard_constraints(), "map": "|".join(map_names())}
 # rule left out here only costs its jobs their own imports.
 TRACKING_RULES = {"mlflow_init", "mlflow_dataset", "track_cells", "track_sweep"}
 DNN_RULES = {"train_dnn_stack", "train_dnn"}
+WIND_RULES = {"wind_reference", "wind_cell", "wind_exact"}  # the jobs that fly or fit a wind view of the system
 
 
 def preload_groups(jobs):
@@ -55,6 +56,8 @@ def preload_groups(jobs):
             groups.add("tracking")
         if name in DNN_RULES or (name == "wind_cell" and is_dnn(job.wildcards.method)):
             groups.add("dnn")
+        if name in WIND_RULES:
+            groups.add("wind")
         if name == "track_cells" and any(is_dnn(key.method) for key in SWEEP_KEYS):
             groups |= {"dnn", "dnn-tracking"}  # the DNN cells' encoders are logged as torch models
     return [group for group in DEFERRED_GROUPS if group in groups]
@@ -89,6 +92,10 @@ def boxes_file(key):
     return results("regions", *key.map_key.name.split("/"), BOXES_JSON)
 
 
+# The priority of the jobs that every later stage waits on (descents, Π tables, the DNN stack): Snakemake starts
+# them before any ready job of priority 0 (control baselines, the MLflow store, the wind study's descents), so the
+# sweep starts as soon as the data allow and the DNN stack, the longest job of a run, as soon as it can.
+DATA_PATH_PRIORITY = 10
 # The jobs a controller waits for (its cell's fit, its map's boxes, its regions) and the controller itself go first
 # among the ready jobs: a controller is one of the run's longest jobs, and its landings and the logging wait for it.
 CONTROL_PRIORITY = 5

@@ -23,6 +23,7 @@ rule pi_table:
         results("logs", "dataset", "pi_{split}.log"),
     benchmark:
         results("benchmarks", "dataset", "pi_{split}.tsv")
+    priority: DATA_PATH_PRIORITY
     threads: 1
     resources:
         mem_mb=4000,

@@ -126,7 +126,7 @@ rule train_dnn_stack:
         results("benchmarks", "dnn-stack", "dnn-stack-{part}.tsv")
     threads: DNN_STACK_THREADS
     # the run's longest jobs, and what the DNN cells wait for: started first once Π is written
-    priority: 10
+    priority: DATA_PATH_PRIORITY
     resources:
         mem_mb=8000,
         runtime=360,

@@ -27,6 +27,7 @@ rule simulate_descent:
         results("logs", "simulate", "{split}", "traj-{descent}.log"),
     benchmark:
         results("benchmarks", "simulate", "{split}", "traj-{descent}.tsv")
+    priority: DATA_PATH_PRIORITY
     threads: 1
     resources:
         mem_mb=1500,

@@ -9,12 +9,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lpvkit.regions.hull import hull_vertices
-from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
+from lpvkit.regions.point_clouds import CloudMemo, affine_rank, as_point_cloud
 
 HULL_REDUCTION_MAX_DIM = 5
 ACTIVE_SET_MIN_POINTS = 5000
 _REFRESH_EVERY = 250
 _ADD_PER_ROUND = 1000
+WEIGHTS_MEMO = CloudMemo()
+"""The last Khachiyan weights computed in this process, by their exact inputs (`_memoized_weights`)."""
 
 
 def _weights_to_ellipsoid(points: NDArray[np.float64], u: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
@@ -194,6 +196,17 @@ def _mvee_weights(points: NDArray[np.float64], tol: float, max_iter: int, seed: 
     return u
 
 
+def _memoized_weights(scaled: NDArray[np.float64], tol: float, max_iter: int, seed: int) -> NDArray[np.float64]:
+    """`_mvee_weights` of exactly these inputs, computed once per process (`WEIGHTS_MEMO`).
+
+    A boxes job asks twice for the MVEE of the same cloud: for the mvee-axes box and among the frames of the
+    min-volume box (both reduce it to the same hull vertices), 0.5-0.7 s each for smoke's pca n = 3 cells and up
+    to the iteration cap for quick's n = 5 ones.
+    """
+    return WEIGHTS_MEMO.get(scaled, (float(tol), int(max_iter), int(seed)),
+                            lambda: _mvee_weights(scaled, tol, max_iter, seed))
+
+
 def minimum_volume_ellipsoid(
     theta: ArrayLike,
     tol: float = 1e-7,
@@ -241,7 +254,7 @@ def minimum_volume_ellipsoid(
     shift = work.mean(axis=0)
     scale = float(np.max(np.abs(work - shift))) or 1.0
     scaled = (work - shift) / scale
-    u = _mvee_weights(scaled, tol, max_iter, seed)
+    u = _memoized_weights(scaled, tol, max_iter, seed)
     support = u > 0.0
     center_scaled, shape_scaled = _weights_to_ellipsoid(scaled[support], u[support])
     center = shift + scale * center_scaled

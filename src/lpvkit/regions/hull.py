@@ -8,11 +8,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from lpvkit.regions.point_clouds import affine_rank, as_point_cloud
+from lpvkit.regions.point_clouds import CloudMemo, affine_rank, as_point_cloud
 
 HULL_MAX_DIM = 8
 SUBSAMPLE_ABOVE_DIM = 6
 DEFAULT_SUBSAMPLE = 20000
+VERTICES_MEMO = CloudMemo()
+"""The last hull vertices computed in this process, by their cloud (`hull_vertices`): a boxes job's min-volume box
+(n ≤ 3), MVEE and ball each start from the same sample's hull (Qhull on 2·10^4 points in 5-D: ~1 s)."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,8 @@ class HullVolume:
 def hull_vertices(theta: ArrayLike) -> NDArray[np.float64]:
     """Return the convex-hull vertices of the cloud (all points when it is flat), so fits run on a small set.
 
+    Qhull runs once per cloud in a process (`VERTICES_MEMO`): a second call on the same points gets a copy.
+
     Parameters
     ----------
     theta : array_like, shape (N, n)
@@ -63,6 +68,10 @@ def hull_vertices(theta: ArrayLike) -> NDArray[np.float64]:
     points = as_point_cloud(theta, require_full=False)
     if points.shape[1] == 1:
         return np.array([[points.min()], [points.max()]])
+    return VERTICES_MEMO.get(points, (), lambda: _hull_vertices(points))
+
+
+def _hull_vertices(points: NDArray[np.float64]) -> NDArray[np.float64]:
     try:
         hull = ConvexHull(points)
     except QhullError:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -35,3 +39,41 @@ def affine_rank(points: NDArray[np.float64], rtol: float = 1e-10) -> int:
     if singular.size == 0 or singular[0] == 0.0:
         return 0
     return int(np.count_nonzero(singular > rtol * singular[0]))
+
+
+class CloudMemo:
+    """The last few results of a deterministic computation on a point cloud, found again by the cloud's exact bytes.
+
+    A boxes job builds several constructions on the same θ̂ sample, and some of them start with the same step: the
+    cloud's hull vertices (the min-volume box for n ≤ 3, the MVEE, the ball) and its MVEE (the min-volume box's
+    frames, the mvee-axes box). Each step asks its memo: the first asks compute, the others get a copy of that
+    result. The key is a digest of the array's bytes, its shape and the step's settings, so a hit is the result a
+    second computation would give.
+
+    Parameters
+    ----------
+    size : int
+        How many results are kept (the oldest goes first); 0 keeps none.
+    """
+
+    def __init__(self, size: int = 4) -> None:
+        self.size = size
+        self._results: OrderedDict[tuple, NDArray] = OrderedDict()
+
+    def get(self, points: NDArray[np.float64], settings: tuple[Hashable, ...],
+            compute: Callable[[], NDArray]) -> NDArray:
+        """A copy of ``compute()``'s result for this cloud and these settings, computed only if not kept."""
+        array = np.ascontiguousarray(points)
+        key = (hashlib.blake2b(array.tobytes(), digest_size=20).digest(), array.shape, array.dtype.str, settings)
+        result = self._results.get(key)
+        if result is None:
+            result = self._results[key] = compute()
+            while len(self._results) > self.size:
+                self._results.popitem(last=False)
+        else:
+            self._results.move_to_end(key)
+        return result.copy()
+
+    def clear(self) -> None:
+        """Forget every result (a benchmark timing each computation afresh)."""
+        self._results.clear()

@@ -120,3 +120,30 @@ def wind_as_input(system: System, *, at_zero: bool = False) -> System:
         trajectories=None,
         flight=system.flight,
     )
+
+
+def load_wind_views(system_name: str) -> None:
+    """Build both wind views of a system in this process: their symbolic models and compiled kernels, once.
+
+    Each view's symbolic model (the base build with u' split, ~0.1 s and ~0.3 s at w = 0 for the GPRV) and its
+    kernels (f, and Γ of every factorization route) are cached per process, so a wind-study job that follows
+    builds none of them. The preload server's "wind" group calls this before it forks a run's wind jobs
+    (`lpvkit.preload_server.DEFERRED_GROUPS`).
+
+    Parameters
+    ----------
+    system_name : str
+        A system with disturbances (`lpvkit.systems.REGISTRY`).
+    """
+    import contextlib
+
+    from lpvkit.systems import get_system
+
+    base = get_system(system_name)
+    for view in (wind_as_input(base), wind_as_input(base, at_zero=True)):
+        origin = np.zeros((1, view.n_x)), np.zeros((1, view.n_u))
+        view.f_point  # noqa: B018  (the compiled integrators' kernel)
+        for route in view.routes:
+            if route != "ftc":  # the automatic route's quadrature, never a wind-study route
+                with contextlib.suppress(ArithmeticError):
+                    view.embedding(route).gamma(*origin)

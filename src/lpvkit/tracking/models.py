@@ -4,8 +4,8 @@ Both flavours predict θ̂ = ψ̂(x, u), the reduced scheduling variables (N, n)
 inputs; the matrices follow from `lpvkit.load_model(cell).matrices(θ̂)` (or M0, M in model.npz):
 
 - PCA cells (pca, pca-ls): an `mlflow.pyfunc` model, `ScheduleModel`, wrapping `lpvkit.load_model`
-  on the logged model.npz, saved as code (`pyfunc_code.py`, nothing pickled). Input: a DataFrame with the system's state and input columns (r_x, ...,
-  delta_r); output: θ̂ as a float64 array. Loading it needs lpvkit (the PCA map evaluates Γ(x, u)).
+  on the logged model.npz, saved as code (`pyfunc_code.py`, nothing pickled). Input: a DataFrame with the
+  system's state and input columns (r_x, ..., delta_r); output: θ̂ as a float64 array. Loading it needs lpvkit (the PCA map evaluates Γ(x, u)).
 - DNN cells: the encoder as a torch module (`encoder.SchedulingEncoder`, pt2 format) through
   `mlflow.pytorch`. Input: a float64 tensor of rows [x u] in the system's column order; output θ̂.
   Loading it needs torch only.
@@ -61,7 +61,7 @@ def pinned(distributions: tuple[str, ...]) -> list[str]:
     return list(_pinned(distributions))
 
 
-def scan_installed_packages() -> None:
+def scan_installed_packages(system: str | None = None) -> None:
     """Read, once per process, what logging a model reads on its first call: the installed packages' metadata.
 
     MLflow checks a model's requirements against the installed packages through a map of every installed
@@ -69,6 +69,11 @@ def scan_installed_packages() -> None:
     and `pinned` reads our requirements' versions. The preload server calls this before it forks the tracking
     jobs (`lpvkit.preload_server.DEFERRED_GROUPS`). The map is MLflow's private state: with an MLflow that
     builds it elsewhere, only our versions are read here and each job builds the map itself, as before.
+
+    Parameters
+    ----------
+    system : str, optional
+        The run's system, which the server passes to every function it preloads; the packages do not depend on it.
     """
     from mlflow.utils import requirements_utils
 
