@@ -5,7 +5,8 @@ inputs; the matrices follow from `lpvkit.load_model(cell).matrices(θ̂)` (or M0
 
 - PCA cells (pca, pca-ls): an `mlflow.pyfunc` model, `ScheduleModel`, wrapping `lpvkit.load_model`
   on the logged model.npz, saved as code (`pyfunc_code.py`, nothing pickled). Input: a DataFrame with the
-  system's state and input columns (r_x, ..., delta_r); output: θ̂ as a float64 array. Loading it needs lpvkit (the PCA map evaluates Γ(x, u)).
+  system's state and input columns (r_x, ..., delta_r); output: θ̂ as a float64 array. Loading it needs lpvkit
+  (the PCA map evaluates Γ(x, u)).
 - DNN cells: the encoder as a torch module (`encoder.SchedulingEncoder`, pt2 format) through
   `mlflow.pytorch`. Input: a float64 tensor of rows [x u] in the system's column order; output θ̂.
   Loading it needs torch only.
