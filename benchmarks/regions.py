@@ -173,19 +173,15 @@ def main() -> None:
                         "cells (e.g. results/smoke/sweep/pca/minmax/n3) on their θ̂ of --pi-tables")
     parser.add_argument("--pi-tables", nargs="+", help="the Π tables of --cells (their training and validation tables)")
     args = parser.parse_args()
-    if args.cells:
-        if not args.pi_tables:
-            parser.error("--cells needs --pi-tables (e.g. results/smoke/data/pi_train.parquet results/smoke/data/pi_validation.parquet)")
-        minimum_volume_ellipsoid(cloud(100, 2, 0))
-        build_boxes(cloud(2000, 3, 0), conservatism_max_n=0)
-        for cell in args.cells:
-            theta = cell_theta(cell, args.pi_tables)
-            print(f"{cell}: θ̂ of {theta.shape[0]} rows, n = {theta.shape[1]}")
-            bench_boxes_job(theta)
-        return
+    if args.cells and not args.pi_tables:
+        parser.error("--cells needs --pi-tables (e.g. results/smoke/data/pi_train.parquet results/smoke/data/pi_validation.parquet)")
     minimum_volume_ellipsoid(cloud(100, 2, 0))  # the compiled MVEE kernel loaded (or compiled) before any timing
     build_boxes(cloud(2000, 3, 0), conservatism_max_n=0)  # and the boxes job's other kernels (calipers, ball)
-    for n in args.dims:
+    for cell in args.cells or ():
+        theta = cell_theta(cell, args.pi_tables)
+        print(f"{cell}: θ̂ of {theta.shape[0]} rows, n = {theta.shape[1]}")
+        bench_boxes_job(theta)
+    for n in () if args.cells else args.dims:
         bench_dimension(args.n_samples, n, args.seed, args.budget, args.cloud)
 
 

@@ -277,6 +277,7 @@ def test_the_server_loads_the_kernels_of_f_and_of_the_embeddings_schedule():
     assert loaded.split() == ["['f',", "'gravity-attitude',", "'physical']"]
 
 
+@pytest.mark.slow  # a process that builds the wind views: `make test` runs it, `make test-fast` does not
 def test_the_wind_group_loads_both_wind_views_and_their_kernels():
     """The "wind" group (a run with the wind study) builds both wind views once: their symbolic models, so a wind job's
     view takes none to build, and f's and every factorization route's Γ kernels, as the base preload does for the system."""

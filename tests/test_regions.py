@@ -468,10 +468,9 @@ def test_mvee_hull_and_all_points_paths_agree() -> None:
     np.testing.assert_allclose(e_hull, e_all, rtol=1e-4, atol=1e-4 * np.abs(e_all).max())
 
 
-
 def test_a_boxes_job_computes_its_samples_hull_and_mvee_once_and_gets_the_same_boxes(monkeypatch) -> None:
     """min-volume (n = 3: on the hull, and the MVEE among its frames), mvee-axes and the ball start from the same
-    sample's hull vertices and MVEE: Qhull and Khachiyan run once for all, and each box is the one computed afresh
+    sample's hull vertices and MVEE: Qhull and Khachiyan run once for all, and each box is the one a fresh computation
     gives; another cloud, or another tolerance, is computed afresh."""
     from lpvkit.regions import ellipsoid, hull
 
