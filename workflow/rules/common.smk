@@ -96,6 +96,7 @@ def boxes_file(key):
 # them before any ready job of priority 0 (control baselines, the MLflow store, the wind study's descents), so the
 # sweep starts as soon as the data allow and the DNN stack, the longest job of a run, as soon as it can.
 DATA_PATH_PRIORITY = 10
+
 # The jobs a controller waits for (its cell's fit, its map's boxes, its regions) and the controller itself go first
 # among the ready jobs: a controller is one of the run's longest jobs, and its landings and the logging wait for it.
 CONTROL_PRIORITY = 5

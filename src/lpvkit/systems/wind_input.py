@@ -18,6 +18,7 @@ carry the wind the study replays).
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -135,8 +136,6 @@ def load_wind_views(system_name: str) -> None:
     system_name : str
         A system with disturbances (`lpvkit.systems.REGISTRY`).
     """
-    import contextlib
-
     from lpvkit.systems import get_system
 
     base = get_system(system_name)
