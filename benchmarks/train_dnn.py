@@ -186,6 +186,7 @@ def speed(args, X, G, threads: int) -> None:
     sweep_flop = sum(train_flop_per_sample(n_features, protocol.hidden, s.n, n_out) for s in specs) * protocol.epochs * args.sweep_rows
     naive_flop = train_flop_per_sample(n_features, protocol.hidden, 5, n_out) * protocol.batch_size
     peak = peak_bf16 = 0.0
+    timed_bf16 = "bfloat16" in args.backward  # its roofline only then: emulated, and slow, without native bfloat16
     configs = [(f"batched, 20 cells, {threads} worker(s) × 1 thread, {precision}", threads, precision)
                for precision in args.backward]
     if args.compare_intra_op and threads > 1:
@@ -194,7 +195,7 @@ def speed(args, X, G, threads: int) -> None:
     best: dict[str, tuple[float, float]] = {}
     for _ in range(args.repeat):
         peak = max(peak, roofline(threads))
-        if "bfloat16" in args.backward:  # emulated, and slow, on a CPU without native bfloat16 dot products
+        if timed_bf16:
             peak_bf16 = max(peak_bf16, roofline(threads, torch.bfloat16))
         for name, workers, precision in configs:  # alternated: the machine's speed drifts between rounds
             info = train_stack(specs, tables, np.arange(X.shape[0]), protocol.replace(backward_precision=precision),
@@ -207,7 +208,7 @@ def speed(args, X, G, threads: int) -> None:
             best["naive"] = (rate, naive_flop * rate / 1e9)
     bound = sweep_flop / peak / 1e9
     print(f"\nspeed: paper protocol (batch {protocol.batch_size}), {threads} thread(s), {X.shape[0]} rows in memory, best of {args.repeat}")
-    bf16 = f"bfloat16: {peak_bf16:.1f} GFLOP/s; " if "bfloat16" in args.backward else ""
+    bf16 = f"bfloat16: {peak_bf16:.1f} GFLOP/s; " if timed_bf16 else ""
     print(f"dense-matmul roofline (torch.mm 4096², float32, {threads} thread(s)): {peak:.1f} GFLOP/s "
           f"({bf16}native bfloat16 dot products: {'yes' if cpu_has_native_bf16() else 'no'})")
     print(f"full sweep: 20 cells × 200 epochs × {args.sweep_rows} rows = {sweep_steps} steps per cell, {sweep_flop:.3g} FLOP")

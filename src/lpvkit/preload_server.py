@@ -90,16 +90,10 @@ def preload(system: str, route: str) -> None:
     from lpvkit.systems import get_system
 
     build_parser()
-    import numpy as np
-
     model = get_system(system)
-    origin = np.zeros((1, model.n_x)), np.zeros((1, model.n_u))
-    # numba loads each kernel from its cache (Γ: ~0.06-0.1 s of every job that schedules; the methods of a sweep may
-    # use another factorization route than the run's, e.g. gravity-attitude); f at the origin divides by zero
-    routes = dict.fromkeys((route, *(name for name in model.routes if name != "ftc")))
-    for kernel in (model.f, *(model.embedding(name).gamma for name in routes)):
-        with contextlib.suppress(ArithmeticError):
-            kernel(*origin)
+    # Γ's kernel is ~0.06-0.1 s of every job that schedules; a sweep's methods may use another factorization route
+    # than the run's (e.g. gravity-attitude)
+    model.load_kernels(list(dict.fromkeys((route, *(name for name in model.routes if name != "ftc")))))
     from lpvkit.regions.calipers import compiled_rectangle
     from lpvkit.regions.ellipsoid import compiled_loop
 

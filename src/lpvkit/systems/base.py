@@ -7,6 +7,7 @@ about parafoils.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
@@ -399,3 +400,20 @@ class System:
         from lpvkit.embedding import Embedding
 
         return Embedding(self, route=route, wind=wind, quadrature_nodes=quadrature_nodes)
+
+    def load_kernels(self, routes: Sequence[str] | None = None) -> None:
+        """Load f's compiled kernel and the Γ kernels of `routes` into this process.
+
+        numba reads each kernel from its cache on its first call: the preload server calls this once, so the jobs
+        it forks find them loaded.
+
+        Parameters
+        ----------
+        routes : sequence of str, optional
+            Embedding routes (`routes`); None: every factorization route ("physical" and the alternatives, not "ftc").
+        """
+        origin = np.zeros((1, self.n_x)), np.zeros((1, self.n_u))
+        names = [route for route in self.routes if route != "ftc"] if routes is None else routes
+        for kernel in (self.f, *(self.embedding(name).gamma for name in names)):
+            with contextlib.suppress(ArithmeticError):  # f at the origin may divide by zero (the GPRV's airspeed)
+                kernel(*origin)

@@ -18,7 +18,6 @@ carry the wind the study replays).
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -140,9 +139,4 @@ def load_wind_views(system_name: str) -> None:
 
     base = get_system(system_name)
     for view in (wind_as_input(base), wind_as_input(base, at_zero=True)):
-        origin = np.zeros((1, view.n_x)), np.zeros((1, view.n_u))
-        view.f_point  # noqa: B018  (the compiled integrators' kernel)
-        for route in view.routes:
-            if route != "ftc":  # the automatic route's quadrature, never a wind-study route
-                with contextlib.suppress(ArithmeticError):
-                    view.embedding(route).gamma(*origin)
+        view.load_kernels()
